@@ -4,6 +4,7 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
+use tacpalm::commands::bench::{CnnBenchArgs, bench_cnn};
 use tacpalm::commands::calibrate::{ContactCalibrationArgs, calibrate_contact};
 use tacpalm::commands::collect::{CollectArgs, collect, describe};
 use tacpalm::commands::eval::{EvalArgs, evaluate};
@@ -44,6 +45,15 @@ enum Command {
     Ssim(SsimArgs),
     /// Render one synthetic palm frame to a PNG.
     Render(RenderArgs),
+    /// Measure speed (JSON out); see BENCHMARKS.md.
+    #[command(subcommand)]
+    Bench(Bench),
+}
+
+#[derive(Debug, Subcommand)]
+enum Bench {
+    /// The paper's CNN: training images/s and single-frame inference latency.
+    Cnn(CnnBenchArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -203,6 +213,20 @@ fn execute(command: Command) -> Result<()> {
         Command::Render(args) => {
             render_frame(&args)?;
             println!("wrote {}", args.output.display());
+        }
+        Command::Bench(Bench::Cnn(args)) => {
+            let b = bench_cnn(&args)?;
+            println!(
+                "CNN {}×{} channels {:?}, {} threads: training {:.1} images/s (batch {}), inference {:.2} ms median / {:.2} ms p90 per frame",
+                b.input_px,
+                b.input_px,
+                b.channels,
+                b.threads,
+                b.train_images_per_s,
+                b.batch,
+                b.infer_ms_median,
+                b.infer_ms_p90
+            );
         }
     }
     Ok(())

@@ -1,5 +1,6 @@
 //! The subcommands, one module each, and the helpers they share.
 
+pub mod bench;
 pub mod calibrate;
 pub mod collect;
 pub mod eval;

@@ -18,6 +18,7 @@
 //! functions return an error).
 #![warn(missing_docs)]
 
+mod bn_pool;
 mod geom;
 mod im2col;
 mod kernels;
@@ -26,6 +27,7 @@ mod op;
 
 use candle_core::{DType, Error, Result, Tensor, bail};
 
+pub use bn_pool::{Activation, BatchNormActPool};
 pub use candle_nn::Conv2dConfig;
 pub use nn::Conv2d;
 

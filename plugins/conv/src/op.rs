@@ -12,7 +12,7 @@ use crate::kernels;
 pub(crate) const OP_NAME: &str = "tacpalm-conv2d";
 
 /// The contiguous `f32` data of a CPU storage, or a candle error naming `op`.
-fn f32_data<'a>(s: &'a CpuStorage, l: &Layout, op: &'static str) -> Result<&'a [f32]> {
+pub(crate) fn f32_data<'a>(s: &'a CpuStorage, l: &Layout, op: &'static str) -> Result<&'a [f32]> {
     let CpuStorage::F32(v) = s else {
         return Err(Error::UnsupportedDTypeForOp(s.dtype(), op).bt());
     };

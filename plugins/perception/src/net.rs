@@ -1,12 +1,13 @@
 //! The paper's network (after Bristol's tactile CNN): five blocks of 3×3 convolution (padding 1)
 //! → batch norm → activation → 2×2 max-pool, then a dense layer and a linear head. ELU for the
 //! surface models, ReLU for the edge models. Input: one gray channel, values in [0, 1]. The
-//! convolutions are `tacpalm_conv`'s (im2col + GEMM, forward and backward).
+//! convolutions are `tacpalm_conv`'s (im2col + GEMM, forward and backward), and so is each
+//! block's batch norm → activation → pool (one fused op each way).
 
-use candle_core::{DType, Device, Module, ModuleT, Result, Tensor};
-use candle_nn::{BatchNorm, Linear, VarBuilder, VarMap};
+use candle_core::{DType, Device, Module, Result, Tensor};
+use candle_nn::{Linear, VarBuilder, VarMap};
 use serde::{Deserialize, Serialize};
-use tacpalm_conv::{Conv2d, Conv2dConfig};
+use tacpalm_conv::{BatchNormActPool, Conv2d, Conv2dConfig};
 
 /// The activation after each convolution and the dense layer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -15,6 +16,15 @@ pub enum Activation {
     Elu,
     /// Rectified linear unit: the edge models.
     Relu,
+}
+
+impl Activation {
+    fn fused(self) -> tacpalm_conv::Activation {
+        match self {
+            Activation::Elu => tacpalm_conv::Activation::Elu,
+            Activation::Relu => tacpalm_conv::Activation::Relu,
+        }
+    }
 }
 
 /// The shape of a network.
@@ -60,7 +70,7 @@ impl NetConfig {
 /// The network, its weights living in a [`VarMap`].
 #[derive(Debug, Clone)]
 pub struct TactileNet {
-    blocks: Vec<(Conv2d, BatchNorm)>,
+    blocks: Vec<(Conv2d, BatchNormActPool)>,
     dense: Linear,
     head: Linear,
     activation: Activation,
@@ -78,7 +88,12 @@ impl TactileNet {
         let mut c_in = 1;
         for (i, &c_out) in config.channels.iter().enumerate() {
             let c = tacpalm_conv::nn::conv2d(c_in, c_out, 3, conv, vb.pp(format!("conv{i}")))?;
-            let bn = candle_nn::batch_norm(c_out, 1e-5, vb.pp(format!("bn{i}")))?;
+            let bn = BatchNormActPool::new(
+                c_out,
+                1e-5,
+                config.activation.fused(),
+                vb.pp(format!("bn{i}")),
+            )?;
             blocks.push((c, bn));
             c_in = c_out;
         }
@@ -114,10 +129,8 @@ impl TactileNet {
     /// Outputs for a batch `[n, 1, px, px]`, `train` selecting batch statistics.
     pub fn forward_t(&self, x: &Tensor, train: bool) -> Result<Tensor> {
         let mut x = x.clone();
-        for (conv, bn) in &self.blocks {
-            x = self
-                .act(&bn.forward_t(&conv.forward(&x)?, train)?)?
-                .max_pool2d(2)?;
+        for (conv, bn_act_pool) in &self.blocks {
+            x = bn_act_pool.forward_t(&conv.forward(&x)?, train)?;
         }
         let x = self.act(&self.dense.forward(&x.flatten_from(1)?)?)?;
         self.head.forward(&x)
