@@ -7,6 +7,7 @@
 //! - [`assemble`]: scene → bevy `App`.
 //! - [`runner`]: the headless runner and its [`runner::RunReport`].
 //! - [`commands`]: `run`, `calibrate`, `collect`, `train`, `eval`, `experiment`, `ssim`, `render`.
+//! - [`paper`]: the paper's published numbers, for side-by-side tables.
 //! - [`trials`], [`plot`], [`progress`], [`output`]: shared helpers.
 
 #![warn(missing_docs)]
@@ -15,6 +16,7 @@ pub mod assemble;
 pub mod calibration;
 pub mod commands;
 pub mod output;
+pub mod paper;
 pub mod plot;
 pub mod progress;
 pub mod runner;

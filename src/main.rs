@@ -9,6 +9,7 @@ use tacpalm::commands::calibrate::{ContactCalibrationArgs, calibrate_contact};
 use tacpalm::commands::collect::{CollectArgs, collect, describe};
 use tacpalm::commands::eval::{EvalArgs, evaluate};
 use tacpalm::commands::light_contact::{IDEAL_DEPTH_MM, LightContactArgs, light_contact};
+use tacpalm::commands::model_cost::{ModelCostArgs, model_cost};
 use tacpalm::commands::run::{RunArgs, run_scene};
 use tacpalm::commands::tools::{RenderArgs, SsimArgs, render_frame, ssim_of_files};
 use tacpalm::commands::train::{TrainArgs, train_model_set};
@@ -66,6 +67,9 @@ enum Calibrate {
 enum Experiment {
     /// Light-contact test: random poses on the test objects, true depth at detection.
     LightContact(LightContactArgs),
+    /// Accuracy vs cost of the CNN: trains one class's regressor per input size, widths and
+    /// dataset size, and scores it on the held-out objects.
+    ModelCost(ModelCostArgs),
 }
 
 fn main() -> ExitCode {
@@ -170,6 +174,14 @@ fn execute(command: Command) -> Result<()> {
                 s.max_indentation_mm
             );
             println!("  wrote {}", args.out.display());
+        }
+        Command::Experiment(Experiment::ModelCost(args)) => {
+            let rows = model_cost(&args)?;
+            println!(
+                "{} configurations; wrote {}",
+                rows.len(),
+                args.out.join("model-cost.md").display()
+            );
         }
         Command::Collect(args) => {
             let line = std::env::args().collect::<Vec<_>>().join(" ");

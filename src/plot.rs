@@ -27,17 +27,26 @@ fn save_png(
     path: &Path,
     draw: impl FnOnce(&DrawingArea<BitMapBackend, plotters::coord::Shift>) -> Result<()>,
 ) -> Result<()> {
+    save_png_sized(path, SIZE, draw)
+}
+
+/// [`save_png`] at `size` (width, height) pixels.
+fn save_png_sized(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<BitMapBackend, plotters::coord::Shift>) -> Result<()>,
+) -> Result<()> {
     register_font();
-    let mut buf = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
+    let mut buf = vec![0u8; (size.0 * size.1 * 3) as usize];
     {
-        let root = BitMapBackend::with_buffer(&mut buf, SIZE).into_drawing_area();
+        let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
         root.fill(&WHITE).map_err(|e| anyhow!("drawing: {e}"))?;
         draw(&root)?;
         root.present().map_err(|e| anyhow!("drawing: {e}"))?;
     }
     let mut png = Vec::new();
     image::codecs::png::PngEncoder::new(&mut png)
-        .write_image(&buf, SIZE.0, SIZE.1, image::ExtendedColorType::Rgb8)
+        .write_image(&buf, size.0, size.1, image::ExtendedColorType::Rgb8)
         .context("encoding PNG")?;
     write_atomic(path, &png).with_context(|| format!("writing {}", path.display()))
 }
@@ -126,6 +135,67 @@ pub fn depth_histogram(
             .label_font(("sans-serif", 15))
             .draw()
             .map_err(e)?;
+        Ok(())
+    })
+}
+
+/// One panel of [`predicted_vs_true`]: a target's name with its unit, and (true, predicted)
+/// pairs.
+pub struct Panel {
+    /// Axis title, e.g. "X (mm)".
+    pub title: String,
+    /// Points (true, predicted), in the title's unit.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// Predicted against true value per target, side by side, with the identity line — the
+/// synthetic counterpart of the paper's Fig. 10.
+pub fn predicted_vs_true(path: &Path, caption: &str, panels: &[Panel]) -> Result<()> {
+    let width = 420 * panels.len().max(1) as u32;
+    save_png_sized(path, (width, 460), |root| {
+        let e = |e: DrawingAreaErrorKind<_>| anyhow!("drawing: {e}");
+        let root = root.titled(caption, ("sans-serif", 20)).map_err(e)?;
+        for (area, panel) in root
+            .split_evenly((1, panels.len().max(1)))
+            .iter()
+            .zip(panels)
+        {
+            let (lo, hi) = panel
+                .points
+                .iter()
+                .fold((0.0f64, 0.0f64), |(lo, hi), &(t, p)| {
+                    (lo.min(t).min(p), hi.max(t).max(p))
+                });
+            let pad = ((hi - lo) * 0.05).max(0.5);
+            let range = (lo - pad)..(hi + pad);
+            let mut chart = ChartBuilder::on(area)
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(50)
+                .build_cartesian_2d(range.clone(), range.clone())
+                .map_err(e)?;
+            chart
+                .configure_mesh()
+                .x_desc(format!("true {}", panel.title))
+                .y_desc(format!("predicted {}", panel.title))
+                .label_style(("sans-serif", 14))
+                .draw()
+                .map_err(e)?;
+            chart
+                .draw_series(
+                    panel
+                        .points
+                        .iter()
+                        .map(|&p| Circle::new(p, 2, RGBColor(60, 100, 170).mix(0.5).filled())),
+                )
+                .map_err(e)?;
+            chart
+                .draw_series(LineSeries::new(
+                    [(range.start, range.start), (range.end, range.end)],
+                    RED.stroke_width(1),
+                ))
+                .map_err(e)?;
+        }
         Ok(())
     })
 }

@@ -1,8 +1,8 @@
 //! `tacpalm eval`: a Table-2-style evaluation (§V.A). Each trained model set classifies every
 //! held-out frame, runs the chosen class's regressor and is scored against the truth: mean
 //! absolute error of X, Y (mm) and yaw (degrees, modulo the shape's symmetry) per test object,
-//! where the shape defines the coordinate, plus classification accuracy. Writes `table2.csv` and
-//! `table2.md`.
+//! where the shape defines the coordinate, plus classification accuracy. Writes `table2.csv`,
+//! `table2.md` and, per model set, `fig10_<set>.png` (predicted vs true X, Y and yaw).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -10,10 +10,11 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use tacpalm_perception::PoseModel;
 use tacpalm_perception::dataset::{Dataset, PoseAxis};
-use tacpalm_perception::model_sets::{Shape, angle_error};
+use tacpalm_perception::model_sets::{Shape, angle_error, wrap};
 
 use crate::commands::train::load_frames;
 use crate::output::write_atomic;
+use crate::plot::{Panel, predicted_vs_true};
 
 /// Options of `eval`.
 #[derive(Debug, Clone, clap::Args)]
@@ -69,6 +70,7 @@ pub fn evaluate(args: &EvalArgs) -> Result<Scores> {
         let guesses = model.estimate_batch(&frames)?;
         let classes = model.card().model_set.classes();
         let mut sums: BTreeMap<String, [f64; 8]> = BTreeMap::new();
+        let mut points: [Vec<(f64, f64)>; 3] = Default::default();
         for (sample, guess) in table.samples.iter().zip(&guesses) {
             let shape = Shape::from_label(&sample.label)
                 .with_context(|| format!("label '{}' names no known shape", sample.label))?;
@@ -82,16 +84,20 @@ pub fn evaluate(args: &EvalArgs) -> Result<Scores> {
             if let (true, Some(x), Some(t)) = (has[0], e.x_mm, sample.get(PoseAxis::X)) {
                 s[2] += (x - t).abs();
                 s[3] += 1.0;
+                points[0].push((t, x));
             }
             if let (true, Some(y), Some(t)) = (has[1], e.y_mm, sample.get(PoseAxis::Y)) {
                 s[4] += (y - t).abs();
                 s[5] += 1.0;
+                points[1].push((t, y));
             }
             if let (Some(period), Some(yaw), Some(t)) =
                 (shape.yaw_period_deg(), e.yaw_deg, sample.get(PoseAxis::Rz))
             {
                 s[6] += angle_error(yaw, t, period);
                 s[7] += 1.0;
+                // Shown as the true yaw plus the error modulo the shape's symmetry.
+                points[2].push((t, t + wrap(yaw - t, period)));
             }
         }
         let mut per_object: BTreeMap<String, usize> = BTreeMap::new();
@@ -99,6 +105,20 @@ pub fn evaluate(args: &EvalArgs) -> Result<Scores> {
             *per_object.entry(sample.label.clone()).or_default() += 1;
         }
         let name = format!("{:?}", model.card().model_set);
+        let panels: Vec<Panel> = ["X (mm)", "Y (mm)", "yaw (°)"]
+            .iter()
+            .zip(points)
+            .map(|(title, points)| Panel {
+                title: title.to_string(),
+                points,
+            })
+            .collect();
+        let figure = args.out.join(format!("fig10_{}.png", name.to_lowercase()));
+        predicted_vs_true(
+            &figure,
+            &format!("{name}: predicted vs true pose, held-out objects"),
+            &panels,
+        )?;
         let entry = scores.entry(name).or_default();
         for (object, frames) in per_object {
             let s = sums.get(&object).copied().unwrap_or_default();
@@ -133,7 +153,7 @@ fn write_tables(out: &Path, scores: &Scores) -> Result<()> {
     let mut csv =
         String::from("model_set,object,frames,shape_accuracy,x_mae_mm,y_mae_mm,yaw_mae_deg\n");
     let mut md = String::from(
-        "| model set | object | frames | shape acc. | X MAE (mm) | Y MAE (mm) | yaw MAE (°) |\n| --- | --- | --- | --- | --- | --- | --- |\n",
+        "MAE on the held-out frames; in brackets the paper's Table 2 (real palm) where it has the object.\n\n| model set | object | frames | shape acc. | X MAE (mm) | Y MAE (mm) | yaw MAE (°) |\n| --- | --- | --- | --- | --- | --- | --- |\n",
     );
     for (set, objects) in scores {
         for (object, s) in objects {
@@ -146,13 +166,18 @@ fn write_tables(out: &Path, scores: &Scores) -> Result<()> {
                 opt(s.y_mae_mm),
                 opt(s.yaw_mae_deg)
             ));
+            let paper = crate::paper::table2(object, set);
+            let cell = |ours: Option<f64>, theirs: Option<f64>| match theirs {
+                Some(p) => format!("{} ({p:.2})", fmt(ours)),
+                None => fmt(ours),
+            };
             md.push_str(&format!(
                 "| {set} | {object} | {} | {:.0} % | {} | {} | {} |\n",
                 s.frames,
                 100.0 * acc,
-                fmt(s.x_mae_mm),
-                fmt(s.y_mae_mm),
-                fmt(s.yaw_mae_deg)
+                cell(s.x_mae_mm, paper.and_then(|p| p.x_mm)),
+                cell(s.y_mae_mm, paper.and_then(|p| p.y_mm)),
+                cell(s.yaw_mae_deg, paper.and_then(|p| p.yaw_deg))
             ));
         }
     }

@@ -5,6 +5,7 @@ pub mod calibrate;
 pub mod collect;
 pub mod eval;
 pub mod light_contact;
+pub mod model_cost;
 pub mod run;
 pub mod tools;
 pub mod train;

@@ -62,6 +62,10 @@ pub struct TrainArgs {
     /// Most epochs per network.
     #[arg(long, default_value_t = 100)]
     pub epochs: usize,
+    /// Most epochs for the shape classifier, if fewer than `--epochs` (it sees every sample
+    /// and converges long before the regressors).
+    #[arg(long)]
+    pub classifier_epochs: Option<usize>,
     /// Early-stopping patience, epochs.
     #[arg(long, default_value_t = 10)]
     pub patience: usize,
@@ -71,6 +75,19 @@ pub struct TrainArgs {
     /// Adam learning rate.
     #[arg(long, default_value_t = 1e-4)]
     pub learning_rate: f64,
+    /// Learning-rate factor after `--lr-patience` epochs without a better validation loss
+    /// (1: constant).
+    #[arg(long, default_value_t = 1.0)]
+    pub lr_decay: f64,
+    /// Epochs without improvement before the learning rate decays.
+    #[arg(long, default_value_t = 3)]
+    pub lr_patience: usize,
+    /// Channels of the five convolutions, comma-separated (the paper's: 32,32,64,64,64).
+    #[arg(long, value_delimiter = ',', default_value = "32,32,64,64,64")]
+    pub channels: Vec<usize>,
+    /// Use at most this many training frames per object (file order); default: all.
+    #[arg(long)]
+    pub per_object: Option<usize>,
     /// Seed of the split, shuffles and initial weights.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -90,10 +107,18 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         .iter()
         .map(|t| PoseAxis::parse(t))
         .collect::<Result<_, _>>()?;
-    let table = match Dataset::open(&args.data)? {
+    let mut table = match Dataset::open(&args.data)? {
         Dataset::Single(t) => t,
         Dataset::Split { train, .. } => train,
     };
+    if let Some(limit) = args.per_object {
+        let mut seen: std::collections::HashMap<String, usize> = Default::default();
+        table.samples.retain(|s| {
+            let n = seen.entry(s.label.clone()).or_default();
+            *n += 1;
+            *n <= limit
+        });
+    }
     if table.samples.is_empty() {
         bail!("{} has no samples", table.source.display());
     }
@@ -122,7 +147,17 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         learning_rate: args.learning_rate,
         val_fraction: 0.2,
         seed: args.seed,
+        lr_decay: args.lr_decay,
+        lr_patience: args.lr_patience,
     };
+    let classifier_options = TrainOptions {
+        epochs: args.classifier_epochs.unwrap_or(args.epochs),
+        ..options
+    };
+    let channels: [usize; 5] =
+        args.channels.as_slice().try_into().with_context(|| {
+            format!("--channels needs five numbers, got {}", args.channels.len())
+        })?;
     let dir = args
         .out
         .join(format!("{:?}", args.model_set).to_lowercase());
@@ -137,7 +172,10 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         classes.len(),
         &Device::Cpu,
     )?;
-    let config = NetConfig::paper(px, Activation::Elu, class_names.len());
+    let config = NetConfig {
+        channels,
+        ..NetConfig::paper(px, Activation::Elu, class_names.len())
+    };
     networks.push(fit(
         &dir,
         "classifier",
@@ -145,7 +183,7 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         Objective::Classification,
         &frames,
         &labels,
-        &options,
+        &classifier_options,
         class_names,
         frames.dim(0)?,
     )?);
@@ -192,7 +230,10 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         } else {
             Activation::Elu
         };
-        let config = NetConfig::paper(px, activation, width);
+        let config = NetConfig {
+            channels,
+            ..NetConfig::paper(px, activation, width)
+        };
         let outputs = targets.iter().map(|t| format!("{t:?}")).collect();
         networks.push(fit(
             &dir,
@@ -243,6 +284,7 @@ fn fit(
     samples: usize,
 ) -> Result<NetworkCard> {
     let bar = progress_bar(options.epochs as u64, &format!("training {name}"));
+    let start = std::time::Instant::now();
     let trained = train(config, objective, x, y, options, |e| {
         bar.inc(1);
         tracing::info!(
@@ -276,6 +318,7 @@ fn fit(
         epochs_run: trained.history.len(),
         best_epoch: trained.best_epoch,
         best_val_loss: trained.best_val_loss,
+        train_seconds: start.elapsed().as_secs_f64(),
     })
 }
 

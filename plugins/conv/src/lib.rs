@@ -16,6 +16,12 @@
 //! `candle_nn::Conv2d`. Any padding and stride are supported; dilation, groups, other dtypes
 //! and devices are not (the layer falls back to candle's built-in conv for them, the
 //! functions return an error).
+//!
+//! [`BatchNormActPool`] fuses what follows each convolution in a small CNN — batch norm, ELU or
+//! ReLU, 2×2 max-pool — into one op each way (candle's versions take about a dozen
+//! full-size passes and allocations forward and more backward). Its gradients follow the
+//! finite differences; candle 0.11's own max-pool backward scales the gradient by ¼ for a
+//! unique maximum and misplaces it for odd sizes (see the tests).
 #![warn(missing_docs)]
 
 mod bn_pool;

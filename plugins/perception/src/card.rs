@@ -33,6 +33,9 @@ pub struct NetworkCard {
     pub best_epoch: usize,
     /// Validation loss of the kept weights.
     pub best_val_loss: f64,
+    /// Wall time of its training, seconds (0 in cards written before this was recorded).
+    #[serde(default)]
+    pub train_seconds: f64,
 }
 
 /// The model card of a trained model set.

@@ -19,6 +19,7 @@ pub enum Objective {
 
 /// Training settings (paper: 80/20 split, 100 epochs, patience 10, Adam 1e-4, batch 16–64).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct TrainOptions {
     /// Most epochs.
     pub epochs: usize,
@@ -32,6 +33,11 @@ pub struct TrainOptions {
     pub val_fraction: f64,
     /// Seed of the split, the shuffles and the initial weights.
     pub seed: u64,
+    /// Multiply the learning rate by this when the validation loss has not improved for
+    /// `lr_patience` epochs (1 keeps it constant).
+    pub lr_decay: f64,
+    /// Epochs without improvement before the learning rate decays.
+    pub lr_patience: usize,
 }
 
 impl Default for TrainOptions {
@@ -43,6 +49,8 @@ impl Default for TrainOptions {
             learning_rate: 1e-4,
             val_fraction: 0.2,
             seed: 1,
+            lr_decay: 1.0,
+            lr_patience: 3,
         }
     }
 }
@@ -123,6 +131,7 @@ pub fn train(
     };
     let mut history = Vec::new();
     let mut best: Option<(usize, f64, Vec<Tensor>)> = None;
+    let mut stalled = 0;
     for epoch in 1..=options.epochs {
         shuffle(&mut train_idx, &mut rng);
         let (mut sum, mut batches) = (0.0, 0);
@@ -137,8 +146,7 @@ pub fn train(
             sum += f64::from(loss.to_scalar::<f32>()?);
             batches += 1;
         }
-        let val_loss =
-            f64::from(loss_of(&net.forward_t(&val_x, false)?, &val_y)?.to_scalar::<f32>()?);
+        let val_loss = f64::from(loss_of(&predict(&net, &val_x)?, &val_y)?.to_scalar::<f32>()?);
         let report = EpochReport {
             epoch,
             train_loss: sum / batches.max(1) as f64,
@@ -148,11 +156,18 @@ pub fn train(
         history.push(report);
         if best.as_ref().is_none_or(|(_, b, _)| val_loss < *b) {
             best = Some((epoch, val_loss, snapshot(&vars)?));
+            stalled = 0;
         } else if best
             .as_ref()
             .is_some_and(|(e, _, _)| epoch - e >= options.patience)
         {
             break;
+        } else {
+            stalled += 1;
+            if stalled >= options.lr_patience.max(1) && options.lr_decay < 1.0 {
+                opt.set_learning_rate(opt.learning_rate() * options.lr_decay);
+                stalled = 0;
+            }
         }
     }
     let (best_epoch, best_val_loss, weights) =
@@ -166,6 +181,17 @@ pub fn train(
         best_val_loss,
         val_indices: val_idx,
     })
+}
+
+/// Inference-mode outputs for `inputs` `[n, 1, px, px]`, in chunks that bound the memory.
+pub fn predict(net: &TactileNet, inputs: &Tensor) -> Result<Tensor> {
+    const CHUNK: usize = 256;
+    let n = inputs.dim(0)?;
+    let parts = (0..n)
+        .step_by(CHUNK)
+        .map(|start| net.forward_t(&inputs.narrow(0, start, CHUNK.min(n - start))?, false))
+        .collect::<Result<Vec<_>>>()?;
+    Tensor::cat(&parts, 0)
 }
 
 /// Predicted class per row of classifier outputs `[n, classes]`.
