@@ -6,6 +6,7 @@ use tacpalm_core::{Clock, CorePlugin};
 use tacpalm_perception::{PerceptionPlugin, PoseModel};
 use tacpalm_sensor::SensorPlugin;
 use tacpalm_sim::SimPlugin;
+use tacpalm_strategy::StrategyPlugin;
 
 use crate::runner::RunPlugin;
 use crate::scene::{Scene, SceneError, WorldConfig};
@@ -29,6 +30,10 @@ pub fn build_app(scene: &Scene, origin: &str) -> Result<App, SceneError> {
     if let Some(p) = &scene.perception {
         let model = PoseModel::load(&p.models).map_err(|e| invalid(format!("perception: {e}")))?;
         app.add_plugins(PerceptionPlugin::new(model));
+    }
+    if let Some(config) = scene.strategy {
+        let plugin = StrategyPlugin::new(config).map_err(|e| invalid(format!("strategy: {e}")))?;
+        app.add_plugins(plugin);
     }
     match &scene.world {
         WorldConfig::Sim(sim) => {

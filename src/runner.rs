@@ -5,6 +5,8 @@ use bevy_ecs::prelude::*;
 use tacpalm_contact::Descent;
 use tacpalm_core::{Clock, ContactDetected, Fault, Pose, TacPalmSet};
 use tacpalm_sim::SimTruth;
+use tacpalm_sim::objects::Pose2;
+use tacpalm_strategy::{GraspPhase, StrategyLog, TopKind};
 
 /// Frames the app keeps running after the descent stops, to show the arm holds.
 const LINGER_FRAMES: u32 = 10;
@@ -24,8 +26,29 @@ pub struct RunReport {
     pub max_indentation_mm: Option<f64>,
     /// True indentation of the last frame, where the arm came to rest (synthetic world only), mm.
     pub final_indentation_mm: Option<f64>,
+    /// Where the strategy left the palm, if the scene has one and it got there.
+    pub grasp: Option<GraspRecord>,
     /// How the run ended.
     pub outcome: Outcome,
+}
+
+/// The end of a pre-grasp adjustment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GraspRecord {
+    /// Application time when the palm came to rest at the grasp pose, s.
+    pub time_s: f64,
+    /// The grasp pose (robot base frame).
+    pub pose: Pose,
+    /// The kind of top the first touch found.
+    pub kind: Option<TopKind>,
+    /// The width between the edges the tapping measured, mm (edged tops).
+    pub width_mm: Option<f64>,
+    /// Touches perceived, first included.
+    pub touches: u32,
+    /// Servo adjustments or taps made.
+    pub moves: u32,
+    /// The object's true feature pose in the palm frame there (synthetic world only).
+    pub true_feature: Option<Pose2>,
 }
 
 /// How a run ended.
@@ -34,7 +57,9 @@ pub enum Outcome {
     /// Still running.
     #[default]
     Running,
-    /// Contact declared and the arm stopped.
+    /// The strategy brought the palm to rest at the grasp pose.
+    AtGraspPose,
+    /// Contact declared and the arm stopped (scenes without a strategy).
     Contact,
     /// The descent reached the floor without contact, or a fault stopped it.
     Failed,
@@ -77,7 +102,12 @@ impl Plugin for RunPlugin {
             .insert_resource(TimeLimit(self.max_duration_s))
             .add_systems(
                 Update,
-                (record_contact, record_faults, finish_when_done)
+                (
+                    record_contact,
+                    record_faults,
+                    record_grasp,
+                    finish_when_done,
+                )
                     .chain()
                     .in_set(TacPalmSet::Record),
             );
@@ -111,9 +141,51 @@ fn record_faults(mut report: ResMut<RunReport>, mut faults: MessageReader<Fault>
     }
 }
 
+/// Records where the strategy left the palm, or why it gave up.
+fn record_grasp(
+    mut report: ResMut<RunReport>,
+    phase: Option<Res<GraspPhase>>,
+    log: Option<Res<StrategyLog>>,
+    clock: Res<Clock>,
+    truth: Option<Res<SimTruth>>,
+) {
+    let (Some(phase), Some(log)) = (phase, log) else {
+        return;
+    };
+    if !phase.is_changed() {
+        return;
+    }
+    match &*phase {
+        GraspPhase::AtGraspPose { pose, width_mm } => {
+            report.grasp = Some(GraspRecord {
+                time_s: clock.now_s,
+                pose: *pose,
+                kind: log.kind,
+                width_mm: *width_mm,
+                touches: log.touches,
+                moves: log.moves,
+                true_feature: truth.and_then(|t| t.relative_pose),
+            });
+        }
+        GraspPhase::Failed(reason) => report.faults.push(format!("strategy: {reason}")),
+        _ => {}
+    }
+}
+
+/// How far the job has got this frame.
+enum Progress {
+    Going,
+    /// Done, but let the arm show it holds for a few frames first.
+    Lingering(Outcome),
+    Done(Outcome),
+}
+
+/// Ends the app when the job is over (the strategy's, or the descent's when the scene has no
+/// strategy), a fault stopped it, or time ran out.
 fn finish_when_done(
     mut report: ResMut<RunReport>,
     descent: Res<Descent>,
+    phase: Option<Res<GraspPhase>>,
     clock: Res<Clock>,
     limit: Res<TimeLimit>,
     mut lingered: Local<u32>,
@@ -121,23 +193,31 @@ fn finish_when_done(
 ) {
     report.frames = clock.frame + 1;
     report.duration_s = clock.now_s;
-    let outcome = match *descent {
-        Descent::Stopped(_) => {
+    let progress = match (phase.as_deref(), *descent) {
+        (Some(GraspPhase::AtGraspPose { .. }), _) => Progress::Lingering(Outcome::AtGraspPose),
+        (Some(GraspPhase::Failed(_)), _) | (_, Descent::Failed) => Progress::Done(Outcome::Failed),
+        (None, Descent::Stopped(_)) => Progress::Lingering(Outcome::Contact),
+        _ if !report.faults.is_empty() => Progress::Done(Outcome::Failed),
+        _ if clock.now_s >= limit.0 => Progress::Done(Outcome::TimedOut),
+        _ => Progress::Going,
+    };
+    let outcome = match progress {
+        Progress::Lingering(outcome) => {
             *lingered += 1;
-            (*lingered > LINGER_FRAMES).then_some(Outcome::Contact)
+            (*lingered > LINGER_FRAMES).then_some(outcome)
         }
-        Descent::Failed => Some(Outcome::Failed),
-        _ if !report.faults.is_empty() => Some(Outcome::Failed),
-        _ if clock.now_s >= limit.0 => Some(Outcome::TimedOut),
-        _ => None,
+        Progress::Done(outcome) => Some(outcome),
+        Progress::Going => None,
     };
     if let Some(outcome) = outcome {
         report.outcome = outcome;
-        exit.write(if outcome == Outcome::Contact {
-            AppExit::Success
-        } else {
-            AppExit::error()
-        });
+        exit.write(
+            if matches!(outcome, Outcome::Contact | Outcome::AtGraspPose) {
+                AppExit::Success
+            } else {
+                AppExit::error()
+            },
+        );
     }
 }
 

@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use tacpalm_contact::{ContactConfig, Threshold};
 use tacpalm_sensor::SensorConfig;
 use tacpalm_sim::SimConfig;
+use tacpalm_strategy::StrategyConfig;
 
 use crate::calibration::{Calibration, CalibrationKind};
 
@@ -33,6 +34,10 @@ pub struct Scene {
     /// Shape and pose estimation at contact; absent: none.
     #[serde(default)]
     pub perception: Option<PerceptionScene>,
+    /// Pre-grasp adjustment after the first touch (needs `perception`); absent: the run ends
+    /// at the first contact.
+    #[serde(default)]
+    pub strategy: Option<StrategyConfig>,
 }
 
 /// The perception section of a scene.
@@ -237,6 +242,14 @@ impl Scene {
                 "max_duration_s must be positive, got {}",
                 self.max_duration_s
             )));
+        }
+        if self.strategy.is_some() && self.perception.is_none() {
+            return Err(invalid(
+                "the strategy decides from pose estimates: add a `perception: (models: \"...\")` section, or remove `strategy`".into(),
+            ));
+        }
+        if let Some(strategy) = &self.strategy {
+            strategy.validate().map_err(|e| invalid(e.to_string()))?;
         }
         Ok(())
     }

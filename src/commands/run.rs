@@ -18,7 +18,8 @@ pub struct RunArgs {
     pub seed: Option<u64>,
 }
 
-/// Runs the scene to the end and logs what happened; an error if no contact was made.
+/// Runs the scene to the end and logs what happened; an error if no contact was made (or,
+/// with a strategy, the palm did not reach the grasp pose).
 pub fn run_scene(args: &RunArgs) -> Result<RunReport> {
     let origin = args.scene.display().to_string();
     let mut scene = Scene::load(&args.scene)?;
@@ -43,6 +44,27 @@ pub fn run_scene(args: &RunArgs) -> Result<RunReport> {
                 mm(report.final_indentation_mm),
                 mm(report.max_indentation_mm)
             );
+            Ok(report)
+        }
+        (Outcome::AtGraspPose, _) => {
+            if let Some(g) = &report.grasp {
+                let width = g
+                    .width_mm
+                    .map_or_else(String::new, |w| format!(", width {w:.1} mm"));
+                tracing::info!(
+                    "at the grasp pose after {:.2} s ({:?} top, {} touches, {} moves{width}): palm at x = {:.2}, y = {:.2} mm, yaw {:.2}°; deepest true indentation {}",
+                    g.time_s,
+                    g.kind,
+                    g.touches,
+                    g.moves,
+                    g.pose.x,
+                    g.pose.y,
+                    g.pose.yaw,
+                    report
+                        .max_indentation_mm
+                        .map_or_else(|| "unknown".to_string(), |d| format!("{d:.2} mm"))
+                );
+            }
             Ok(report)
         }
         (Outcome::TimedOut, _) => bail!(

@@ -5,8 +5,9 @@ use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
 use tacpalm_core::{
-    Arm, ArmCommand, ArmPose, ContactDetected, ContactLost, ContactState, ContactStatus, Fault,
-    MotionDone, Palm, Pose, ProcessedFrame, ReferenceFrame, Similarity, TacPalmSet,
+    Arm, ArmCommand, ArmPose, ContactDetected, ContactLost, ContactSettled, ContactState,
+    ContactStatus, Fault, MotionDone, Palm, Pose, ProcessedFrame, ReferenceFrame, Similarity,
+    TacPalmSet, TouchRequested,
 };
 
 use crate::detect::{ContactError, Threshold, is_contact, is_loss_of_contact, lowest_safe_z};
@@ -99,7 +100,13 @@ impl Plugin for ContactPlugin {
             .init_resource::<Descent>()
             .add_systems(
                 Update,
-                (capture_reference, detect_contact, detect_loss_of_contact)
+                (
+                    capture_reference,
+                    start_retouch,
+                    detect_contact,
+                    detect_loss_of_contact,
+                )
+                    .chain()
                     .in_set(TacPalmSet::Detect),
             )
             .add_systems(Update, descend_until_contact.in_set(TacPalmSet::Decide))
@@ -128,6 +135,20 @@ fn capture_reference(
             };
         }
     }
+}
+
+/// A re-touch: forgets the last contact and lowers the palm again from where it is.
+fn start_retouch(
+    mut requests: MessageReader<TouchRequested>,
+    mut descent: ResMut<Descent>,
+    mut state: Single<&mut ContactState, With<Palm>>,
+) {
+    if requests.read().count() == 0 {
+        return;
+    }
+    **state = ContactState::default();
+    *descent = Descent::Descending;
+    tracing::debug!("re-touch: descending again");
 }
 
 /// Declares contact when SSIM falls below the threshold.
@@ -183,6 +204,7 @@ fn descend_until_contact(
     mut contacts: MessageReader<ContactDetected>,
     mut arrivals: MessageReader<MotionDone>,
     arm: Single<(&ArmPose, &mut ArmCommand), With<Arm>>,
+    mut settled: MessageWriter<ContactSettled>,
     mut faults: MessageWriter<Fault>,
 ) {
     let (pose, mut command) = arm.into_inner();
@@ -206,6 +228,7 @@ fn descend_until_contact(
                     _ => {
                         *command = ArmCommand::stop();
                         *descent = Descent::Stopped(contact.pose);
+                        settled.write(ContactSettled { pose: contact.pose });
                     }
                 }
             } else if arrived && pose.0.z <= settings.0.z_floor_mm + 1e-9 {
@@ -231,6 +254,7 @@ fn descend_until_contact(
         Descent::Pressing(_) if arrived => {
             *command = ArmCommand::stop();
             *descent = Descent::Stopped(pose.0);
+            settled.write(ContactSettled { pose: pose.0 });
         }
         _ => {}
     }

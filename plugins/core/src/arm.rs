@@ -27,6 +27,23 @@ impl Pose {
     pub const fn new(x: f64, y: f64, z: f64, yaw: f64) -> Self {
         Self { x, y, z, yaw }
     }
+
+    /// This pose moved by (`dx`, `dy`, `dz`) mm given in its own palm frame (x, y along the
+    /// robot base x, y rotated by this pose's yaw; z up), yaw unchanged.
+    pub fn moved_in_palm_frame(&self, dx: f64, dy: f64, dz: f64) -> Self {
+        let (s, c) = self.yaw.to_radians().sin_cos();
+        Self {
+            x: self.x + c * dx - s * dy,
+            y: self.y + s * dx + c * dy,
+            z: self.z + dz,
+            yaw: self.yaw,
+        }
+    }
+
+    /// Horizontal distance to `other`, mm.
+    pub fn planar_distance(&self, other: &Pose) -> f64 {
+        (self.x - other.x).hypot(self.y - other.y)
+    }
 }
 
 /// The arm's measured tool pose (from the simulator or the robot's feedback).
@@ -54,5 +71,18 @@ impl ArmCommand {
     /// Stop and hold the current pose.
     pub fn stop() -> Self {
         Self::default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn palm_frame_offsets_turn_with_the_yaw() {
+        let p = Pose::new(100.0, 50.0, 20.0, 90.0).moved_in_palm_frame(10.0, 0.0, -2.0);
+        assert!((p.x - 100.0).abs() < 1e-9 && (p.y - 60.0).abs() < 1e-9);
+        assert_eq!((p.z, p.yaw), (18.0, 90.0));
+        assert!((p.planar_distance(&Pose::new(100.0, 50.0, 0.0, 0.0)) - 10.0).abs() < 1e-9);
     }
 }

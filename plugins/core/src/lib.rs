@@ -1,5 +1,5 @@
 //! The shared vocabulary of TacPalm: the components, resources, messages and ordered system
-//! sets that every plugin speaks. No logic lives here beyond the clock tick; plugins meet
+//! sets that every plugin speaks. No logic lives here beyond the clock tick and angle and pose arithmetic; plugins meet
 //! only through these types, never through each other's internals.
 //!
 //! Units throughout: millimetres (mm), degrees (°), seconds (s), kilopascals (kPa).
@@ -9,6 +9,7 @@
 
 #![warn(missing_docs)]
 
+pub mod angle;
 pub mod arm;
 pub mod clock;
 pub mod contact;
@@ -17,11 +18,15 @@ pub mod messages;
 pub mod sensor;
 pub mod sets;
 
+pub use angle::wrap_deg;
 pub use arm::{Arm, ArmCommand, ArmPose, Pose};
 pub use clock::Clock;
 pub use contact::{ContactState, ContactStatus, PoseEstimate, Similarity};
 pub use gripper::{FingerState, Gripper, PumpCommand};
-pub use messages::{ContactDetected, ContactLost, Fault, FrameCaptured, MotionDone, PoseEstimated};
+pub use messages::{
+    ContactDetected, ContactLost, ContactSettled, Fault, FrameCaptured, MotionDone, PoseEstimated,
+    TouchRequested,
+};
 pub use sensor::{Palm, ProcessedFrame, ReferenceFrame, SensorFrame};
 pub use sets::TacPalmSet;
 
@@ -39,6 +44,8 @@ impl Plugin for CorePlugin {
             .add_message::<FrameCaptured>()
             .add_message::<ContactDetected>()
             .add_message::<ContactLost>()
+            .add_message::<ContactSettled>()
+            .add_message::<TouchRequested>()
             .add_message::<MotionDone>()
             .add_message::<Fault>()
             .add_message::<PoseEstimated>()

@@ -22,6 +22,20 @@ pub struct ContactDetected {
     pub sequence: u64,
 }
 
+/// The descent onto the object is over: the palm rests on it at its working depth (at the
+/// moment of contact, or after pressing on), and the arm holds still. The frame captured
+/// next is the one to perceive.
+#[derive(Message, Debug, Clone, Copy, PartialEq)]
+pub struct ContactSettled {
+    /// Where the palm rests (robot base frame).
+    pub pose: Pose,
+}
+
+/// A request to the contact plugin: forget the last contact and lower the palm from where
+/// it is now until it touches again (a re-touch, after the strategy lifted and moved it).
+#[derive(Message, Debug, Clone, Copy, PartialEq, Default)]
+pub struct TouchRequested;
+
 /// SSIM rose above the loss-of-contact threshold while touching.
 #[derive(Message, Debug, Clone, Copy, PartialEq)]
 pub struct ContactLost {

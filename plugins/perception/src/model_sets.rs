@@ -225,7 +225,7 @@ impl ModelSet {
 
 /// Wraps an angle (degrees) into [−period/2, period/2).
 pub fn wrap(angle_deg: f64, period_deg: f64) -> f64 {
-    (angle_deg + period_deg / 2.0).rem_euclid(period_deg) - period_deg / 2.0
+    tacpalm_core::wrap_deg(angle_deg, period_deg)
 }
 
 /// The smallest difference between two angles of the given period, degrees (≥ 0).

@@ -1,17 +1,18 @@
-//! The perception plugin: at contact, the frame goes through the model set and the palm's
-//! `PoseEstimate` is set.
+//! The perception plugin: once the palm has settled on the object after a descent, its next
+//! frame goes through the model set and the palm's `PoseEstimate` is set.
 
 use std::sync::Mutex;
 
 use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
 use tacpalm_core::{
-    ContactDetected, Fault, Palm, PoseEstimate, PoseEstimated, ProcessedFrame, TacPalmSet,
+    ContactSettled, Fault, Palm, PoseEstimate, PoseEstimated, ProcessedFrame, TacPalmSet,
 };
 
 use crate::pose_model::PoseModel;
 
-/// Estimates shape and pose from the processed frame each time contact is declared.
+/// Estimates shape and pose from the processed frame each time the palm settles on an object
+/// (after every descent, first touch and re-touches alike).
 pub struct PerceptionPlugin {
     model: Mutex<Option<PoseModel>>,
 }
@@ -41,15 +42,15 @@ impl Plugin for PerceptionPlugin {
     }
 }
 
-/// Runs the model set on the frame that triggered contact.
+/// Runs the model set on the first frame after the palm settled at contact.
 fn estimate_pose_at_contact(
     mut model: ResMut<Model>,
-    mut contacts: MessageReader<ContactDetected>,
+    mut settled: MessageReader<ContactSettled>,
     palm: Single<(&ProcessedFrame, &mut PoseEstimate), With<Palm>>,
     mut estimated: MessageWriter<PoseEstimated>,
     mut faults: MessageWriter<Fault>,
 ) {
-    if contacts.read().last().is_none() {
+    if settled.read().last().is_none() {
         return;
     }
     let (frame, mut estimate) = palm.into_inner();

@@ -302,12 +302,12 @@ pub struct Pose2 {
 
 /// Wraps an angle to [−180, 180) degrees.
 pub fn wrap_full_turn(deg: f64) -> f64 {
-    (deg + 180.0).rem_euclid(360.0) - 180.0
+    tacpalm_core::wrap_deg(deg, 360.0)
 }
 
 /// Wraps an angle to [−90, 90) degrees (axes that look the same after half a turn).
 pub fn wrap_half_turn(deg: f64) -> f64 {
-    (deg + 90.0).rem_euclid(180.0) - 90.0
+    tacpalm_core::wrap_deg(deg, 180.0)
 }
 
 /// An object of a set, with its role.

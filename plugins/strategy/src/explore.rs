@@ -1,0 +1,227 @@
+//! Tapping exploration on edged tops (paper §IV.E, Fig. 6). The edge regressor gives the
+//! signed distance X from the palm centre to the nearest edge (positive when the palm centre
+//! is over the object) and the yaw of the edge's outward normal in the palm frame; |X| beyond
+//! the perceptual field (12 mm) means a flat top with no edge under the palm.
+//!
+//! 1. While the top is flat, tap in the search direction: up, across, and down until
+//!    contact. (The paper lowers by a fixed 8 mm, the lift; descending until contact is the
+//!    same on a flat top and never presses past the indentation limit where the surface
+//!    under the new spot is higher.)
+//! 2. On the first edge (distance D1, normal n): turn by the adjustment angle
+//!    arctan(tan yaw) — the gripper looks the same after half a turn, so never more than
+//!    90° — which puts the palm's x axis along ±n, and tap across, into the object.
+//! 3. While flat, tap on; on the opposite edge (distance D2) the width is
+//!    W = D1 + 24·n + D2 for n taps of 24 mm.
+//! 4. Go to the middle: the palm is W − D2 in from the first edge, the middle W/2, so it
+//!    moves back towards the first edge by W/2 − D2 (the paper's −(D2 + W/2) with its D2
+//!    measured the other way), and turns so the fingers close across the width.
+
+use serde::{Deserialize, Serialize};
+use tacpalm_core::{Pose, wrap_deg};
+
+use crate::{StrategyError, check_positive, touch::retouch};
+
+/// Settings of the tapping exploration, as written in a scene file.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TapConfig {
+    /// Lift before each tap, mm (paper: 8).
+    pub up_mm: f64,
+    /// Horizontal length of each tap, mm (paper: 24, the width of the perceptual field).
+    pub across_mm: f64,
+    /// Taps allowed per search (first edge, then opposite edge) before the trial fails.
+    pub max_taps: u32,
+    /// Direction of the first-edge search, palm frame, degrees from the palm's x axis.
+    pub search_direction_deg: f64,
+    /// Direction the fingers close along, palm frame, degrees from the palm's x axis
+    /// (two fingers on the palm's ±y sides: 90).
+    pub closing_axis_deg: f64,
+}
+
+impl Default for TapConfig {
+    fn default() -> Self {
+        Self {
+            up_mm: 8.0,
+            across_mm: 24.0,
+            max_taps: 8,
+            search_direction_deg: 0.0,
+            closing_axis_deg: 90.0,
+        }
+    }
+}
+
+impl TapConfig {
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), StrategyError> {
+        check_positive(&[("up_mm", self.up_mm), ("across_mm", self.across_mm)])
+    }
+}
+
+/// An edge-regressor estimate.
+#[derive(Debug, Default, Clone, Copy, PartialEq)]
+pub struct EdgeEstimate {
+    /// Signed distance from the palm centre to the edge, mm (positive: over the object).
+    pub x_mm: f64,
+    /// Direction of the edge's outward normal, palm frame, degrees.
+    pub yaw_deg: f64,
+    /// The distance fell outside the perceptual field: a flat top, no edge under the palm.
+    pub flat_top: bool,
+}
+
+/// The turn that puts the palm's x axis along an edge normal at `yaw_deg` (palm frame),
+/// arctan(tan yaw) in degrees: in [−90, 90), since the gripper looks the same after half a
+/// turn.
+pub fn adjustment_angle_deg(yaw_deg: f64) -> f64 {
+    wrap_deg(yaw_deg, 180.0)
+}
+
+/// What to do after a touch on an edged top.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ExploreStep {
+    /// Lift and move through these waypoints (robot base frame), touch again, estimate again.
+    Tap([Pose; 2]),
+    /// Both edges found: these waypoints end above the grasp pose, centred across the width
+    /// with the fingers closing along the edge normal; touch down there and grasp.
+    Grasp {
+        /// Waypoints, robot base frame.
+        moves: [Pose; 2],
+        /// Estimated width between the two edges, mm.
+        width_mm: f64,
+    },
+}
+
+/// The first edge, once seen.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct FirstEdge {
+    /// D1, mm.
+    distance_mm: f64,
+    /// Its outward normal, robot base frame, degrees.
+    normal_deg: f64,
+}
+
+/// Where the exploration stands.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Stage {
+    /// Tapping in the search direction; `taps` so far.
+    FindFirst { taps: u32 },
+    /// Tapping across from the first edge; `taps` so far (the first one turns the palm).
+    Across { first: FirstEdge, taps: u32 },
+}
+
+/// The exploration of one edged object, one touch at a time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EdgeExplorer {
+    config: TapConfig,
+    stage: Stage,
+}
+
+impl EdgeExplorer {
+    /// A new exploration, before the first touch.
+    pub fn new(config: TapConfig) -> Self {
+        Self {
+            config,
+            stage: Stage::FindFirst { taps: 0 },
+        }
+    }
+
+    /// The decision for an estimate made at palm pose `arm` (robot base frame).
+    pub fn on_estimate(
+        &mut self,
+        arm: &Pose,
+        estimate: &EdgeEstimate,
+    ) -> Result<ExploreStep, StrategyError> {
+        let c = self.config;
+        let normal_deg = wrap_deg(arm.yaw + estimate.yaw_deg, 360.0);
+        match self.stage {
+            Stage::FindFirst { taps } if estimate.flat_top => {
+                let direction = arm.yaw + c.search_direction_deg;
+                self.stage = Stage::FindFirst {
+                    taps: self.count_tap(taps, "first")?,
+                };
+                Ok(ExploreStep::Tap(self.tap(arm, direction, arm.yaw)))
+            }
+            Stage::FindFirst { .. } => {
+                let first = FirstEdge {
+                    distance_mm: estimate.x_mm,
+                    normal_deg,
+                };
+                self.stage = Stage::Across { first, taps: 1 };
+                let aligned = arm.yaw + adjustment_angle_deg(estimate.yaw_deg);
+                Ok(ExploreStep::Tap(self.tap(arm, normal_deg + 180.0, aligned)))
+            }
+            Stage::Across { first, taps } => {
+                // A flat top, or the first edge again (its normal still points the same way):
+                // not across yet.
+                let opposite = wrap_deg(normal_deg - first.normal_deg, 360.0).abs() > 90.0;
+                if estimate.flat_top || !opposite {
+                    self.stage = Stage::Across {
+                        first,
+                        taps: self.count_tap(taps, "opposite")?,
+                    };
+                    return Ok(ExploreStep::Tap(self.tap(
+                        arm,
+                        first.normal_deg + 180.0,
+                        arm.yaw,
+                    )));
+                }
+                Ok(self.grasp(arm, first, taps, estimate.x_mm, normal_deg))
+            }
+        }
+    }
+
+    /// Counts one more tap of a search, or fails when the search has used them all.
+    fn count_tap(&self, taps: u32, which: &'static str) -> Result<u32, StrategyError> {
+        if taps >= self.config.max_taps {
+            return Err(StrategyError::NoEdge {
+                which,
+                taps,
+                across_mm: self.config.across_mm,
+            });
+        }
+        Ok(taps + 1)
+    }
+
+    /// A tap of `across_mm` along `direction_deg` (robot base frame), turning to `yaw_deg`.
+    fn tap(&self, arm: &Pose, direction_deg: f64, yaw_deg: f64) -> [Pose; 2] {
+        let (s, c) = direction_deg.to_radians().sin_cos();
+        let to = Pose {
+            x: arm.x + c * self.config.across_mm,
+            y: arm.y + s * self.config.across_mm,
+            yaw: wrap_deg(yaw_deg, 360.0),
+            ..*arm
+        };
+        retouch(arm, &to, self.config.up_mm)
+    }
+
+    /// The move to the middle between the edges, fingers across the width.
+    fn grasp(
+        &self,
+        arm: &Pose,
+        first: FirstEdge,
+        taps: u32,
+        d2_mm: f64,
+        normal2_deg: f64,
+    ) -> ExploreStep {
+        let width_mm = first.distance_mm + self.config.across_mm * f64::from(taps) + d2_mm;
+        // Back towards the first edge by W/2 − D2, along the first edge's normal.
+        let back = width_mm / 2.0 - d2_mm;
+        // The width's direction from both edges: the mean of n1 and the reverse of n2.
+        let across_deg =
+            first.normal_deg + wrap_deg(normal2_deg + 180.0 - first.normal_deg, 360.0) / 2.0;
+        let (s, c) = first.normal_deg.to_radians().sin_cos();
+        let turn = wrap_deg(across_deg - self.config.closing_axis_deg - arm.yaw, 180.0);
+        let to = Pose {
+            x: arm.x + c * back,
+            y: arm.y + s * back,
+            yaw: wrap_deg(arm.yaw + turn, 360.0),
+            ..*arm
+        };
+        ExploreStep::Grasp {
+            moves: retouch(arm, &to, self.config.up_mm),
+            width_mm,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,160 @@
+use super::*;
+
+/// A long box seen from above: the strip between two parallel edges `width` apart; edge A at
+/// p·n = `a` with outward normal n (at `normal_deg`, robot base frame), edge B at p·n = a − W.
+struct Strip {
+    normal_deg: f64,
+    a: f64,
+    width: f64,
+}
+
+impl Strip {
+    /// The perfect edge estimate at palm pose `arm`.
+    fn estimate(&self, arm: &Pose) -> EdgeEstimate {
+        let (s, c) = self.normal_deg.to_radians().sin_cos();
+        let along = arm.x * c + arm.y * s;
+        let (to_a, to_b) = (self.a - along, along - (self.a - self.width));
+        let (x_mm, normal) = if to_a <= to_b {
+            (to_a, self.normal_deg)
+        } else {
+            (to_b, self.normal_deg + 180.0)
+        };
+        EdgeEstimate {
+            x_mm,
+            yaw_deg: wrap_deg(normal - arm.yaw, 360.0),
+            flat_top: x_mm.abs() > 12.0,
+        }
+    }
+
+    /// Where the palm centre lies across the strip, mm in from edge A.
+    fn depth(&self, arm: &Pose) -> f64 {
+        let (s, c) = self.normal_deg.to_radians().sin_cos();
+        self.a - (arm.x * c + arm.y * s)
+    }
+}
+
+/// Runs the exploration from `start` with perfect estimates; the grasp step and its count.
+fn explore(
+    strip: &Strip,
+    start: Pose,
+    config: TapConfig,
+) -> Result<(Pose, f64, usize), StrategyError> {
+    let mut explorer = EdgeExplorer::new(config);
+    let mut arm = start;
+    for touches in 1..=40 {
+        match explorer.on_estimate(&arm, &strip.estimate(&arm))? {
+            // The descent that follows each tap lands back on the flat top.
+            ExploreStep::Tap([_, above]) => {
+                arm = Pose {
+                    z: start.z,
+                    ..above
+                }
+            }
+            ExploreStep::Grasp { moves, width_mm } => return Ok((moves[1], width_mm, touches)),
+        }
+    }
+    panic!("the exploration never ended");
+}
+
+#[test]
+fn the_adjustment_angle_is_arctan_tan_yaw() {
+    for yaw in [-170.0, -120.0, -60.0, -5.0, 0.0, 30.0, 89.0, 135.0, 179.0] {
+        let want = f64::atan(f64::tan(f64::to_radians(yaw))).to_degrees();
+        assert!((adjustment_angle_deg(yaw) - want).abs() < 1e-9, "yaw {yaw}");
+    }
+}
+
+#[test]
+fn finds_both_edges_measures_the_width_and_centres_the_palm() {
+    for (normal_deg, width, start_depth, start_yaw) in [
+        (0.0, 60.0, 5.0, 0.0),
+        (37.0, 80.0, 40.0, 10.0),
+        (-150.0, 40.0, -8.0, -70.0),
+        (100.0, 120.0, 70.0, 45.0),
+    ] {
+        let strip = Strip {
+            normal_deg,
+            a: 300.0,
+            width,
+        };
+        // Start `start_depth` in from edge A, a little along it.
+        let (s, c) = f64::to_radians(normal_deg).sin_cos();
+        let along = strip.a - start_depth;
+        let start = Pose::new(along * c - 7.0 * s, along * s + 7.0 * c, 40.0, start_yaw);
+        let config = TapConfig {
+            // Search towards edge A so that the test knows which edge comes first.
+            search_direction_deg: normal_deg - start_yaw,
+            ..TapConfig::default()
+        };
+        let (grasp, measured, _) = explore(&strip, start, config).expect("explores");
+        assert!(
+            (measured - width).abs() < 1e-9,
+            "width {measured} vs {width}"
+        );
+        assert!(
+            (strip.depth(&grasp) - width / 2.0).abs() < 1e-9,
+            "not centred"
+        );
+        assert_eq!(grasp.z, 48.0, "above the top by `up_mm`");
+        // The fingers close along the edge normal (either way round).
+        let closing = grasp.yaw + config.closing_axis_deg;
+        assert!(
+            wrap_deg(closing - normal_deg, 180.0).abs() < 1e-9,
+            "closing at {closing}°"
+        );
+    }
+}
+
+#[test]
+fn the_first_turn_is_at_most_a_quarter_turn() {
+    let strip = Strip {
+        normal_deg: 170.0,
+        a: 0.0,
+        width: 60.0,
+    };
+    let mut explorer = EdgeExplorer::new(TapConfig::default());
+    // Just outside edge A, whose normal is at 170° in the palm frame.
+    let arm = Pose::new(-5.0, 0.0, 20.0, 0.0);
+    let estimate = strip.estimate(&arm);
+    assert!(!estimate.flat_top && (estimate.yaw_deg - 170.0).abs() < 1e-9);
+    let Ok(ExploreStep::Tap([_, across])) = explorer.on_estimate(&arm, &estimate) else {
+        panic!("expected a tap");
+    };
+    assert!(
+        (across.yaw - -10.0).abs() < 1e-9,
+        "turned to {}°",
+        across.yaw
+    );
+}
+
+#[test]
+fn gives_up_when_no_edge_comes() {
+    let config = TapConfig {
+        max_taps: 3,
+        ..TapConfig::default()
+    };
+    let mut explorer = EdgeExplorer::new(config);
+    let flat = EdgeEstimate {
+        x_mm: 30.0,
+        yaw_deg: 0.0,
+        flat_top: true,
+    };
+    let mut arm = Pose::default();
+    for _ in 0..3 {
+        match explorer.on_estimate(&arm, &flat) {
+            Ok(ExploreStep::Tap(moves)) => arm = moves[1],
+            other => panic!("expected a tap, got {other:?}"),
+        }
+    }
+    assert!((arm.x - 72.0).abs() < 1e-9);
+    let err = explorer.on_estimate(&arm, &flat).unwrap_err();
+    assert_eq!(
+        err,
+        StrategyError::NoEdge {
+            which: "first",
+            taps: 3,
+            across_mm: 24.0
+        }
+    );
+    assert!(err.to_string().contains("max_taps"));
+}

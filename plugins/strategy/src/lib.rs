@@ -1,0 +1,74 @@
+//! The grasp strategy's decisions, from tactile estimates and arm feedback only (paper
+//! §IV.E): where the palm goes next after each touch. Curved tops are servoed until the
+//! estimated offset and yaw fall below a tolerance; edged tops are explored by tapping until
+//! an edge is seen, then across to the opposite edge, which gives the object's width and its
+//! centre. Every decision is a plain function of the arm pose and the estimate, so it is
+//! unit-tested without an `App`, and it can never see the synthetic world's ground truth
+//! (this crate does not depend on it).
+//!
+//! - [`touch`]: a re-touch — lift, move (and turn) at the lifted height; a descent follows.
+//! - [`servo`]: pre-grasp adjustment on curved tops.
+//! - [`explore`]: tapping exploration on edged tops, the width `W = D1 + 24·n + D2`.
+//! - [`StrategyPlugin`]: the systems that run these after every touch, until the palm rests
+//!   at the grasp pose ([`GraspPhase`]).
+
+#![warn(missing_docs)]
+
+pub mod explore;
+pub mod servo;
+pub mod touch;
+
+mod plugin;
+
+pub use explore::{EdgeEstimate, EdgeExplorer, ExploreStep, TapConfig, adjustment_angle_deg};
+pub use plugin::{GraspPhase, StrategyConfig, StrategyLog, StrategyPlugin, TopKind};
+pub use servo::{CurvedEstimate, ServoConfig, ServoStep, servo_step};
+pub use touch::retouch;
+
+/// Why the strategy gave up on a trial.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StrategyError {
+    /// The curved-top servo did not converge within its adjustment limit.
+    #[error(
+        "pose adjustment did not converge after {adjustments} adjustments (last estimate \
+         {offset_mm:.2} mm, {yaw_deg:.2}° off); raise `max_adjustments` or the tolerances, or \
+         check the pose model on this object"
+    )]
+    NotConverged {
+        /// Adjustments made.
+        adjustments: u32,
+        /// Last estimated offset, mm.
+        offset_mm: f64,
+        /// Last estimated yaw error, degrees.
+        yaw_deg: f64,
+    },
+    /// Tapping found no edge within its tap limit.
+    #[error(
+        "no {which} edge after {taps} taps of {across_mm} mm; the object may be wider than \
+         the search covers (raise `max_taps`) or not under the palm"
+    )]
+    NoEdge {
+        /// `first` or `opposite`.
+        which: &'static str,
+        /// Taps made.
+        taps: u32,
+        /// Length of each tap, mm.
+        across_mm: f64,
+    },
+    /// A setting is out of range.
+    #[error("strategy setting `{name}` = {value} must be positive and finite")]
+    BadSetting {
+        /// The setting.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+    },
+}
+
+/// Checks that every named setting is positive and finite.
+pub(crate) fn check_positive(settings: &[(&'static str, f64)]) -> Result<(), StrategyError> {
+    match settings.iter().find(|(_, v)| !(*v > 0.0 && v.is_finite())) {
+        Some(&(name, value)) => Err(StrategyError::BadSetting { name, value }),
+        None => Ok(()),
+    }
+}

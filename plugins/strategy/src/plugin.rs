@@ -1,0 +1,336 @@
+//! The strategy plugin: after each touch, the estimate decides the next move — servo on a
+//! curved top, tap across an edged one — until the palm rests at the grasp pose. The contact
+//! plugin does every descent (a `TouchRequested` after each move); perception sets the
+//! palm's `PoseEstimate` once the palm has settled.
+
+use std::collections::VecDeque;
+
+use bevy_app::{App, Plugin, Update};
+use bevy_ecs::prelude::*;
+use serde::{Deserialize, Serialize};
+use tacpalm_core::{
+    Arm, ArmCommand, ArmPose, ContactSettled, Palm, Pose, PoseEstimate, PoseEstimated, TacPalmSet,
+    TouchRequested, wrap_deg,
+};
+
+use crate::{
+    CurvedEstimate, EdgeEstimate, EdgeExplorer, ExploreStep, ServoConfig, ServoStep, StrategyError,
+    TapConfig, check_positive, servo_step,
+};
+
+/// Strategy settings, as written in a scene file.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StrategyConfig {
+    /// The curved-top servo.
+    pub servo: ServoConfig,
+    /// The tapping exploration of edged tops.
+    pub tapping: TapConfig,
+    /// Speed of the lifts and moves between touches, mm/s.
+    pub move_speed_mm_s: f64,
+    /// A waypoint counts as reached within this distance, mm (and a tenth of it in degrees).
+    pub arrival_tolerance_mm: f64,
+}
+
+impl Default for StrategyConfig {
+    fn default() -> Self {
+        Self {
+            servo: ServoConfig::default(),
+            tapping: TapConfig::default(),
+            move_speed_mm_s: 20.0,
+            arrival_tolerance_mm: 0.01,
+        }
+    }
+}
+
+impl StrategyConfig {
+    /// Checks every setting.
+    pub fn validate(&self) -> Result<(), StrategyError> {
+        self.servo.validate()?;
+        self.tapping.validate()?;
+        check_positive(&[
+            ("move_speed_mm_s", self.move_speed_mm_s),
+            ("arrival_tolerance_mm", self.arrival_tolerance_mm),
+        ])
+    }
+}
+
+/// What kind of top the first touch found; it fixes the adjustment for the whole trial.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TopKind {
+    /// Sphere, ellipsoid, lateral cylinder (or M1's `curved`): servoed.
+    Curved,
+    /// A flat top with edges: explored by tapping.
+    Edged,
+}
+
+impl TopKind {
+    /// The kind of a perception class (`edge`, `edge+`, `edge-` are edged; the rest curved).
+    pub fn of_class(class: &str) -> Self {
+        if class.starts_with("edge") {
+            Self::Edged
+        } else {
+            Self::Curved
+        }
+    }
+}
+
+/// Where the pre-grasp adjustment stands.
+#[derive(Resource, Debug, Clone, PartialEq, Default)]
+pub enum GraspPhase {
+    /// Waiting for the palm to settle on the object (first touch or a re-touch).
+    #[default]
+    Touching,
+    /// Settled; waiting for the pose estimate.
+    Perceiving,
+    /// Lifting and moving through the planned waypoints.
+    Moving,
+    /// The palm rests at the grasp pose (robot base frame); `width_mm` for edged tops.
+    AtGraspPose {
+        /// Where the palm rests.
+        pose: Pose,
+        /// The width between the two edges, mm (edged tops only).
+        width_mm: Option<f64>,
+    },
+    /// The trial failed; why, in plain words.
+    Failed(String),
+}
+
+/// The counts of one trial, for reports.
+#[derive(Resource, Debug, Clone, Default, PartialEq)]
+pub struct StrategyLog {
+    /// The kind of top, once the first estimate came.
+    pub kind: Option<TopKind>,
+    /// Touches that were perceived (first touch included).
+    pub touches: u32,
+    /// Servo adjustments or taps made.
+    pub moves: u32,
+}
+
+/// What the touch after a move is for.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+enum AfterMove {
+    /// Estimate again.
+    #[default]
+    Perceive,
+    /// It lands at the grasp pose (`width_mm` for edged tops).
+    Grasp { width_mm: Option<f64> },
+}
+
+/// The plan between touches.
+#[derive(Resource, Debug, Default)]
+struct Plan {
+    waypoints: VecDeque<Pose>,
+    after: AfterMove,
+    explorer: Option<EdgeExplorer>,
+}
+
+/// The grasp strategy's pre-grasp adjustment.
+#[derive(Debug, Clone)]
+pub struct StrategyPlugin {
+    config: StrategyConfig,
+}
+
+impl StrategyPlugin {
+    /// A plugin for these settings; fails on settings that make no sense.
+    pub fn new(config: StrategyConfig) -> Result<Self, StrategyError> {
+        config.validate()?;
+        Ok(Self { config })
+    }
+}
+
+#[derive(Resource, Debug, Clone, Copy)]
+struct Settings(StrategyConfig);
+
+impl Plugin for StrategyPlugin {
+    fn build(&self, app: &mut App) {
+        app.insert_resource(Settings(self.config))
+            .init_resource::<GraspPhase>()
+            .init_resource::<StrategyLog>()
+            .init_resource::<Plan>()
+            .add_systems(
+                Update,
+                (note_settled, plan_next_move, follow_waypoints)
+                    .chain()
+                    .in_set(TacPalmSet::Decide),
+            );
+    }
+}
+
+/// The palm settled after a descent: perceive, or (after the final move) the grasp pose.
+fn note_settled(
+    mut settled: MessageReader<ContactSettled>,
+    mut phase: ResMut<GraspPhase>,
+    mut plan: ResMut<Plan>,
+) {
+    let Some(at) = settled.read().last() else {
+        return;
+    };
+    if *phase != GraspPhase::Touching {
+        return;
+    }
+    *phase = match std::mem::take(&mut plan.after) {
+        AfterMove::Grasp { width_mm } => {
+            tracing::info!(
+                x = at.pose.x,
+                y = at.pose.y,
+                yaw = at.pose.yaw,
+                ?width_mm,
+                "at the grasp pose"
+            );
+            GraspPhase::AtGraspPose {
+                pose: at.pose,
+                width_mm,
+            }
+        }
+        AfterMove::Perceive => GraspPhase::Perceiving,
+    };
+}
+
+/// Turns the estimate of a settled touch into the next waypoints, or ends the adjustment.
+fn plan_next_move(
+    settings: Res<Settings>,
+    mut estimated: MessageReader<PoseEstimated>,
+    mut phase: ResMut<GraspPhase>,
+    mut plan: ResMut<Plan>,
+    mut log: ResMut<StrategyLog>,
+    estimate: Single<&PoseEstimate, With<Palm>>,
+    arm: Single<&ArmPose, With<Arm>>,
+) {
+    if estimated.read().last().is_none() || *phase != GraspPhase::Perceiving {
+        return;
+    }
+    log.touches += 1;
+    let kind = *log.kind.get_or_insert(TopKind::of_class(&estimate.class));
+    let config = settings.0;
+    let decided = match kind {
+        TopKind::Curved => curved_step(&arm.0, &estimate, log.moves, &config.servo),
+        TopKind::Edged => {
+            let explorer = plan
+                .explorer
+                .get_or_insert_with(|| EdgeExplorer::new(config.tapping));
+            edge_step(explorer, &arm.0, &estimate)
+        }
+    };
+    *phase = match decided {
+        Ok(Decision::GraspHere) => GraspPhase::AtGraspPose {
+            pose: arm.0,
+            width_mm: None,
+        },
+        Ok(Decision::Move { waypoints, after }) => {
+            log.moves += 1;
+            plan.waypoints = waypoints.into_iter().collect();
+            plan.after = after;
+            GraspPhase::Moving
+        }
+        Err(reason) => {
+            tracing::warn!("{reason}");
+            GraspPhase::Failed(reason)
+        }
+    };
+}
+
+/// What one estimate decided.
+enum Decision {
+    GraspHere,
+    Move {
+        waypoints: [Pose; 2],
+        after: AfterMove,
+    },
+}
+
+fn curved_step(
+    arm: &Pose,
+    estimate: &PoseEstimate,
+    adjustments: u32,
+    config: &ServoConfig,
+) -> Result<Decision, String> {
+    if TopKind::of_class(&estimate.class) != TopKind::Curved {
+        return Err(format!(
+            "the first touch found a curved top but this one an edge (`{}`); the object moved or the classifier is unsure here",
+            estimate.class
+        ));
+    }
+    let curved = CurvedEstimate {
+        x_mm: estimate.x_mm,
+        y_mm: estimate.y_mm,
+        yaw_deg: estimate.yaw_deg,
+    };
+    match servo_step(arm, &curved, adjustments, config).map_err(|e| e.to_string())? {
+        ServoStep::Converged => Ok(Decision::GraspHere),
+        ServoStep::Adjust(waypoints) => Ok(Decision::Move {
+            waypoints,
+            after: AfterMove::Perceive,
+        }),
+    }
+}
+
+fn edge_step(
+    explorer: &mut EdgeExplorer,
+    arm: &Pose,
+    estimate: &PoseEstimate,
+) -> Result<Decision, String> {
+    // A curved class during the exploration is no edge: read it as more flat top.
+    let edge = match (
+        TopKind::of_class(&estimate.class),
+        estimate.x_mm,
+        estimate.yaw_deg,
+    ) {
+        (TopKind::Edged, Some(x_mm), Some(yaw_deg)) => EdgeEstimate {
+            x_mm,
+            yaw_deg,
+            flat_top: estimate.flat_top,
+        },
+        (TopKind::Edged, _, _) => {
+            return Err(format!("the edge estimate lacks X or yaw: {estimate:?}"));
+        }
+        (TopKind::Curved, _, _) => EdgeEstimate {
+            x_mm: f64::INFINITY,
+            yaw_deg: 0.0,
+            flat_top: true,
+        },
+    };
+    match explorer
+        .on_estimate(arm, &edge)
+        .map_err(|e| e.to_string())?
+    {
+        ExploreStep::Tap(waypoints) => Ok(Decision::Move {
+            waypoints,
+            after: AfterMove::Perceive,
+        }),
+        ExploreStep::Grasp { moves, width_mm } => Ok(Decision::Move {
+            waypoints: moves,
+            after: AfterMove::Grasp {
+                width_mm: Some(width_mm),
+            },
+        }),
+    }
+}
+
+/// Drives the arm through the planned waypoints; after the last one, asks for a touch.
+fn follow_waypoints(
+    settings: Res<Settings>,
+    mut phase: ResMut<GraspPhase>,
+    mut plan: ResMut<Plan>,
+    arm: Single<(&ArmPose, &mut ArmCommand), With<Arm>>,
+    mut touch: MessageWriter<TouchRequested>,
+) {
+    if *phase != GraspPhase::Moving {
+        return;
+    }
+    let (pose, mut command) = arm.into_inner();
+    let tolerance = settings.0.arrival_tolerance_mm;
+    while let Some(next) = plan.waypoints.front() {
+        let arrived = pose.0.planar_distance(next) < tolerance
+            && (pose.0.z - next.z).abs() < tolerance
+            && wrap_deg(pose.0.yaw - next.yaw, 360.0).abs() < tolerance / 10.0;
+        if !arrived {
+            *command = ArmCommand::move_to(*next, settings.0.move_speed_mm_s);
+            return;
+        }
+        plan.waypoints.pop_front();
+    }
+    *command = ArmCommand::stop();
+    touch.write(TouchRequested);
+    *phase = GraspPhase::Touching;
+}

@@ -1,0 +1,203 @@
+//! Pre-grasp adjustment on curved tops (paper §IV.E, Fig. 5): the pose estimate at contact
+//! is the palm's error — the offset of the top's centre from the palm centre and the yaw of
+//! its long axis, palm frame — so the next palm pose is the current one moved by that offset
+//! and turned by that yaw. Repeat until the estimate is inside the tolerance.
+//!
+//! Conventions (those of the perception crate's targets): the long axis of an ellipsoid or a
+//! lateral cylinder lies along the feature's x axis, so at yaw 0 it lies along the palm's x
+//! axis and a gripper closing along the palm's y axis closes across it. A coordinate the
+//! class does not define (the sphere's yaw, the cylinder's X along its axis) counts as no
+//! error.
+
+use serde::{Deserialize, Serialize};
+use tacpalm_core::{Pose, wrap_deg};
+
+use crate::{StrategyError, check_positive, touch::retouch};
+
+/// Settings of the curved-top servo, as written in a scene file.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ServoConfig {
+    /// Converged when the estimated offset is below this, mm (paper: 1; its tests used 0.5).
+    pub tolerance_mm: f64,
+    /// Converged when the estimated yaw is below this, degrees (paper: 1).
+    pub tolerance_deg: f64,
+    /// Adjustments allowed before the trial fails.
+    pub max_adjustments: u32,
+    /// How far the palm lifts off the object to move, mm.
+    pub lift_mm: f64,
+}
+
+impl Default for ServoConfig {
+    fn default() -> Self {
+        Self {
+            tolerance_mm: 1.0,
+            tolerance_deg: 1.0,
+            max_adjustments: 5,
+            lift_mm: 8.0,
+        }
+    }
+}
+
+impl ServoConfig {
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), StrategyError> {
+        check_positive(&[
+            ("tolerance_mm", self.tolerance_mm),
+            ("tolerance_deg", self.tolerance_deg),
+            ("lift_mm", self.lift_mm),
+        ])
+    }
+}
+
+/// A curved-top estimate: the top centre and long-axis yaw in the palm frame.
+#[derive(Debug, Default, Clone, Copy, PartialEq)]
+pub struct CurvedEstimate {
+    /// X of the top centre, palm frame, mm (`None`: undefined for the class).
+    pub x_mm: Option<f64>,
+    /// Y of the top centre, palm frame, mm.
+    pub y_mm: Option<f64>,
+    /// Yaw of the long axis relative to the palm's x axis, degrees, in [−90, 90).
+    pub yaw_deg: Option<f64>,
+}
+
+impl CurvedEstimate {
+    /// The estimated offset from the palm centre, mm.
+    pub fn offset_mm(&self) -> f64 {
+        self.x_mm.unwrap_or(0.0).hypot(self.y_mm.unwrap_or(0.0))
+    }
+
+    /// The estimated yaw error, degrees (≥ 0; the long axis is an axis, period 180°).
+    pub fn yaw_error_deg(&self) -> f64 {
+        self.yaw_deg.map_or(0.0, |y| wrap_deg(y, 180.0).abs())
+    }
+
+    /// The palm pose that would put the palm centre over the top centre with the long axis
+    /// along the palm's x axis, from the palm pose `arm` the estimate was made at (robot base
+    /// frame; z unchanged).
+    pub fn corrected(&self, arm: &Pose) -> Pose {
+        let moved =
+            arm.moved_in_palm_frame(self.x_mm.unwrap_or(0.0), self.y_mm.unwrap_or(0.0), 0.0);
+        Pose {
+            yaw: wrap_deg(
+                arm.yaw + wrap_deg(self.yaw_deg.unwrap_or(0.0), 180.0),
+                360.0,
+            ),
+            ..moved
+        }
+    }
+}
+
+/// What to do after a touch on a curved top.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ServoStep {
+    /// The estimate is inside the tolerance: grasp here.
+    Converged,
+    /// Lift and move through these waypoints (robot base frame), touch again, estimate again.
+    Adjust([Pose; 2]),
+}
+
+/// The servo's decision for an estimate made at palm pose `arm`, after `adjustments` earlier
+/// adjustments in this trial.
+pub fn servo_step(
+    arm: &Pose,
+    estimate: &CurvedEstimate,
+    adjustments: u32,
+    config: &ServoConfig,
+) -> Result<ServoStep, StrategyError> {
+    let (offset, yaw) = (estimate.offset_mm(), estimate.yaw_error_deg());
+    if offset < config.tolerance_mm && yaw < config.tolerance_deg {
+        return Ok(ServoStep::Converged);
+    }
+    if adjustments >= config.max_adjustments {
+        return Err(StrategyError::NotConverged {
+            adjustments,
+            offset_mm: offset,
+            yaw_deg: yaw,
+        });
+    }
+    Ok(ServoStep::Adjust(retouch(
+        arm,
+        &estimate.corrected(arm),
+        config.lift_mm,
+    )))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn estimate(x: f64, y: f64, yaw: f64) -> CurvedEstimate {
+        CurvedEstimate {
+            x_mm: Some(x),
+            y_mm: Some(y),
+            yaw_deg: Some(yaw),
+        }
+    }
+
+    #[test]
+    fn a_small_estimate_is_converged() {
+        let step = servo_step(
+            &Pose::default(),
+            &estimate(0.6, -0.5, 0.9),
+            0,
+            &ServoConfig::default(),
+        );
+        assert_eq!(step, Ok(ServoStep::Converged));
+    }
+
+    #[test]
+    fn the_correction_moves_by_the_offset_in_the_palm_frame_and_turns_by_the_yaw() {
+        // Palm turned 90°: palm x is base y, palm y is base −x.
+        let arm = Pose::new(250.0, 0.0, 30.0, 90.0);
+        let Ok(ServoStep::Adjust([up, across])) =
+            servo_step(&arm, &estimate(5.0, 2.0, -30.0), 0, &ServoConfig::default())
+        else {
+            panic!("expected an adjustment");
+        };
+        assert_eq!(up.z, 38.0);
+        assert!((across.x - 248.0).abs() < 1e-9 && (across.y - 5.0).abs() < 1e-9);
+        assert!((across.yaw - 60.0).abs() < 1e-9);
+        assert_eq!(across.z, 38.0);
+    }
+
+    #[test]
+    fn undefined_coordinates_count_as_no_error() {
+        let sphere = CurvedEstimate {
+            x_mm: Some(3.0),
+            y_mm: Some(4.0),
+            yaw_deg: None,
+        };
+        assert_eq!(sphere.offset_mm(), 5.0);
+        assert_eq!(sphere.yaw_error_deg(), 0.0);
+        assert_eq!(sphere.corrected(&Pose::new(0.0, 0.0, 0.0, 20.0)).yaw, 20.0);
+    }
+
+    #[test]
+    fn gives_up_after_the_limit_with_the_last_error() {
+        let config = ServoConfig {
+            max_adjustments: 2,
+            ..ServoConfig::default()
+        };
+        let err = servo_step(&Pose::default(), &estimate(3.0, 4.0, 0.0), 2, &config).unwrap_err();
+        assert!(
+            matches!(err, StrategyError::NotConverged { adjustments: 2, offset_mm, .. } if offset_mm == 5.0)
+        );
+        assert!(err.to_string().contains("max_adjustments"));
+    }
+
+    #[test]
+    fn rejects_bad_settings() {
+        let config = ServoConfig {
+            tolerance_mm: 0.0,
+            ..ServoConfig::default()
+        };
+        assert!(
+            config
+                .validate()
+                .unwrap_err()
+                .to_string()
+                .contains("tolerance_mm")
+        );
+    }
+}

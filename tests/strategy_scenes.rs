@@ -1,0 +1,70 @@
+//! System tests: the whole pre-grasp adjustment — touch, perceive with the shipped M3 model
+//! set, servo or tap, touch again — against the synthetic world, judged by its ground truth.
+
+use std::path::Path;
+
+use tacpalm::assemble::build_app;
+use tacpalm::runner::{Outcome, RunReport, run_headless};
+use tacpalm::scene::Scene;
+use tacpalm_core::wrap_deg;
+use tacpalm_strategy::TopKind;
+
+fn load(name: &str) -> Scene {
+    Scene::load(Path::new(&format!("scenes/{name}.ron"))).expect("the scene loads")
+}
+
+fn run(scene: &Scene) -> RunReport {
+    run_headless(build_app(scene, "test").expect("the app builds"))
+}
+
+#[test]
+fn the_servo_centres_the_palm_on_an_egg() {
+    let report = run(&load("adjust_egg"));
+    assert_eq!(report.outcome, Outcome::AtGraspPose, "{report:?}");
+    let grasp = report.grasp.expect("a grasp record");
+    assert_eq!(grasp.kind, Some(TopKind::Curved));
+    assert!(grasp.moves >= 1, "the start was 8.6 mm off: {grasp:?}");
+    let truth = grasp.true_feature.expect("sim truth");
+    // Within the model's accuracy of the top centre (M3 on this egg: X, Y MAE ≈ 0.7 mm).
+    assert!(truth.x.hypot(truth.y) < 2.0, "{truth:?}");
+    assert!(report.max_indentation_mm.expect("sim") <= 4.0, "{report:?}");
+}
+
+#[test]
+fn tapping_measures_and_centres_a_box() {
+    let scene = load("explore_box");
+    let report = run(&scene);
+    assert_eq!(report.outcome, Outcome::AtGraspPose, "{report:?}");
+    let grasp = report.grasp.expect("a grasp record");
+    assert_eq!(grasp.kind, Some(TopKind::Edged));
+    let width = grasp.width_mm.expect("a width");
+    assert!((width - 60.0).abs() < 2.0, "width {width} mm for a 60 mm box");
+    let truth = grasp.true_feature.expect("sim truth");
+    // In the middle: the nearest edge is half the width away; fingers across the width.
+    assert!((truth.x - 30.0).abs() < 2.0, "{truth:?}");
+    let tacpalm::scene::WorldConfig::Sim(sim) = &scene.world;
+    let object = sim.object.expect("a box");
+    let off = wrap_deg(grasp.pose.yaw + 90.0 - object.yaw_deg, 180.0);
+    assert!(off.abs() < 3.0, "fingers {off}° off the box's normal");
+    assert!(report.max_indentation_mm.expect("sim") <= 4.0, "{report:?}");
+}
+
+#[test]
+fn too_few_taps_fail_the_trial_with_a_reason() {
+    let mut scene = load("explore_box");
+    scene.strategy.as_mut().expect("a strategy").tapping.max_taps = 1;
+    let report = run(&scene);
+    assert_eq!(report.outcome, Outcome::Failed);
+    let faults = report.faults.join("; ");
+    assert!(faults.contains("no opposite edge") && faults.contains("max_taps"), "{faults}");
+}
+
+#[test]
+fn a_strategy_without_perception_is_refused() {
+    let mut scene = load("adjust_egg");
+    scene.perception = None;
+    let Err(e) = build_app(&scene, "adjust_egg.ron") else {
+        panic!("the scene was accepted");
+    };
+    assert!(e.to_string().contains("perception"), "{e}");
+}
