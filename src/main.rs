@@ -10,6 +10,7 @@ use tacpalm::commands::collect::{CollectArgs, collect, describe};
 use tacpalm::commands::eval::{EvalArgs, evaluate};
 use tacpalm::commands::light_contact::{IDEAL_DEPTH_MM, LightContactArgs, light_contact};
 use tacpalm::commands::model_cost::{ModelCostArgs, model_cost};
+use tacpalm::commands::pose_adjustment::{PoseAdjustmentArgs, pose_adjustment};
 use tacpalm::commands::run::{RunArgs, run_scene};
 use tacpalm::commands::tools::{RenderArgs, SsimArgs, render_frame, ssim_of_files};
 use tacpalm::commands::train::{TrainArgs, train_model_set};
@@ -70,6 +71,9 @@ enum Experiment {
     /// Accuracy vs cost of the CNN: trains one class's regressor per input size, widths and
     /// dataset size, and scores it on the held-out objects.
     ModelCost(ModelCostArgs),
+    /// Pre-grasp adjustment test (Fig. 12): random start poses on an egg, bottle rims and a
+    /// box; the strategy runs to the grasp pose; errors at each touch, width and centring.
+    PoseAdjustment(PoseAdjustmentArgs),
 }
 
 fn main() -> ExitCode {
@@ -182,6 +186,44 @@ fn execute(command: Command) -> Result<()> {
                 rows.len(),
                 args.out.join("model-cost.md").display()
             );
+        }
+        Command::Experiment(Experiment::PoseAdjustment(args)) => {
+            let (_, summaries) = pose_adjustment(&args)?;
+            let list = |v: &[f64], unit: &str| {
+                v.iter()
+                    .map(|e| format!("{e:.2}"))
+                    .collect::<Vec<_>>()
+                    .join(" → ")
+                    + unit
+            };
+            for s in &summaries {
+                let mut line = format!(
+                    "  {:<18} reached {:>2}/{:<2}  median moves {}",
+                    s.object,
+                    s.reached,
+                    s.runs,
+                    s.median_moves.map_or("—".into(), |m| format!("{m:.1}"))
+                );
+                if !s.median_offset_mm.is_empty() {
+                    line += &format!("  median offset {}", list(&s.median_offset_mm, " mm"));
+                }
+                if !s.median_yaw_deg.is_empty() {
+                    line += &format!("  yaw {}", list(&s.median_yaw_deg, "°"));
+                }
+                if let (Some(w), Some(c)) = (s.width_error_mm, s.centring_error_mm) {
+                    line += &format!(
+                        "  width error mean {:.2} max {:.2} mm, centring mean {:.2} max {:.2} mm",
+                        w.0, w.1, c.0, c.1
+                    );
+                }
+                line += &format!(
+                    "  median time {}  deepest {:.2} mm",
+                    s.median_time_s.map_or("—".into(), |t| format!("{t:.1} s")),
+                    s.max_indentation_mm
+                );
+                println!("{line}");
+            }
+            println!("  wrote {}", args.out.display());
         }
         Command::Collect(args) => {
             let line = std::env::args().collect::<Vec<_>>().join(" ");

@@ -199,3 +199,134 @@ pub fn predicted_vs_true(path: &Path, caption: &str, panels: &[Panel]) -> Result
         Ok(())
     })
 }
+
+/// One run's errors at each touch, for [`adjustment_errors`].
+pub struct ErrorSeries {
+    /// `family-size`.
+    pub object: String,
+    /// Offset error at each touch, mm.
+    pub offset_mm: Vec<f64>,
+    /// Yaw error at each touch, degrees (empty for objects without a yaw).
+    pub yaw_deg: Vec<f64>,
+}
+
+/// Picks one error list out of a run.
+type Pick = fn(&ErrorSeries) -> &Vec<f64>;
+
+/// Colours for objects, in order of first appearance.
+const PALETTE: [RGBColor; 4] = [
+    RGBColor(60, 100, 170),
+    RGBColor(200, 90, 40),
+    RGBColor(50, 150, 80),
+    RGBColor(140, 70, 160),
+];
+
+fn colour_of(names: &mut Vec<String>, name: &str) -> RGBColor {
+    let i = names.iter().position(|n| n == name).unwrap_or_else(|| {
+        names.push(name.to_string());
+        names.len() - 1
+    });
+    PALETTE[i % PALETTE.len()]
+}
+
+/// The synthetic counterpart of the paper's Fig. 12: offset and yaw error at each touch of
+/// every curved-top run (touch 1 is the initial error), and where the palm centre was, in
+/// the object's body frame, when it saw each edge of an edged top (`edges`: one entry per
+/// object).
+pub fn adjustment_errors(
+    path: &Path,
+    runs: &[ErrorSeries],
+    edges: &[(String, Vec<(f64, f64)>)],
+) -> Result<()> {
+    save_png_sized(path, (1300, 460), |root| {
+        let e = |e: DrawingAreaErrorKind<_>| anyhow!("drawing: {e}");
+        let areas = root.split_evenly((1, 3));
+        let touches = runs
+            .iter()
+            .map(|r| r.offset_mm.len())
+            .max()
+            .unwrap_or(1)
+            .max(2);
+        let panels: [(&str, Pick); 2] = [
+            ("offset error (mm)", |r| &r.offset_mm),
+            ("yaw error (°)", |r| &r.yaw_deg),
+        ];
+        for (area, (title, pick)) in areas.iter().zip(panels) {
+            let top = runs
+                .iter()
+                .flat_map(|r| pick(r).iter().copied())
+                .fold(1.0f64, f64::max);
+            let mut chart = ChartBuilder::on(area)
+                .margin(12)
+                .caption(format!("curved tops: {title}"), ("sans-serif", 16))
+                .x_label_area_size(40)
+                .y_label_area_size(50)
+                .build_cartesian_2d(1.0..touches as f64, 0.0..top * 1.05)
+                .map_err(e)?;
+            chart
+                .configure_mesh()
+                .x_desc("touch (1 = first contact)")
+                .y_desc(title)
+                .label_style(("sans-serif", 14))
+                .draw()
+                .map_err(e)?;
+            let mut names = Vec::new();
+            for r in runs {
+                let colour = colour_of(&mut names, &r.object);
+                let points = pick(r)
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &v)| ((i + 1) as f64, v));
+                chart
+                    .draw_series(LineSeries::new(points, colour.mix(0.4).stroke_width(1)))
+                    .map_err(e)?;
+            }
+        }
+        let reach = edges
+            .iter()
+            .flat_map(|(_, p)| p.iter().map(|&(u, v)| u.abs().max(v.abs())))
+            .fold(10.0f64, f64::max)
+            * 1.1;
+        let mut chart = ChartBuilder::on(&areas[2])
+            .margin(12)
+            .caption(
+                "edged tops: palm centre at each edge seen",
+                ("sans-serif", 16),
+            )
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(-reach..reach, -reach..reach)
+            .map_err(e)?;
+        chart
+            .configure_mesh()
+            .x_desc("across, object frame (mm)")
+            .y_desc("along (mm)")
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(e)?;
+        let mut names = Vec::new();
+        for (object, points) in edges {
+            let colour = colour_of(&mut names, object);
+            chart
+                .draw_series(
+                    points
+                        .iter()
+                        .map(|&p| Circle::new(p, 3, colour.mix(0.6).filled())),
+                )
+                .map_err(e)?
+                .label(object.clone())
+                .legend(move |(x, y)| Circle::new((x, y), 3, colour.filled()));
+        }
+        if !edges.is_empty() {
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperLeft)
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 13))
+                .draw()
+                .map_err(e)?;
+        }
+        Ok(())
+    })
+}

@@ -3,7 +3,10 @@
 use bevy_app::{App, AppExit, Plugin, Update};
 use bevy_ecs::prelude::*;
 use tacpalm_contact::Descent;
-use tacpalm_core::{Clock, ContactDetected, Fault, Pose, TacPalmSet};
+use tacpalm_core::{
+    Clock, ContactDetected, ContactSettled, Fault, Palm, Pose, PoseEstimate, PoseEstimated,
+    TacPalmSet,
+};
 use tacpalm_sim::SimTruth;
 use tacpalm_sim::objects::Pose2;
 use tacpalm_strategy::{GraspPhase, StrategyLog, TopKind};
@@ -26,10 +29,25 @@ pub struct RunReport {
     pub max_indentation_mm: Option<f64>,
     /// True indentation of the last frame, where the arm came to rest (synthetic world only), mm.
     pub final_indentation_mm: Option<f64>,
+    /// Every perceived touch, in order (scenes with perception).
+    pub touches: Vec<TouchRecord>,
     /// Where the strategy left the palm, if the scene has one and it got there.
     pub grasp: Option<GraspRecord>,
     /// How the run ended.
     pub outcome: Outcome,
+}
+
+/// One perceived touch: where the palm was, what perception said, what was true.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TouchRecord {
+    /// Application time of the estimate, s.
+    pub time_s: f64,
+    /// The palm pose it settled at (robot base frame).
+    pub palm: Pose,
+    /// The estimate.
+    pub estimate: PoseEstimate,
+    /// The object's true feature pose in the palm frame (synthetic world only).
+    pub true_feature: Option<Pose2>,
 }
 
 /// The end of a pre-grasp adjustment.
@@ -104,6 +122,7 @@ impl Plugin for RunPlugin {
                 Update,
                 (
                     record_contact,
+                    record_touches,
                     record_faults,
                     record_grasp,
                     finish_when_done,
@@ -139,6 +158,34 @@ fn record_faults(mut report: ResMut<RunReport>, mut faults: MessageReader<Fault>
         tracing::error!(source = f.source, "{}", f.reason);
         report.faults.push(format!("{}: {}", f.source, f.reason));
     }
+}
+
+/// Records every pose estimate with the pose the palm settled at and, in the synthetic world,
+/// the truth of the frame it was made from.
+fn record_touches(
+    mut report: ResMut<RunReport>,
+    mut settled: MessageReader<ContactSettled>,
+    mut estimated: MessageReader<PoseEstimated>,
+    mut settled_at: Local<Option<Pose>>,
+    estimate: Option<Single<&PoseEstimate, With<Palm>>>,
+    clock: Res<Clock>,
+    truth: Option<Res<SimTruth>>,
+) {
+    if let Some(s) = settled.read().last() {
+        *settled_at = Some(s.pose);
+    }
+    if estimated.read().count() == 0 {
+        return;
+    }
+    let (Some(estimate), Some(palm)) = (estimate, *settled_at) else {
+        return;
+    };
+    report.touches.push(TouchRecord {
+        time_s: clock.now_s,
+        palm,
+        estimate: (*estimate).clone(),
+        true_feature: truth.and_then(|t| t.relative_pose),
+    });
 }
 
 /// Records where the strategy left the palm, or why it gave up.

@@ -1,6 +1,10 @@
 //! Trials on the synthetic world: poses drawn from the paper's Table 1 ranges, worlds built
 //! for them, and SSIM measured on their frames.
 
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use anyhow::Result;
 use image::GrayImage;
 use tacpalm_core::Pose;
 use tacpalm_sensor::preprocess::{PreprocessError, Preprocessing, Preprocessor};
@@ -74,4 +78,37 @@ impl SsimProbe {
         self.preprocessor.process(&self.raw, &mut self.frame)?;
         Ok(self.ssim.ssim(&self.frame, &self.reference)?)
     }
+}
+
+/// Runs `f` on every item on all cores, keeping the items' order.
+pub fn run_parallel<T: Sync, R: Send>(
+    items: &[T],
+    f: impl Fn(&T) -> Result<R> + Sync,
+) -> Result<Vec<R>> {
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(items.len().max(1));
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<Result<R>>>> =
+        Mutex::new((0..items.len()).map(|_| None).collect());
+    std::thread::scope(|s| {
+        for _ in 0..threads {
+            s.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(item) = items.get(i) else { break };
+                    let r = f(item);
+                    if let Ok(mut all) = results.lock() {
+                        all[i] = Some(r);
+                    }
+                }
+            });
+        }
+    });
+    let all = results
+        .into_inner()
+        .map_err(|_| anyhow::anyhow!("a trial thread panicked"))?;
+    all.into_iter()
+        .map(|r| r.unwrap_or_else(|| Err(anyhow::anyhow!("a trial did not run"))))
+        .collect()
 }

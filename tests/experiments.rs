@@ -84,3 +84,44 @@ fn the_shipped_objects_file_is_the_built_in_paper_set() {
             .unwrap();
     assert_eq!(set, tacpalm_sim::objects::ObjectSet::paper());
 }
+
+#[test]
+fn pose_adjustment_runs_the_strategy_and_measures_it() {
+    use tacpalm::commands::pose_adjustment::{PoseAdjustmentArgs, pose_adjustment};
+    let dir = tempfile::tempdir().unwrap();
+    let args = PoseAdjustmentArgs {
+        scene: "scenes/adjust_egg.ron".into(),
+        objects: vec!["ellipsoid-70".into(), "cuboid-60".into()],
+        runs: 2,
+        gap: 4.0,
+        seed: 3,
+        out: dir.path().join("out"),
+    };
+    let (rows, summaries) = pose_adjustment(&args).unwrap();
+    assert_eq!(rows.len(), 4);
+    for f in ["runs.csv", "summary.json", "pose-adjustment.png"] {
+        assert!(dir.path().join("out").join(f).is_file(), "{f} written");
+    }
+    // Every curved run has its initial error and improves on it; the box is measured.
+    for r in rows.iter().filter(|r| r.object == "ellipsoid-70") {
+        assert!(r.offset_mm.len() >= 2, "{r:?}");
+        assert!(r.offset_mm.last() < r.offset_mm.first(), "{r:?}");
+    }
+    let box_summary = &summaries[1];
+    assert_eq!(box_summary.reached, 2, "{box_summary:?}");
+    assert!(
+        box_summary
+            .width_error_mm
+            .is_some_and(|(mean, _)| mean < 3.0)
+    );
+    for s in &summaries {
+        assert!(s.max_indentation_mm <= 4.0, "{s:?}");
+    }
+    // A scene without a strategy is refused with a pointer to one that has it.
+    let bad = PoseAdjustmentArgs {
+        scene: "scenes/default.ron".into(),
+        ..args
+    };
+    let e = pose_adjustment(&bad).unwrap_err().to_string();
+    assert!(e.contains("strategy") && e.contains("adjust_egg"), "{e}");
+}

@@ -38,7 +38,10 @@ fn tapping_measures_and_centres_a_box() {
     let grasp = report.grasp.expect("a grasp record");
     assert_eq!(grasp.kind, Some(TopKind::Edged));
     let width = grasp.width_mm.expect("a width");
-    assert!((width - 60.0).abs() < 2.0, "width {width} mm for a 60 mm box");
+    assert!(
+        (width - 60.0).abs() < 2.0,
+        "width {width} mm for a 60 mm box"
+    );
     let truth = grasp.true_feature.expect("sim truth");
     // In the middle: the nearest edge is half the width away; fingers across the width.
     assert!((truth.x - 30.0).abs() < 2.0, "{truth:?}");
@@ -52,11 +55,19 @@ fn tapping_measures_and_centres_a_box() {
 #[test]
 fn too_few_taps_fail_the_trial_with_a_reason() {
     let mut scene = load("explore_box");
-    scene.strategy.as_mut().expect("a strategy").tapping.max_taps = 1;
+    scene
+        .strategy
+        .as_mut()
+        .expect("a strategy")
+        .tapping
+        .max_taps = 1;
     let report = run(&scene);
     assert_eq!(report.outcome, Outcome::Failed);
     let faults = report.faults.join("; ");
-    assert!(faults.contains("no opposite edge") && faults.contains("max_taps"), "{faults}");
+    assert!(
+        faults.contains("no opposite edge") && faults.contains("max_taps"),
+        "{faults}"
+    );
 }
 
 #[test]

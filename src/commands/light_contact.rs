@@ -5,8 +5,6 @@
 //! world. Writes `trials.csv`, `summary.json` and `depths.png`.
 
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
@@ -21,7 +19,7 @@ use crate::plot::depth_histogram;
 use crate::progress::progress_bar;
 use crate::runner::{Outcome, run_headless};
 use crate::scene::{Scene, WorldConfig};
-use crate::trials::{random_feature, trial_world};
+use crate::trials::{random_feature, run_parallel, trial_world};
 
 /// The paper's ideal range of contact depth, mm.
 pub const IDEAL_DEPTH_MM: (f64, f64) = (2.0, 4.0);
@@ -240,39 +238,6 @@ fn run_trial(scene: &Scene, origin: &str, plan: &TrialPlan) -> Result<TrialRow> 
         max_depth_mm: report.max_indentation_mm,
         time_s: contact.map(|c| c.time_s),
     })
-}
-
-/// Runs `f` on every item on all cores, keeping the items' order.
-fn run_parallel<T: Sync, R: Send>(
-    items: &[T],
-    f: impl Fn(&T) -> Result<R> + Sync,
-) -> Result<Vec<R>> {
-    let threads = std::thread::available_parallelism()
-        .map_or(1, |n| n.get())
-        .min(items.len().max(1));
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<R>>>> =
-        Mutex::new((0..items.len()).map(|_| None).collect());
-    std::thread::scope(|s| {
-        for _ in 0..threads {
-            s.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(item) = items.get(i) else { break };
-                    let r = f(item);
-                    if let Ok(mut all) = results.lock() {
-                        all[i] = Some(r);
-                    }
-                }
-            });
-        }
-    });
-    let all = results
-        .into_inner()
-        .map_err(|_| anyhow::anyhow!("a trial thread panicked"))?;
-    all.into_iter()
-        .map(|r| r.unwrap_or_else(|| Err(anyhow::anyhow!("a trial did not run"))))
-        .collect()
 }
 
 fn summarise(rows: &[TrialRow], threshold: f64, scene: &str, seed: u64) -> Summary {

@@ -6,6 +6,7 @@ pub mod collect;
 pub mod eval;
 pub mod light_contact;
 pub mod model_cost;
+pub mod pose_adjustment;
 pub mod run;
 pub mod tools;
 pub mod train;

@@ -138,6 +138,16 @@ impl ObjectSpec {
         Ok(Self { family, size_mm })
     }
 
+    /// Parses `family-size` (as [`ObjectSpec::name`] writes it), e.g. `curved-edge-60`.
+    pub fn from_name(name: &str) -> Result<Self, ObjectError> {
+        let bad = || ObjectError::BadName {
+            name: name.to_string(),
+        };
+        let (family, size) = name.rsplit_once('-').ok_or_else(bad)?;
+        let size_mm = size.parse::<f64>().map_err(|_| bad())?;
+        Self::new(Family::from_name(family)?, size_mm)
+    }
+
     /// `family-size`, e.g. `hemisphere-45`.
     pub fn name(&self) -> String {
         format!("{}-{}", self.family.name(), self.size_mm)
@@ -386,6 +396,12 @@ pub enum ObjectError {
         /// The valid names, comma-separated.
         valid: String,
     },
+    /// Not of the form `family-size`.
+    #[error("'{name}' is not an object name: write family-size in mm, e.g. ellipsoid-70")]
+    BadName {
+        /// What was given.
+        name: String,
+    },
     /// A size that is not a positive number larger than the edge rounding.
     #[error("object size {size_mm} mm is not valid; give a size above 2 mm")]
     BadSize {
@@ -397,6 +413,24 @@ pub enum ObjectError {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn names_round_trip() {
+        let spec = ObjectSpec::new(Family::CurvedEdge, 60.0).unwrap();
+        assert_eq!(ObjectSpec::from_name(&spec.name()).unwrap(), spec);
+        assert!(
+            ObjectSpec::from_name("egg-70")
+                .unwrap_err()
+                .to_string()
+                .contains("valid objects")
+        );
+        assert!(
+            ObjectSpec::from_name("ellipsoid")
+                .unwrap_err()
+                .to_string()
+                .contains("family-size")
+        );
+    }
 
     fn obj(f: Family, s: f64) -> ObjectSpec {
         ObjectSpec::new(f, s).unwrap()

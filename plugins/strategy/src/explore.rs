@@ -14,7 +14,8 @@
 //!    W = D1 + 24·n + D2 for n taps of 24 mm.
 //! 4. Go to the middle: the palm is W − D2 in from the first edge, the middle W/2, so it
 //!    moves back towards the first edge by W/2 − D2 (the paper's −(D2 + W/2) with its D2
-//!    measured the other way), and turns so the fingers close across the width.
+//!    measured the other way), and turns so the fingers close along the normal of the edge
+//!    that was seen nearer the palm centre.
 
 use serde::{Deserialize, Serialize};
 use tacpalm_core::{Pose, wrap_deg};
@@ -205,9 +206,13 @@ impl EdgeExplorer {
         let width_mm = first.distance_mm + self.config.across_mm * f64::from(taps) + d2_mm;
         // Back towards the first edge by W/2 − D2, along the first edge's normal.
         let back = width_mm / 2.0 - d2_mm;
-        // The width's direction from both edges: the mean of n1 and the reverse of n2.
-        let across_deg =
-            first.normal_deg + wrap_deg(normal2_deg + 180.0 - first.normal_deg, 360.0) / 2.0;
+        // The width's direction from the edge seen nearer the palm centre: there more of the
+        // skin presses on it (at |X| near the field's 12 mm only a rim of the skin does).
+        let across_deg = if first.distance_mm.abs() <= d2_mm.abs() {
+            first.normal_deg
+        } else {
+            normal2_deg + 180.0
+        };
         let (s, c) = first.normal_deg.to_radians().sin_cos();
         let turn = wrap_deg(across_deg - self.config.closing_axis_deg - arm.yaw, 180.0);
         let to = Pose {

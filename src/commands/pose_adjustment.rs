@@ -1,0 +1,372 @@
+//! `tacpalm experiment pose-adjustment`: the paper's pre-grasp adjustment test (§V.B,
+//! Fig. 12). Each object is placed under the palm at a random Table 1 pose and the scene's
+//! strategy runs — touch, perceive, servo or tap, touch again — until the palm rests at the
+//! grasp pose. The synthetic world's truth at every touch gives the error before and after
+//! each adjustment (curved tops) and the width and centring errors (edged tops). Writes
+//! `runs.csv`, `summary.json` and `pose-adjustment.png`.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use serde::Serialize;
+use tacpalm_core::{Pose, wrap_deg};
+use tacpalm_sim::objects::{Family, ObjectSpec, Pose2};
+use tacpalm_sim::rng::SimRng;
+
+use crate::assemble::build_app;
+use crate::commands::load_sim_scene;
+use crate::output::write_atomic;
+use crate::plot::{ErrorSeries, adjustment_errors};
+use crate::progress::progress_bar;
+use crate::runner::{Outcome, RunReport, run_headless};
+use crate::scene::{Scene, WorldConfig};
+use crate::trials::{random_feature, run_parallel, trial_world};
+
+/// Options of `experiment pose-adjustment`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct PoseAdjustmentArgs {
+    /// Scene with `perception` and `strategy` to run each trial with (its object and start
+    /// pose are replaced per run).
+    #[arg(long, default_value = "scenes/adjust_egg.ron")]
+    pub scene: PathBuf,
+    /// Objects (`family-size`); default: the paper's egg and bottle rim (held-out ellipsoid 70,
+    /// rims 60 and 80) and a 60 mm box.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "ellipsoid-70,curved-edge-60,curved-edge-80,cuboid-60"
+    )]
+    pub objects: Vec<String>,
+    /// Runs per object.
+    #[arg(long, default_value_t = 30)]
+    pub runs: usize,
+    /// Gap between the palm's start and first touch, mm.
+    #[arg(long, default_value_t = 4.0)]
+    pub gap: f64,
+    /// Seed for the start poses and the sensor noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output folder.
+    #[arg(long, default_value = "out/pose-adjustment")]
+    pub out: PathBuf,
+}
+
+/// One run (a row of `runs.csv`). Errors are the world's truth at each touch: the offset of
+/// the top centre (mm; |Y| only for a lateral cylinder) and the long axis's yaw (°, mod 180)
+/// for curved tops.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunRow {
+    /// `family-size`.
+    pub object: String,
+    /// Run index.
+    pub run: usize,
+    /// The start's feature pose, palm frame: X (mm), Y (mm), yaw (°).
+    pub start: (f64, f64, f64),
+    /// Whether the palm came to rest at the grasp pose.
+    pub reached: bool,
+    /// Why not, if it did not.
+    pub failure: Option<String>,
+    /// Perceived touches.
+    pub touches: usize,
+    /// Servo adjustments or taps.
+    pub moves: u32,
+    /// Time from first contact to rest at the grasp pose, s.
+    pub time_s: Option<f64>,
+    /// Offset error at each touch, mm (curved tops).
+    pub offset_mm: Vec<f64>,
+    /// Yaw error at each touch, degrees (curved tops with a yaw).
+    pub yaw_deg: Vec<f64>,
+    /// The measured width, mm (edged tops).
+    pub width_mm: Option<f64>,
+    /// |measured − true width|, mm (edged tops).
+    pub width_error_mm: Option<f64>,
+    /// Distance of the grasp pose from the middle between the edges, mm (edged tops).
+    pub centring_error_mm: Option<f64>,
+    /// Fingers' closing axis off the edge normal at the grasp pose, degrees (boxes).
+    pub closing_error_deg: Option<f64>,
+    /// Palm centre at the touches that saw the first and the opposite edge, in the object's
+    /// body frame (mm) — the dots of Fig. 12b.
+    pub edge_touches: Vec<(f64, f64)>,
+    /// Deepest true indentation of the run, mm.
+    pub max_indentation_mm: Option<f64>,
+}
+
+/// Per-object summary (`summary.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct ObjectSummary {
+    /// `family-size`.
+    pub object: String,
+    /// Runs.
+    pub runs: usize,
+    /// Runs that reached the grasp pose.
+    pub reached: usize,
+    /// Median servo adjustments or taps over the runs that reached it.
+    pub median_moves: Option<f64>,
+    /// Median offset error at the first, second and third touch, mm (curved).
+    pub median_offset_mm: Vec<f64>,
+    /// Median yaw error at the first, second and third touch, degrees (curved with a yaw).
+    pub median_yaw_deg: Vec<f64>,
+    /// Mean and largest width error, mm (edged).
+    pub width_error_mm: Option<(f64, f64)>,
+    /// Mean and largest centring error, mm (edged).
+    pub centring_error_mm: Option<(f64, f64)>,
+    /// Median time to the grasp pose, s.
+    pub median_time_s: Option<f64>,
+    /// Deepest true indentation over every run, mm.
+    pub max_indentation_mm: f64,
+}
+
+/// Runs the experiment and writes its outputs.
+pub fn pose_adjustment(args: &PoseAdjustmentArgs) -> Result<(Vec<RunRow>, Vec<ObjectSummary>)> {
+    if args.runs == 0 {
+        bail!("--runs must be at least 1");
+    }
+    let (scene, _) = load_sim_scene(&args.scene)?;
+    if scene.strategy.is_none() || scene.perception.is_none() {
+        bail!(
+            "{} has no `strategy` or no `perception` section; use a scene like scenes/adjust_egg.ron",
+            args.scene.display()
+        );
+    }
+    let specs: Vec<ObjectSpec> = args
+        .objects
+        .iter()
+        .map(|name| ObjectSpec::from_name(name).with_context(|| format!("--objects: {name}")))
+        .collect::<Result<_>>()?;
+    let mut rng = SimRng::new(args.seed);
+    let plans: Vec<(ObjectSpec, usize, Pose2, u64)> = specs
+        .iter()
+        .flat_map(|spec| (0..args.runs).map(move |run| (*spec, run)))
+        .map(|(spec, run)| (spec, run, random_feature(&spec, &mut rng), rng.next_u64()))
+        .collect();
+    let origin = args.scene.display().to_string();
+    let bar = progress_bar(plans.len() as u64, "pose adjustment");
+    let rows = run_parallel(&plans, |&(spec, run, feature, seed)| {
+        let row = run_once(&scene, &origin, spec, run, feature, seed, args.gap);
+        bar.inc(1);
+        row
+    })?;
+    bar.finish_and_clear();
+    let summaries: Vec<ObjectSummary> = specs.iter().map(|s| summarise(&s.name(), &rows)).collect();
+    write_outputs(&args.out, &rows, &summaries)?;
+    Ok((rows, summaries))
+}
+
+fn run_once(
+    scene: &Scene,
+    origin: &str,
+    spec: ObjectSpec,
+    run: usize,
+    feature: Pose2,
+    seed: u64,
+    gap_mm: f64,
+) -> Result<RunRow> {
+    let mut scene = scene.clone();
+    let WorldConfig::Sim(sim) = &mut scene.world;
+    let palm = sim.arm_start;
+    let (mut world, placed) = trial_world(sim, spec, &palm, feature, seed)?;
+    let touch_z = world
+        .palm_z_for_depth(&palm, 0.0)
+        .with_context(|| format!("{} is not under the palm", spec.name()))?;
+    sim.object = Some(placed);
+    sim.arm_start = Pose {
+        z: touch_z + gap_mm,
+        ..palm
+    };
+    sim.seed = seed;
+    let report = run_headless(build_app(&scene, origin)?);
+    let mut row = RunRow {
+        object: spec.name(),
+        run,
+        start: (feature.x, feature.y, feature.yaw_deg),
+        reached: report.outcome == Outcome::AtGraspPose,
+        failure: (report.outcome != Outcome::AtGraspPose)
+            .then(|| format!("{:?}: {}", report.outcome, report.faults.join("; "))),
+        touches: report.touches.len(),
+        moves: report.grasp.map_or(0, |g| g.moves),
+        time_s: report
+            .grasp
+            .zip(report.contact)
+            .map(|(g, c)| g.time_s - c.time_s),
+        offset_mm: Vec::new(),
+        yaw_deg: Vec::new(),
+        width_mm: report.grasp.and_then(|g| g.width_mm),
+        width_error_mm: None,
+        centring_error_mm: None,
+        closing_error_deg: None,
+        edge_touches: Vec::new(),
+        max_indentation_mm: report.max_indentation_mm,
+    };
+    if spec.family.is_edged() {
+        edged_errors(
+            &mut row,
+            &report,
+            spec,
+            placed.yaw_deg,
+            (placed.x_mm, placed.y_mm),
+        );
+    } else {
+        curved_errors(&mut row, &report, spec.family);
+    }
+    Ok(row)
+}
+
+/// Offset and yaw error at every touch.
+fn curved_errors(row: &mut RunRow, report: &RunReport, family: Family) {
+    for truth in report.touches.iter().filter_map(|t| t.true_feature) {
+        row.offset_mm.push(match family {
+            Family::LateralCylinder => truth.y.abs(),
+            _ => truth.x.hypot(truth.y),
+        });
+        if family != Family::Hemisphere {
+            row.yaw_deg.push(wrap_deg(truth.yaw_deg, 180.0).abs());
+        }
+    }
+}
+
+/// Width, centring and finger errors at the grasp pose, and where the edges were seen.
+fn edged_errors(
+    row: &mut RunRow,
+    report: &RunReport,
+    spec: ObjectSpec,
+    object_yaw_deg: f64,
+    centre: (f64, f64),
+) {
+    let Some(grasp) = report.grasp.filter(|_| row.reached) else {
+        return;
+    };
+    row.width_error_mm = grasp.width_mm.map(|w| (w - spec.size_mm).abs());
+    // The true distance to the nearest edge is half the width in the middle.
+    row.centring_error_mm = grasp.true_feature.map(|f| (spec.size_mm / 2.0 - f.x).abs());
+    if spec.family == Family::Cuboid {
+        // Two fingers on the palm's ±y sides close along the palm's y axis.
+        row.closing_error_deg = Some(wrap_deg(grasp.pose.yaw + 90.0 - object_yaw_deg, 180.0).abs());
+    }
+    // The touches that saw an edge, in the object's body frame: all but the last (the touch
+    // at the grasp pose) whose estimate was not a flat top.
+    let (s, c) = object_yaw_deg.to_radians().sin_cos();
+    let seen = report.touches.len().saturating_sub(1);
+    row.edge_touches = report.touches[..seen]
+        .iter()
+        .filter(|t| t.estimate.class.starts_with("edge") && !t.estimate.flat_top)
+        .map(|t| {
+            let (dx, dy) = (t.palm.x - centre.0, t.palm.y - centre.1);
+            (c * dx + s * dy, -s * dx + c * dy)
+        })
+        .collect();
+}
+
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    })
+}
+
+fn mean_max(v: &[f64]) -> Option<(f64, f64)> {
+    (!v.is_empty()).then(|| {
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        (mean, v.iter().copied().fold(f64::NEG_INFINITY, f64::max))
+    })
+}
+
+/// The error at touch `k` of a run; a run that stopped earlier keeps its last error.
+fn at_touch(errors: &[f64], k: usize) -> Option<f64> {
+    errors.get(k).or(errors.last()).copied()
+}
+
+fn summarise(object: &str, rows: &[RunRow]) -> ObjectSummary {
+    let mine: Vec<&RunRow> = rows.iter().filter(|r| r.object == object).collect();
+    let reached: Vec<&&RunRow> = mine.iter().filter(|r| r.reached).collect();
+    let medians = |pick: fn(&RunRow) -> &Vec<f64>| -> Vec<f64> {
+        (0..3)
+            .filter_map(|k| median(mine.iter().filter_map(|r| at_touch(pick(r), k)).collect()))
+            .collect()
+    };
+    let errors = |pick: fn(&RunRow) -> Option<f64>| -> Vec<f64> {
+        reached.iter().filter_map(|r| pick(r)).collect()
+    };
+    ObjectSummary {
+        object: object.to_string(),
+        runs: mine.len(),
+        reached: reached.len(),
+        median_moves: median(reached.iter().map(|r| f64::from(r.moves)).collect()),
+        median_offset_mm: medians(|r| &r.offset_mm),
+        median_yaw_deg: medians(|r| &r.yaw_deg),
+        width_error_mm: mean_max(&errors(|r| r.width_error_mm)),
+        centring_error_mm: mean_max(&errors(|r| r.centring_error_mm)),
+        median_time_s: median(errors(|r| r.time_s)),
+        max_indentation_mm: mine
+            .iter()
+            .filter_map(|r| r.max_indentation_mm)
+            .fold(f64::NEG_INFINITY, f64::max),
+    }
+}
+
+fn write_outputs(out: &Path, rows: &[RunRow], summaries: &[ObjectSummary]) -> Result<()> {
+    let mut csv = String::from(
+        "object,run,start_x_mm,start_y_mm,start_yaw_deg,reached,touches,moves,time_s,offset_mm,yaw_deg,width_mm,width_error_mm,centring_error_mm,closing_error_deg,edge_touches_mm,max_indentation_mm,failure\n",
+    );
+    let opt = |v: Option<f64>| v.map_or_else(String::new, |v| format!("{v:.3}"));
+    let list = |v: &[f64]| {
+        v.iter()
+            .map(|e| format!("{e:.3}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    for r in rows {
+        csv.push_str(&format!(
+            "{},{},{:.3},{:.3},{:.3},{},{},{},{},{},{},{},{},{},{},{},{},\"{}\"\n",
+            r.object,
+            r.run,
+            r.start.0,
+            r.start.1,
+            r.start.2,
+            r.reached,
+            r.touches,
+            r.moves,
+            opt(r.time_s),
+            list(&r.offset_mm),
+            list(&r.yaw_deg),
+            opt(r.width_mm),
+            opt(r.width_error_mm),
+            opt(r.centring_error_mm),
+            opt(r.closing_error_deg),
+            r.edge_touches
+                .iter()
+                .map(|(u, v)| format!("{u:.1}:{v:.1}"))
+                .collect::<Vec<_>>()
+                .join(" "),
+            opt(r.max_indentation_mm),
+            r.failure.clone().unwrap_or_default().replace('"', "'"),
+        ));
+    }
+    write_atomic(&out.join("runs.csv"), csv.as_bytes())
+        .with_context(|| format!("writing {}", out.join("runs.csv").display()))?;
+    let json = serde_json::to_string_pretty(summaries)?;
+    write_atomic(&out.join("summary.json"), json.as_bytes())
+        .with_context(|| format!("writing {}", out.join("summary.json").display()))?;
+    let series: Vec<ErrorSeries> = rows
+        .iter()
+        .filter(|r| !r.offset_mm.is_empty())
+        .map(|r| ErrorSeries {
+            object: r.object.clone(),
+            offset_mm: r.offset_mm.clone(),
+            yaw_deg: r.yaw_deg.clone(),
+        })
+        .collect();
+    let mut edges: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    for r in rows.iter().filter(|r| !r.edge_touches.is_empty()) {
+        match edges.iter_mut().find(|(o, _)| *o == r.object) {
+            Some((_, points)) => points.extend(&r.edge_touches),
+            None => edges.push((r.object.clone(), r.edge_touches.clone())),
+        }
+    }
+    adjustment_errors(&out.join("pose-adjustment.png"), &series, &edges)
+}

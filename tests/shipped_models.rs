@@ -1,0 +1,61 @@
+//! The model sets shipped in `assets/models/` load and estimate the pose on a small fresh
+//! sample of the held-out test objects (a seed the training data never used).
+
+use tacpalm::commands::collect::{CollectArgs, collect};
+use tacpalm::commands::eval::{EvalArgs, evaluate};
+
+#[test]
+fn shipped_model_sets_estimate_pose_on_fresh_held_out_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    collect(
+        &CollectArgs {
+            scene: "scenes/default.ron".into(),
+            objects: None,
+            train_per_object: 1,
+            test_per_object: 40,
+            scale: 1.0,
+            depth: 3.0,
+            depth_spread: 1.0,
+            seed: 20_261_212,
+            raw: false,
+            out: data.clone(),
+        },
+        "test".into(),
+    )
+    .unwrap();
+    let scores = evaluate(&EvalArgs {
+        models: ["m1", "m2", "m3"]
+            .iter()
+            .map(|s| std::path::Path::new("assets/models").join(s))
+            .collect(),
+        data,
+        scene: "scenes/default.ron".into(),
+        out: dir.path().join("eval"),
+    })
+    .unwrap();
+    let m3 = &scores["M3"];
+    assert_eq!(m3.len(), 8, "every test object is scored");
+    for (object, s) in m3 {
+        assert_eq!(s.frames, 40);
+        assert!(
+            s.shape_correct >= 36,
+            "{object}: {}/40 classified into the right shape",
+            s.shape_correct
+        );
+        // Looser than results/table2.md (40 frames, not 750), still far below a guess
+        // (predicting 0 gives about 6 mm and, for yaw, 45° or more).
+        for (what, mae, limit) in [
+            ("X", s.x_mae_mm, 1.5),
+            ("Y", s.y_mae_mm, 1.5),
+            ("yaw", s.yaw_mae_deg, 6.0),
+        ] {
+            if let Some(mae) = mae {
+                assert!(mae < limit, "{object}: M3 {what} MAE {mae:.2} ≥ {limit}");
+            }
+        }
+    }
+    for set in ["M1", "M2"] {
+        assert_eq!(scores[set].len(), 8, "{set} scores every test object");
+    }
+}
