@@ -10,7 +10,8 @@ use tacpalm_sensor::preprocess::Preprocessing;
 pub enum CalibrationKind {
     /// Light contact (paper §IV.B: mean SSIM of random 3 mm contacts on training objects).
     Contact,
-    /// Loss of contact (paper §IV.D: mean SSIM after pose adjustment).
+    /// Loss of contact (paper §IV.D: mean SSIM after pose adjustment, 100 per training
+    /// object).
     LossOfContact,
 }
 
@@ -26,11 +27,13 @@ pub struct Calibration {
     pub ssim_std: f64,
     /// Smallest and largest sampled SSIM.
     pub ssim_range: (f64, f64),
-    /// Number of contacts sampled.
+    /// Number of contacts sampled (loss of contact: adjusted grasp poses).
     pub samples: usize,
-    /// Contacts per object.
+    /// Contacts per object (loss of contact: trials per object, some of which may not reach
+    /// the grasp pose).
     pub contacts_per_object: usize,
-    /// Indentation depth of each contact, mm.
+    /// Indentation depth of each contact, mm (loss of contact: the mean true indentation at
+    /// the grasp pose).
     pub depth_mm: f64,
     /// Seed of the random poses and sensor noise.
     pub seed: u64,
@@ -38,16 +41,24 @@ pub struct Calibration {
     pub objects: Vec<String>,
     /// Mean SSIM per object, in the order of `objects`.
     pub per_object_mean: Vec<f64>,
-    /// SSIM of free-palm frames (noise and lighting drift only) to the reference: mean.
-    pub free_ssim_mean: f64,
-    /// SSIM of free-palm frames: standard deviation.
-    pub free_ssim_std: f64,
-    /// SSIM of free-palm frames: the lowest seen.
-    pub free_ssim_min: f64,
-    /// First-touch threshold for touch-then-press: `free_ssim_mean − 6 · free_ssim_std`.
-    pub touch_threshold: f64,
-    /// Mean true depth at which SSIM first falls below `touch_threshold`, mm.
-    pub touch_depth_mm: f64,
+    /// SSIM of free-palm frames (noise and lighting drift only) to the reference: mean
+    /// (contact calibrations).
+    #[serde(default)]
+    pub free_ssim_mean: Option<f64>,
+    /// SSIM of free-palm frames: standard deviation (contact calibrations).
+    #[serde(default)]
+    pub free_ssim_std: Option<f64>,
+    /// SSIM of free-palm frames: the lowest seen (contact calibrations).
+    #[serde(default)]
+    pub free_ssim_min: Option<f64>,
+    /// First-touch threshold for touch-then-press: `free_ssim_mean − 6 · free_ssim_std`
+    /// (contact calibrations).
+    #[serde(default)]
+    pub touch_threshold: Option<f64>,
+    /// Mean true depth at which SSIM first falls below `touch_threshold`, mm (contact
+    /// calibrations).
+    #[serde(default)]
+    pub touch_depth_mm: Option<f64>,
     /// The preprocessing the SSIMs were measured with.
     pub preprocessing: Preprocessing,
     /// The command that produced this file.

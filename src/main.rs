@@ -5,7 +5,9 @@ use std::process::ExitCode;
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 use tacpalm::commands::bench::{CnnBenchArgs, bench_cnn};
-use tacpalm::commands::calibrate::{ContactCalibrationArgs, calibrate_contact};
+use tacpalm::commands::calibrate::{
+    ContactCalibrationArgs, LossCalibrationArgs, calibrate_contact, calibrate_loss_of_contact,
+};
 use tacpalm::commands::collect::{CollectArgs, collect, describe};
 use tacpalm::commands::eval::{EvalArgs, evaluate};
 use tacpalm::commands::light_contact::{IDEAL_DEPTH_MM, LightContactArgs, light_contact};
@@ -62,6 +64,9 @@ enum Bench {
 enum Calibrate {
     /// Light-contact threshold: mean SSIM of random 3 mm contacts on every training object.
     Contact(ContactCalibrationArgs),
+    /// Loss-of-contact threshold: mean SSIM at the grasp pose after the strategy's pose
+    /// adjustment, 100 trials per training object.
+    LossOfContact(LossCalibrationArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -145,6 +150,21 @@ fn execute(command: Command) -> Result<()> {
                 "contact threshold {:.4} (SSIM mean of {} contacts at {} mm; std {:.4}, range {:.3}–{:.3}); wrote {}",
                 cal.threshold,
                 cal.samples,
+                cal.depth_mm,
+                cal.ssim_std,
+                cal.ssim_range.0,
+                cal.ssim_range.1,
+                args.output.display()
+            );
+        }
+        Command::Calibrate(Calibrate::LossOfContact(args)) => {
+            let line = std::env::args().collect::<Vec<_>>().join(" ");
+            let cal = calibrate_loss_of_contact(&args, line)?;
+            println!(
+                "loss-of-contact threshold {:.4} (SSIM mean at {} adjusted grasp poses of {} trials, mean true depth {:.2} mm; std {:.4}, range {:.3}–{:.3}); wrote {}",
+                cal.threshold,
+                cal.samples,
+                cal.contacts_per_object * cal.objects.len(),
                 cal.depth_mm,
                 cal.ssim_std,
                 cal.ssim_range.0,

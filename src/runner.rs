@@ -5,7 +5,7 @@ use bevy_ecs::prelude::*;
 use tacpalm_contact::Descent;
 use tacpalm_core::{
     Clock, ContactDetected, ContactSettled, Fault, Palm, Pose, PoseEstimate, PoseEstimated,
-    TacPalmSet,
+    Similarity, TacPalmSet,
 };
 use tacpalm_sim::SimTruth;
 use tacpalm_sim::objects::Pose2;
@@ -67,6 +67,8 @@ pub struct GraspRecord {
     pub moves: u32,
     /// The object's true feature pose in the palm frame there (synthetic world only).
     pub true_feature: Option<Pose2>,
+    /// SSIM of the palm's frame there to the free reference.
+    pub ssim: Option<f64>,
 }
 
 /// How a run ended.
@@ -193,6 +195,7 @@ fn record_grasp(
     mut report: ResMut<RunReport>,
     phase: Option<Res<GraspPhase>>,
     log: Option<Res<StrategyLog>>,
+    similarity: Option<Single<&Similarity, With<Palm>>>,
     clock: Res<Clock>,
     truth: Option<Res<SimTruth>>,
 ) {
@@ -212,6 +215,7 @@ fn record_grasp(
                 touches: log.touches,
                 moves: log.moves,
                 true_feature: truth.and_then(|t| t.relative_pose),
+                ssim: similarity.and_then(|s| s.ssim),
             });
         }
         GraspPhase::Failed(reason) => report.faults.push(format!("strategy: {reason}")),

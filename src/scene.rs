@@ -305,14 +305,23 @@ impl Scene {
                     scene: origin.to_string(),
                     message,
                 };
-                let press = touch.target_depth_mm - cal.touch_depth_mm;
+                let (Some(touch_depth_mm), Some(touch_threshold)) =
+                    (cal.touch_depth_mm, cal.touch_threshold)
+                else {
+                    return Err(invalid(format!(
+                        "touch.calibration {} has no touch threshold (it is a {:?} calibration); run `tacpalm calibrate contact` and name its file",
+                        touch.calibration.display(),
+                        cal.kind
+                    )));
+                };
+                let press = touch.target_depth_mm - touch_depth_mm;
                 if press.is_nan() || press < 0.0 {
                     return Err(invalid(format!(
-                        "touch.target_depth_mm ({}) is shallower than the calibrated touch depth ({:.2} mm)",
-                        touch.target_depth_mm, cal.touch_depth_mm
+                        "touch.target_depth_mm ({}) is shallower than the calibrated touch depth ({touch_depth_mm:.2} mm)",
+                        touch.target_depth_mm
                     )));
                 }
-                let t = Threshold::new(cal.touch_threshold).map_err(|e| invalid(e.to_string()))?;
+                let t = Threshold::new(touch_threshold).map_err(|e| invalid(e.to_string()))?;
                 (t, Some(press))
             }
         };

@@ -14,6 +14,10 @@ use tacpalm_sim::render::RenderError;
 use tacpalm_sim::rng::SimRng;
 use tacpalm_sim::{PlacedObject, SimConfig, World};
 
+use crate::assemble::build_app;
+use crate::runner::{RunReport, run_headless};
+use crate::scene::{Scene, WorldConfig};
+
 /// A relative feature pose drawn uniformly from the family's Table 1 ranges (palm frame).
 pub fn random_feature(spec: &ObjectSpec, rng: &mut SimRng) -> Pose2 {
     let r = spec.family.pose_ranges();
@@ -36,6 +40,33 @@ pub fn trial_world(
     let placed = PlacedObject::with_feature_at(spec, palm, feature);
     let world = World::new(base.table_z_mm, Some(placed), base.skin, base.camera, seed)?;
     Ok((world, placed))
+}
+
+/// Runs `scene` once with `spec` placed so that, from the scene's start pose, its feature has
+/// the relative pose `feature`; the palm starts `gap_mm` above first touch, the world's noise
+/// seeded by `seed`. `origin` names the scene in errors.
+pub fn run_placed(
+    scene: &Scene,
+    origin: &str,
+    spec: ObjectSpec,
+    feature: Pose2,
+    seed: u64,
+    gap_mm: f64,
+) -> Result<(RunReport, PlacedObject)> {
+    let mut scene = scene.clone();
+    let WorldConfig::Sim(sim) = &mut scene.world;
+    let palm = sim.arm_start;
+    let (mut world, placed) = trial_world(sim, spec, &palm, feature, seed)?;
+    let touch_z = world
+        .palm_z_for_depth(&palm, 0.0)
+        .ok_or_else(|| anyhow::anyhow!("{} is not under the palm", spec.name()))?;
+    sim.object = Some(placed);
+    sim.arm_start = Pose {
+        z: touch_z + gap_mm,
+        ..palm
+    };
+    sim.seed = seed;
+    Ok((run_headless(build_app(&scene, origin)?), placed))
 }
 
 /// SSIM of synthetic frames to a free-palm reference frame, through a scene's preprocessing:

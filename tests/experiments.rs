@@ -35,8 +35,9 @@ fn calibration_writes_a_usable_threshold() {
     assert_eq!(cal.samples, 8);
     assert_eq!(cal.objects, ["hemisphere-50", "cuboid-60"]);
     assert!(cal.threshold > 0.0 && cal.threshold < 1.0);
-    assert!(cal.touch_threshold > cal.threshold && cal.touch_threshold < cal.free_ssim_min);
-    assert!(cal.touch_depth_mm > 0.0 && cal.touch_depth_mm < 2.0);
+    let (touch, free_min) = (cal.touch_threshold.unwrap(), cal.free_ssim_min.unwrap());
+    assert!(touch > cal.threshold && touch < free_min);
+    assert!(cal.touch_depth_mm.is_some_and(|d| d > 0.0 && d < 2.0));
     assert_eq!(Calibration::load(&output).unwrap(), cal);
 }
 
@@ -124,4 +125,41 @@ fn pose_adjustment_runs_the_strategy_and_measures_it() {
     };
     let e = pose_adjustment(&bad).unwrap_err().to_string();
     assert!(e.contains("strategy") && e.contains("adjust_egg"), "{e}");
+}
+
+#[test]
+fn loss_of_contact_calibration_averages_ssim_at_the_grasp_pose() {
+    use tacpalm::calibration::CalibrationKind;
+    use tacpalm::commands::calibrate::{LossCalibrationArgs, calibrate_loss_of_contact};
+    let dir = tempfile::tempdir().unwrap();
+    let output = dir.path().join("loss.ron");
+    let args = LossCalibrationArgs {
+        scene: "scenes/adjust_egg.ron".into(),
+        objects: Some(objects_file(dir.path())),
+        trials: 2,
+        gap: 4.0,
+        seed: 5,
+        output: output.clone(),
+    };
+    let cal = calibrate_loss_of_contact(&args, "test".into()).unwrap();
+    assert_eq!(cal.kind, CalibrationKind::LossOfContact);
+    assert_eq!(cal.objects, ["hemisphere-50", "cuboid-60"]);
+    assert!(cal.samples >= 2 && cal.samples <= 4, "{cal:?}");
+    assert!(cal.threshold > 0.0 && cal.threshold < 1.0, "{cal:?}");
+    assert!(cal.depth_mm > 2.0 && cal.depth_mm < 4.0, "{cal:?}");
+    assert!(cal.touch_threshold.is_none());
+    assert_eq!(Calibration::load(&output).unwrap(), cal);
+    // A scene may take it as its loss threshold, but not as its touch calibration.
+    let mut scene =
+        tacpalm::scene::Scene::load(std::path::Path::new("scenes/default.ron")).unwrap();
+    scene.contact.loss_threshold =
+        Some(tacpalm::scene::ThresholdSource::Calibrated(output.clone()));
+    let config = scene.contact_config("test").unwrap();
+    assert!((config.loss_threshold.unwrap().get() - cal.threshold).abs() < 1e-12);
+    scene.contact.touch.as_mut().unwrap().calibration = output;
+    let e = scene.contact_config("test").unwrap_err().to_string();
+    assert!(
+        e.contains("no touch threshold") && e.contains("calibrate contact"),
+        "{e}"
+    );
 }

@@ -1,19 +1,23 @@
-//! `tacpalm calibrate contact`: the paper's threshold protocol (§IV.B). On every *training*
-//! object, 50 contacts at a random Table 1 pose, each 3 mm deep; the SSIM of each contact frame
-//! to a free-palm reference frame, both preprocessed as in the scene, is averaged into the
-//! threshold.
+//! The paper's threshold protocols.
+//!
+//! - `tacpalm calibrate contact` (§IV.B): on every *training* object, 50 contacts at a random
+//!   Table 1 pose, each 3 mm deep; the SSIM of each contact frame to a free-palm reference
+//!   frame, both preprocessed as in the scene, is averaged into the threshold.
+//! - `tacpalm calibrate loss-of-contact` (§IV.D): on every training object, 100 trials of the
+//!   scene's strategy from a random Table 1 pose to the grasp pose; the SSIM of the frame
+//!   there (after pose adjustment, at the touch depth) is averaged into the threshold.
 
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use tacpalm_core::Pose;
-use tacpalm_sim::objects::Split;
+use tacpalm_sim::objects::{ObjectSpec, Pose2, Split};
 use tacpalm_sim::rng::SimRng;
 
 use crate::calibration::{Calibration, CalibrationKind};
 use crate::commands::{load_objects, load_sim_scene};
 use crate::progress::progress_bar;
-use crate::trials::{SsimProbe, random_feature, trial_world};
+use crate::trials::{SsimProbe, random_feature, run_parallel, run_placed, trial_world};
 
 /// Options of `calibrate contact`.
 #[derive(Debug, Clone, clap::Args)]
@@ -158,11 +162,117 @@ pub fn calibrate_contact(args: &ContactCalibrationArgs, command: String) -> Resu
         seed: args.seed,
         objects: objects.iter().map(|o| o.name()).collect(),
         per_object_mean,
-        free_ssim_mean: free_mean,
-        free_ssim_std: free_std,
-        free_ssim_min: free_min,
-        touch_threshold,
-        touch_depth_mm,
+        free_ssim_mean: Some(free_mean),
+        free_ssim_std: Some(free_std),
+        free_ssim_min: Some(free_min),
+        touch_threshold: Some(touch_threshold),
+        touch_depth_mm: Some(touch_depth_mm),
+        preprocessing: scene.sensor.preprocessing.clone(),
+        command,
+    };
+    cal.save(&args.output)?;
+    Ok(cal)
+}
+
+/// Options of `calibrate loss-of-contact`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct LossCalibrationArgs {
+    /// Scene with `perception` and `strategy` whose adjustment to run (its object and start
+    /// pose are replaced per trial).
+    #[arg(long, default_value = "scenes/adjust_egg.ron")]
+    pub scene: PathBuf,
+    /// Objects file (RON); its training objects are used. Default: the paper's set.
+    #[arg(long)]
+    pub objects: Option<PathBuf>,
+    /// Trials per training object (paper: 100).
+    #[arg(long, default_value_t = 100)]
+    pub trials: usize,
+    /// Gap between the palm's start and first touch, mm.
+    #[arg(long, default_value_t = 4.0)]
+    pub gap: f64,
+    /// Seed for the poses and the sensor noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Where to write the calibration (RON).
+    #[arg(short, long, default_value = "assets/calibration/loss_of_contact.ron")]
+    pub output: PathBuf,
+}
+
+/// Runs the loss-of-contact calibration and writes the file. Trials that do not reach the
+/// grasp pose are left out of the mean (and counted: `samples` < objects × trials).
+pub fn calibrate_loss_of_contact(
+    args: &LossCalibrationArgs,
+    command: String,
+) -> Result<Calibration> {
+    if args.trials == 0 {
+        bail!("--trials must be at least 1");
+    }
+    let (scene, _) = load_sim_scene(&args.scene)?;
+    if scene.strategy.is_none() || scene.perception.is_none() {
+        bail!(
+            "{} has no `strategy` or no `perception` section: the threshold is the SSIM after pose adjustment; use a scene like scenes/adjust_egg.ron",
+            args.scene.display()
+        );
+    }
+    let objects = load_objects(args.objects.as_deref())?.split(Split::Train);
+    if objects.is_empty() {
+        bail!("the objects file has no training objects (split: Train)");
+    }
+    let mut rng = SimRng::new(args.seed);
+    let plans: Vec<(usize, ObjectSpec, Pose2, u64)> = objects
+        .iter()
+        .enumerate()
+        .flat_map(|(i, spec)| (0..args.trials).map(move |_| (i, *spec)))
+        .map(|(i, spec)| (i, spec, random_feature(&spec, &mut rng), rng.next_u64()))
+        .collect();
+    let origin = args.scene.display().to_string();
+    let bar = progress_bar(plans.len() as u64, "calibrating loss of contact");
+    let ssims = run_parallel(&plans, |&(i, spec, feature, seed)| {
+        let (report, _) = run_placed(&scene, &origin, spec, feature, seed, args.gap)?;
+        bar.inc(1);
+        // SSIM and true indentation at the grasp pose.
+        let at_grasp = report
+            .grasp
+            .and_then(|g| g.ssim)
+            .map(|s| (s, report.final_indentation_mm.unwrap_or(f64::NAN)));
+        Ok((i, at_grasp))
+    })?;
+    bar.finish_and_clear();
+    let all: Vec<f64> = ssims.iter().filter_map(|&(_, s)| s.map(|s| s.0)).collect();
+    let depths: Vec<f64> = ssims.iter().filter_map(|&(_, s)| s.map(|s| s.1)).collect();
+    if all.is_empty() {
+        bail!(
+            "no trial reached the grasp pose; check the scene's strategy with `tacpalm experiment pose-adjustment`"
+        );
+    }
+    let per_object_mean = (0..objects.len())
+        .map(|i| {
+            let mine: Vec<f64> = ssims
+                .iter()
+                .filter(|(j, _)| *j == i)
+                .filter_map(|&(_, s)| s.map(|s| s.0))
+                .collect();
+            stats(&mine).0
+        })
+        .collect();
+    let (mean, std, lo, hi) = stats(&all);
+    let cal = Calibration {
+        kind: CalibrationKind::LossOfContact,
+        threshold: mean,
+        ssim_std: std,
+        ssim_range: (lo, hi),
+        samples: all.len(),
+        contacts_per_object: args.trials,
+        // The mean true indentation at the grasp pose (synthetic world).
+        depth_mm: stats(&depths).0,
+        seed: args.seed,
+        objects: objects.iter().map(|o| o.name()).collect(),
+        per_object_mean,
+        free_ssim_mean: None,
+        free_ssim_std: None,
+        free_ssim_min: None,
+        touch_threshold: None,
+        touch_depth_mm: None,
         preprocessing: scene.sensor.preprocessing.clone(),
         command,
     };

@@ -8,18 +8,16 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
-use tacpalm_core::Pose;
 use tacpalm_sim::objects::{ObjectSpec, Pose2, Split};
 use tacpalm_sim::rng::SimRng;
 
-use crate::assemble::build_app;
 use crate::commands::{load_objects, load_sim_scene};
 use crate::output::write_atomic;
 use crate::plot::depth_histogram;
 use crate::progress::progress_bar;
-use crate::runner::{Outcome, run_headless};
-use crate::scene::{Scene, WorldConfig};
-use crate::trials::{random_feature, run_parallel, trial_world};
+use crate::runner::Outcome;
+use crate::scene::Scene;
+use crate::trials::{random_feature, run_parallel, run_placed};
 
 /// The paper's ideal range of contact depth, mm.
 pub const IDEAL_DEPTH_MM: (f64, f64) = (2.0, 4.0);
@@ -207,20 +205,14 @@ fn trial_feature(spec: &ObjectSpec, edge_x: (f64, f64), rng: &mut SimRng) -> Pos
 }
 
 fn run_trial(scene: &Scene, origin: &str, plan: &TrialPlan) -> Result<TrialRow> {
-    let mut scene = scene.clone();
-    let WorldConfig::Sim(sim) = &mut scene.world;
-    let palm = sim.arm_start;
-    let (mut world, placed) = trial_world(sim, plan.spec, &palm, plan.feature, plan.seed)?;
-    let touch_z = world
-        .palm_z_for_depth(&palm, 0.0)
-        .with_context(|| format!("{} is not under the palm", plan.spec.name()))?;
-    sim.object = Some(placed);
-    sim.arm_start = Pose {
-        z: touch_z + plan.gap_mm,
-        ..palm
-    };
-    sim.seed = plan.seed;
-    let report = run_headless(build_app(&scene, origin)?);
+    let (report, _) = run_placed(
+        scene,
+        origin,
+        plan.spec,
+        plan.feature,
+        plan.seed,
+        plan.gap_mm,
+    )?;
     let contact = report
         .contact
         .filter(|_| report.outcome == Outcome::Contact);

@@ -9,18 +9,17 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
-use tacpalm_core::{Pose, wrap_deg};
+use tacpalm_core::wrap_deg;
 use tacpalm_sim::objects::{Family, ObjectSpec, Pose2};
 use tacpalm_sim::rng::SimRng;
 
-use crate::assemble::build_app;
 use crate::commands::load_sim_scene;
 use crate::output::write_atomic;
 use crate::plot::{ErrorSeries, adjustment_errors};
 use crate::progress::progress_bar;
-use crate::runner::{Outcome, RunReport, run_headless};
-use crate::scene::{Scene, WorldConfig};
-use crate::trials::{random_feature, run_parallel, trial_world};
+use crate::runner::{Outcome, RunReport};
+use crate::scene::Scene;
+use crate::trials::{random_feature, run_parallel, run_placed};
 
 /// Options of `experiment pose-adjustment`.
 #[derive(Debug, Clone, clap::Args)]
@@ -161,20 +160,7 @@ fn run_once(
     seed: u64,
     gap_mm: f64,
 ) -> Result<RunRow> {
-    let mut scene = scene.clone();
-    let WorldConfig::Sim(sim) = &mut scene.world;
-    let palm = sim.arm_start;
-    let (mut world, placed) = trial_world(sim, spec, &palm, feature, seed)?;
-    let touch_z = world
-        .palm_z_for_depth(&palm, 0.0)
-        .with_context(|| format!("{} is not under the palm", spec.name()))?;
-    sim.object = Some(placed);
-    sim.arm_start = Pose {
-        z: touch_z + gap_mm,
-        ..palm
-    };
-    sim.seed = seed;
-    let report = run_headless(build_app(&scene, origin)?);
+    let (report, placed) = run_placed(scene, origin, spec, feature, seed, gap_mm)?;
     let mut row = RunRow {
         object: spec.name(),
         run,
