@@ -79,3 +79,23 @@ fn a_strategy_without_perception_is_refused() {
     };
     assert!(e.to_string().contains("perception"), "{e}");
 }
+
+#[test]
+fn a_tap_beyond_the_arms_reach_fails_the_trial_safely() {
+    // The box 120 mm further out: the first tap (+24 mm in x) would end 444 mm from the base
+    // axis, beyond the arm's 440 mm.
+    let mut scene = load("explore_box");
+    let tacpalm::scene::WorldConfig::Sim(sim) = &mut scene.world;
+    sim.arm_start.x += 120.0;
+    if let Some(object) = sim.object.as_mut() {
+        object.x_mm += 120.0;
+    }
+    let report = run(&scene);
+    assert_eq!(report.outcome, Outcome::Failed, "{report:?}");
+    let faults = report.faults.join("; ");
+    assert!(
+        faults.contains("motion refused") && faults.contains("reaches"),
+        "{faults}"
+    );
+    assert!(report.max_indentation_mm.expect("sim") <= 4.0);
+}
