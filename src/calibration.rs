@@ -39,7 +39,8 @@ pub struct Calibration {
     pub seed: u64,
     /// The objects sampled (`family-size`).
     pub objects: Vec<String>,
-    /// Mean SSIM per object, in the order of `objects`.
+    /// Mean SSIM per object, in the order of `objects` (NaN for an object none of whose
+    /// loss-of-contact trials reached the grasp pose).
     pub per_object_mean: Vec<f64>,
     /// SSIM of free-palm frames (noise and lighting drift only) to the reference: mean
     /// (contact calibrations).

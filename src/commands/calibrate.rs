@@ -252,7 +252,11 @@ pub fn calibrate_loss_of_contact(
                 .filter(|(j, _)| *j == i)
                 .filter_map(|&(_, s)| s.map(|s| s.0))
                 .collect();
-            stats(&mine).0
+            if mine.is_empty() {
+                f64::NAN
+            } else {
+                stats(&mine).0
+            }
         })
         .collect();
     let (mean, std, lo, hi) = stats(&all);
