@@ -1,7 +1,8 @@
 //! The strategy's frame conventions against the synthetic world's geometry: fed perfect
 //! estimates (the world's truth, which only a test may read), the curved-top servo lands on
 //! the top centre with the long axis along the palm's x axis, and the tapping exploration
-//! measures every test box and rim exactly and stops in the middle of it.
+//! measures every test box and rim exactly and stops in the middle of it (with or without
+//! the cross pass).
 
 use tacpalm_core::{Pose, wrap_deg};
 use tacpalm_sim::objects::{Family, ObjectSpec, Pose2};
@@ -102,21 +103,28 @@ fn tapping_measures_test_boxes_and_rims_and_centres_the_palm() {
             yaw_deg: 100.0,
         },
     ];
-    for (family, size) in [
-        (Family::Cuboid, 40.0),
-        (Family::Cuboid, 60.0),
-        (Family::Cuboid, 80.0),
-        (Family::CurvedEdge, 60.0),
-        (Family::CurvedEdge, 80.0),
+    // The cross pass on rims only: the world's box has no short edges in its truth.
+    for (family, size, cross_pass) in [
+        (Family::Cuboid, 40.0, false),
+        (Family::Cuboid, 60.0, false),
+        (Family::Cuboid, 80.0, false),
+        (Family::CurvedEdge, 60.0, false),
+        (Family::CurvedEdge, 80.0, false),
+        (Family::CurvedEdge, 60.0, true),
+        (Family::CurvedEdge, 80.0, true),
     ] {
         let spec = ObjectSpec::new(family, size).expect("a valid object");
+        let config = TapConfig {
+            cross_pass,
+            ..TapConfig::default()
+        };
         for feature in starts {
             if feature.x > size / 2.0 {
                 continue;
             }
             let palm = Pose::new(260.0, 10.0, 60.0, -15.0);
             let mut world = world_with(spec, &palm, feature);
-            let mut explorer = EdgeExplorer::new(TapConfig::default());
+            let mut explorer = EdgeExplorer::new(config);
             let mut arm = palm;
             let (grasp, width) = loop {
                 let seen = truth(&mut world, &arm);
@@ -127,7 +135,9 @@ fn tapping_measures_test_boxes_and_rims_and_centres_the_palm() {
                 };
                 match explorer.on_estimate(&arm, &estimate).expect("explores") {
                     ExploreStep::Tap(moves) => arm = moves[1],
-                    ExploreStep::Grasp { moves, width_mm } => break (moves[1], width_mm),
+                    ExploreStep::Grasp {
+                        moves, width_mm, ..
+                    } => break (moves[1], width_mm),
                 }
             };
             let name = spec.name();

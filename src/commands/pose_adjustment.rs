@@ -45,6 +45,9 @@ pub struct PoseAdjustmentArgs {
     /// Seed for the start poses and the sensor noise.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Turn on the tapping's cross pass (a second pass at right angles; not the paper's).
+    #[arg(long)]
+    pub cross_pass: bool,
     /// Output folder.
     #[arg(long, default_value = "out/pose-adjustment")]
     pub out: PathBuf,
@@ -120,7 +123,10 @@ pub fn pose_adjustment(args: &PoseAdjustmentArgs) -> Result<(Vec<RunRow>, Vec<Ob
     if args.runs == 0 {
         bail!("--runs must be at least 1");
     }
-    let (scene, _) = load_sim_scene(&args.scene)?;
+    let (mut scene, _) = load_sim_scene(&args.scene)?;
+    if let Some(strategy) = scene.strategy.as_mut() {
+        strategy.tapping.cross_pass |= args.cross_pass;
+    }
     if scene.strategy.is_none() || scene.perception.is_none() {
         bail!(
             "{} has no `strategy` or no `perception` section; use a scene like scenes/adjust_egg.ron",

@@ -16,6 +16,8 @@
 //!    moves back towards the first edge by W/2 − D2 (the paper's −(D2 + W/2) with its D2
 //!    measured the other way), and turns so the fingers close along the normal of the edge
 //!    that was seen nearer the palm centre.
+//! 5. Optionally ([`TapConfig::cross_pass`], not in the paper), steps 1–4 once more from that
+//!    middle at right angles, ending in the middle of both passes.
 
 use serde::{Deserialize, Serialize};
 use tacpalm_core::{Pose, wrap_deg};
@@ -37,6 +39,11 @@ pub struct TapConfig {
     /// Direction the fingers close along, palm frame, degrees from the palm's x axis
     /// (two fingers on the palm's ±y sides: 90).
     pub closing_axis_deg: f64,
+    /// After the paper's pass, a second pass at right angles through its middle, ending in
+    /// the middle of both: a rim's centre (the first pass crosses a rim on a chord, off its
+    /// centre by the radius × the sine of the normal's error), a box's centre along its
+    /// length. Off: the paper's strategy.
+    pub cross_pass: bool,
 }
 
 impl Default for TapConfig {
@@ -47,6 +54,7 @@ impl Default for TapConfig {
             max_taps: 8,
             search_direction_deg: 0.0,
             closing_axis_deg: 90.0,
+            cross_pass: false,
         }
     }
 }
@@ -86,9 +94,23 @@ pub enum ExploreStep {
     Grasp {
         /// Waypoints, robot base frame.
         moves: [Pose; 2],
-        /// Estimated width between the two edges, mm.
+        /// Estimated width between the two edges, mm (of the first pass).
         width_mm: f64,
+        /// Estimated extent at right angles to it, mm (the cross pass, if made).
+        length_mm: Option<f64>,
     },
+}
+
+/// The first pass's result, while the cross pass runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct FirstPass {
+    /// Its width, mm.
+    width_mm: f64,
+    /// The direction the fingers will close along, robot base frame, degrees.
+    across_deg: f64,
+    /// The direction it tapped along, robot base frame, degrees: the cross pass runs at
+    /// right angles to it, through the middle — a rim's centre lies on that line.
+    chord_deg: f64,
 }
 
 /// The first edge, once seen.
@@ -96,7 +118,8 @@ pub enum ExploreStep {
 struct FirstEdge {
     /// D1, mm.
     distance_mm: f64,
-    /// Its outward normal, robot base frame, degrees.
+    /// Its outward normal, robot base frame, degrees (in the cross pass: the pass's line,
+    /// pointing towards this edge).
     normal_deg: f64,
 }
 
@@ -114,6 +137,8 @@ enum Stage {
 pub struct EdgeExplorer {
     config: TapConfig,
     stage: Stage,
+    /// Set once the first pass is done and the cross pass runs.
+    first_pass: Option<FirstPass>,
 }
 
 impl EdgeExplorer {
@@ -122,6 +147,7 @@ impl EdgeExplorer {
         Self {
             config,
             stage: Stage::FindFirst { taps: 0 },
+            first_pass: None,
         }
     }
 
@@ -135,20 +161,34 @@ impl EdgeExplorer {
         let normal_deg = wrap_deg(arm.yaw + estimate.yaw_deg, 360.0);
         match self.stage {
             Stage::FindFirst { taps } if estimate.flat_top => {
-                let direction = arm.yaw + c.search_direction_deg;
+                // The cross pass searches at right angles to the first pass's taps.
+                let direction = match self.first_pass {
+                    Some(pass) => pass.chord_deg + 90.0,
+                    None => arm.yaw + c.search_direction_deg,
+                };
                 self.stage = Stage::FindFirst {
                     taps: self.count_tap(taps, "first")?,
                 };
                 Ok(ExploreStep::Tap(self.tap(arm, direction, arm.yaw)))
             }
             Stage::FindFirst { .. } => {
+                let (axis_deg, aligned) = match self.first_pass {
+                    // The cross pass keeps to its line (at right angles to the first pass's
+                    // taps, through their middle: through a rim's centre), whatever the edge's
+                    // estimated normal; it only takes from it which way the edge lies.
+                    Some(pass) => {
+                        let line = pass.chord_deg + 90.0;
+                        let ahead = wrap_deg(normal_deg - line, 360.0).abs() <= 90.0;
+                        (if ahead { line } else { line + 180.0 }, arm.yaw)
+                    }
+                    None => (normal_deg, arm.yaw + adjustment_angle_deg(estimate.yaw_deg)),
+                };
                 let first = FirstEdge {
                     distance_mm: estimate.x_mm,
-                    normal_deg,
+                    normal_deg: wrap_deg(axis_deg, 360.0),
                 };
                 self.stage = Stage::Across { first, taps: 1 };
-                let aligned = arm.yaw + adjustment_angle_deg(estimate.yaw_deg);
-                Ok(ExploreStep::Tap(self.tap(arm, normal_deg + 180.0, aligned)))
+                Ok(ExploreStep::Tap(self.tap(arm, axis_deg + 180.0, aligned)))
             }
             Stage::Across { first, taps } => {
                 // A flat top, or the first edge again (its normal still points the same way):
@@ -194,9 +234,10 @@ impl EdgeExplorer {
         retouch(arm, &to, self.config.up_mm)
     }
 
-    /// The move to the middle between the edges, fingers across the width.
+    /// The end of a pass: the move to the middle between its edges — with the fingers across
+    /// the width, or first the cross pass.
     fn grasp(
-        &self,
+        &mut self,
         arm: &Pose,
         first: FirstEdge,
         taps: u32,
@@ -214,16 +255,33 @@ impl EdgeExplorer {
             normal2_deg + 180.0
         };
         let (s, c) = first.normal_deg.to_radians().sin_cos();
-        let turn = wrap_deg(across_deg - self.config.closing_axis_deg - arm.yaw, 180.0);
-        let to = Pose {
+        let middle = Pose {
             x: arm.x + c * back,
             y: arm.y + s * back,
-            yaw: wrap_deg(arm.yaw + turn, 360.0),
             ..*arm
+        };
+        let (fingers_deg, width_mm, length_mm) = match self.first_pass {
+            None if self.config.cross_pass => {
+                self.first_pass = Some(FirstPass {
+                    width_mm,
+                    across_deg,
+                    chord_deg: first.normal_deg,
+                });
+                self.stage = Stage::FindFirst { taps: 0 };
+                return ExploreStep::Tap(retouch(arm, &middle, self.config.up_mm));
+            }
+            None => (across_deg, width_mm, None),
+            Some(pass) => (pass.across_deg, pass.width_mm, Some(width_mm)),
+        };
+        let turn = wrap_deg(fingers_deg - self.config.closing_axis_deg - arm.yaw, 180.0);
+        let to = Pose {
+            yaw: wrap_deg(arm.yaw + turn, 360.0),
+            ..middle
         };
         ExploreStep::Grasp {
             moves: retouch(arm, &to, self.config.up_mm),
             width_mm,
+            length_mm,
         }
     }
 }

@@ -298,12 +298,19 @@ fn edge_step(
             waypoints,
             after: AfterMove::Perceive,
         }),
-        ExploreStep::Grasp { moves, width_mm } => Ok(Decision::Move {
-            waypoints: moves,
-            after: AfterMove::Grasp {
-                width_mm: Some(width_mm),
-            },
-        }),
+        ExploreStep::Grasp {
+            moves,
+            width_mm,
+            length_mm,
+        } => {
+            tracing::info!(width_mm, ?length_mm, "both edges found");
+            Ok(Decision::Move {
+                waypoints: moves,
+                after: AfterMove::Grasp {
+                    width_mm: Some(width_mm),
+                },
+            })
+        }
     }
 }
 

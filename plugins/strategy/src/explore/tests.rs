@@ -50,7 +50,9 @@ fn explore(
                     ..above
                 }
             }
-            ExploreStep::Grasp { moves, width_mm } => return Ok((moves[1], width_mm, touches)),
+            ExploreStep::Grasp {
+                moves, width_mm, ..
+            } => return Ok((moves[1], width_mm, touches)),
         }
     }
     panic!("the exploration never ended");
@@ -157,4 +159,56 @@ fn gives_up_when_no_edge_comes() {
         }
     );
     assert!(err.to_string().contains("max_taps"));
+}
+
+/// A rim seen from above: a disc of radius `r` at the origin; every estimated edge normal is
+/// off by `bias_deg`.
+fn rim_estimate(r: f64, bias_deg: f64, arm: &Pose) -> EdgeEstimate {
+    let d = arm.x.hypot(arm.y);
+    let x_mm = r - d;
+    EdgeEstimate {
+        x_mm,
+        yaw_deg: wrap_deg(arm.y.atan2(arm.x).to_degrees() + bias_deg - arm.yaw, 360.0),
+        flat_top: x_mm.abs() > 12.0,
+    }
+}
+
+/// Explores the rim from `start`; the grasp pose's distance from the centre.
+fn rim_centring_error(cross_pass: bool, start: Pose) -> f64 {
+    let config = TapConfig {
+        cross_pass,
+        ..TapConfig::default()
+    };
+    let mut explorer = EdgeExplorer::new(config);
+    let mut arm = start;
+    for _ in 0..40 {
+        match explorer.on_estimate(&arm, &rim_estimate(30.0, 8.0, &arm)) {
+            Ok(ExploreStep::Tap([_, above])) => {
+                arm = Pose {
+                    z: start.z,
+                    ..above
+                }
+            }
+            Ok(ExploreStep::Grasp {
+                moves, length_mm, ..
+            }) => {
+                assert_eq!(length_mm.is_some(), cross_pass);
+                return moves[1].x.hypot(moves[1].y);
+            }
+            Err(e) => panic!("{e}"),
+        }
+    }
+    panic!("the exploration never ended");
+}
+
+#[test]
+fn the_cross_pass_finds_a_rims_centre_despite_a_biased_normal() {
+    let start = Pose::new(22.0, 5.0, 0.0, 30.0);
+    // The first touch already sees the edge; tapping from there along a normal 8° off puts
+    // the chord |start| · sin 8° ≈ 3.1 mm off the centre.
+    let paper = rim_centring_error(false, start);
+    let want = 22f64.hypot(5.0) * 8f64.to_radians().sin();
+    assert!((paper - want).abs() < 1e-3, "{paper} vs {want}");
+    let crossed = rim_centring_error(true, start);
+    assert!(crossed < 0.1, "{crossed}");
 }
