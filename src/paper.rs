@@ -72,18 +72,11 @@ pub fn table2(object: &str, model_set: &str) -> Option<&'static Table2Row> {
 mod tests {
     #[test]
     fn every_test_object_has_a_row_per_model_set() {
-        for object in [
-            "hemisphere-45",
-            "hemisphere-55",
-            "lateral-cylinder-35",
-            "lateral-cylinder-45",
-            "ellipsoid-70",
-            "ellipsoid-90",
-            "curved-edge-60",
-            "curved-edge-80",
-        ] {
+        use tacpalm_sim::objects::{ObjectSet, Split};
+        for object in ObjectSet::paper().split(Split::Test) {
             for set in ["M1", "M2", "M3"] {
-                assert!(super::table2(object, set).is_some(), "{object} {set}");
+                let name = object.name();
+                assert!(super::table2(&name, set).is_some(), "{name} {set}");
             }
         }
     }
