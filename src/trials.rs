@@ -15,6 +15,7 @@ use tacpalm_sim::rng::SimRng;
 use tacpalm_sim::{PlacedObject, SimConfig, World};
 
 use crate::assemble::build_app;
+use crate::progress::progress_bar;
 use crate::runner::{RunReport, run_headless};
 use crate::scene::{Scene, WorldConfig};
 
@@ -26,6 +27,38 @@ pub fn random_feature(spec: &ObjectSpec, rng: &mut SimRng) -> Pose2 {
         y: rng.uniform(r.y.0, r.y.1),
         yaw_deg: rng.uniform(r.yaw.0, r.yaw.1),
     }
+}
+
+/// Where one of a series of trials starts: which object (an index into the series' list),
+/// which run of it, the feature's relative pose and the world's noise seed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrialStart {
+    /// Index of the object in the list the starts were drawn for.
+    pub object: usize,
+    /// Run number on that object, from 0.
+    pub run: usize,
+    /// The feature's relative pose, drawn from the object's Table 1 ranges (palm frame).
+    pub feature: Pose2,
+    /// Seed of the trial's world noise.
+    pub seed: u64,
+}
+
+/// `runs` random Table 1 starts per object of `specs`, object by object, drawn from `seed`.
+pub fn random_starts(specs: &[ObjectSpec], runs: usize, seed: u64) -> Vec<TrialStart> {
+    let mut rng = SimRng::new(seed);
+    let mut starts = Vec::with_capacity(specs.len() * runs);
+    for (object, spec) in specs.iter().enumerate() {
+        for run in 0..runs {
+            let feature = random_feature(spec, &mut rng);
+            starts.push(TrialStart {
+                object,
+                run,
+                feature,
+                seed: rng.next_u64(),
+            });
+        }
+    }
+    starts
 }
 
 /// A world holding `spec` with its feature at `feature` as seen from `palm`, using the
@@ -111,11 +144,14 @@ impl SsimProbe {
     }
 }
 
-/// Runs `f` on every item on all cores, keeping the items' order.
+/// Runs `f` on every item on all cores, keeping the items' order, with a progress bar
+/// labelled `what`.
 pub fn run_parallel<T: Sync, R: Send>(
     items: &[T],
+    what: &str,
     f: impl Fn(&T) -> Result<R> + Sync,
 ) -> Result<Vec<R>> {
+    let bar = progress_bar(items.len() as u64, what);
     let threads = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
         .min(items.len().max(1));
@@ -129,6 +165,7 @@ pub fn run_parallel<T: Sync, R: Send>(
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(item) = items.get(i) else { break };
                     let r = f(item);
+                    bar.inc(1);
                     if let Ok(mut all) = results.lock() {
                         all[i] = Some(r);
                     }
@@ -136,6 +173,7 @@ pub fn run_parallel<T: Sync, R: Send>(
             });
         }
     });
+    bar.finish_and_clear();
     let all = results
         .into_inner()
         .map_err(|_| anyhow::anyhow!("a trial thread panicked"))?;

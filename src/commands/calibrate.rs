@@ -11,13 +11,15 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use tacpalm_core::Pose;
-use tacpalm_sim::objects::{ObjectSpec, Pose2, Split};
+use tacpalm_sim::objects::Split;
 use tacpalm_sim::rng::SimRng;
 
 use crate::calibration::{Calibration, CalibrationKind};
-use crate::commands::{load_objects, load_sim_scene};
+use crate::commands::{load_objects, load_sim_scene, load_strategy_scene};
 use crate::progress::progress_bar;
-use crate::trials::{SsimProbe, random_feature, run_parallel, run_placed, trial_world};
+use crate::trials::{
+    SsimProbe, random_feature, random_starts, run_parallel, run_placed, trial_world,
+};
 
 /// Options of `calibrate contact`.
 #[derive(Debug, Clone, clap::Args)]
@@ -207,37 +209,26 @@ pub fn calibrate_loss_of_contact(
     if args.trials == 0 {
         bail!("--trials must be at least 1");
     }
-    let (scene, _) = load_sim_scene(&args.scene)?;
-    if scene.strategy.is_none() || scene.perception.is_none() {
-        bail!(
-            "{} has no `strategy` or no `perception` section: the threshold is the SSIM after pose adjustment; use a scene like scenes/adjust_egg.ron",
-            args.scene.display()
-        );
-    }
+    let scene = load_strategy_scene(
+        &args.scene,
+        ": the threshold is the SSIM after pose adjustment",
+    )?;
     let objects = load_objects(args.objects.as_deref())?.split(Split::Train);
     if objects.is_empty() {
         bail!("the objects file has no training objects (split: Train)");
     }
-    let mut rng = SimRng::new(args.seed);
-    let plans: Vec<(usize, ObjectSpec, Pose2, u64)> = objects
-        .iter()
-        .enumerate()
-        .flat_map(|(i, spec)| (0..args.trials).map(move |_| (i, *spec)))
-        .map(|(i, spec)| (i, spec, random_feature(&spec, &mut rng), rng.next_u64()))
-        .collect();
+    let starts = random_starts(&objects, args.trials, args.seed);
     let origin = args.scene.display().to_string();
-    let bar = progress_bar(plans.len() as u64, "calibrating loss of contact");
-    let ssims = run_parallel(&plans, |&(i, spec, feature, seed)| {
-        let (report, _) = run_placed(&scene, &origin, spec, feature, seed, args.gap)?;
-        bar.inc(1);
+    let ssims = run_parallel(&starts, "calibrating loss of contact", |start| {
+        let spec = objects[start.object];
+        let (report, _) = run_placed(&scene, &origin, spec, start.feature, start.seed, args.gap)?;
         // SSIM and true indentation at the grasp pose.
         let at_grasp = report
             .grasp
             .and_then(|g| g.ssim)
             .map(|s| (s, report.final_indentation_mm.unwrap_or(f64::NAN)));
-        Ok((i, at_grasp))
+        Ok((start.object, at_grasp))
     })?;
-    bar.finish_and_clear();
     let all: Vec<f64> = ssims.iter().filter_map(|&(_, s)| s.map(|s| s.0)).collect();
     let depths: Vec<f64> = ssims.iter().filter_map(|&(_, s)| s.map(|s| s.1)).collect();
     if all.is_empty() {

@@ -14,7 +14,6 @@ use tacpalm_sim::rng::SimRng;
 use crate::commands::{load_objects, load_sim_scene};
 use crate::output::write_atomic;
 use crate::plot::depth_histogram;
-use crate::progress::progress_bar;
 use crate::runner::Outcome;
 use crate::scene::Scene;
 use crate::trials::{random_feature, run_parallel, run_placed};
@@ -182,13 +181,9 @@ pub fn light_contact(args: &LightContactArgs) -> Result<(Vec<TrialRow>, Summary)
         })
         .collect();
 
-    let bar = progress_bar(plans.len() as u64, "light-contact trials");
-    let rows = run_parallel(&plans, |plan| {
-        let row = run_trial(&scene, &origin, plan);
-        bar.inc(1);
-        row
+    let rows = run_parallel(&plans, "light-contact trials", |plan| {
+        run_trial(&scene, &origin, plan)
     })?;
-    bar.finish_and_clear();
 
     let summary = summarise(&rows, threshold, &origin, args.seed);
     write_outputs(&args.out, &rows, &summary)?;

@@ -27,6 +27,19 @@ pub fn load_sim_scene(path: &Path) -> Result<(Scene, SimConfig)> {
     Ok((scene, sim))
 }
 
+/// Loads a synthetic-world scene that must have `perception` and `strategy` sections, for
+/// work that runs the strategy (`why` says what for, in the error).
+pub fn load_strategy_scene(path: &Path, why: &str) -> Result<Scene> {
+    let (scene, _) = load_sim_scene(path)?;
+    if scene.strategy.is_none() || scene.perception.is_none() {
+        anyhow::bail!(
+            "{} has no `strategy` or no `perception` section{why}; use a scene like scenes/adjust_egg.ron",
+            path.display()
+        );
+    }
+    Ok(scene)
+}
+
 /// The object set from `path`, or the paper's set when none is given.
 pub fn load_objects(path: Option<&Path>) -> Result<ObjectSet> {
     match path {

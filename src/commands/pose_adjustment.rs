@@ -10,16 +10,14 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use tacpalm_core::wrap_deg;
-use tacpalm_sim::objects::{Family, ObjectSpec, Pose2};
-use tacpalm_sim::rng::SimRng;
+use tacpalm_sim::objects::{Family, ObjectSpec};
 
-use crate::commands::load_sim_scene;
+use crate::commands::load_strategy_scene;
 use crate::output::write_atomic;
 use crate::plot::{ErrorSeries, adjustment_errors};
-use crate::progress::progress_bar;
 use crate::runner::{Outcome, RunReport};
 use crate::scene::Scene;
-use crate::trials::{random_feature, run_parallel, run_placed};
+use crate::trials::{TrialStart, random_starts, run_parallel, run_placed};
 
 /// Options of `experiment pose-adjustment`.
 #[derive(Debug, Clone, clap::Args)]
@@ -123,35 +121,20 @@ pub fn pose_adjustment(args: &PoseAdjustmentArgs) -> Result<(Vec<RunRow>, Vec<Ob
     if args.runs == 0 {
         bail!("--runs must be at least 1");
     }
-    let (mut scene, _) = load_sim_scene(&args.scene)?;
+    let mut scene = load_strategy_scene(&args.scene, "")?;
     if let Some(strategy) = scene.strategy.as_mut() {
         strategy.tapping.cross_pass |= args.cross_pass;
-    }
-    if scene.strategy.is_none() || scene.perception.is_none() {
-        bail!(
-            "{} has no `strategy` or no `perception` section; use a scene like scenes/adjust_egg.ron",
-            args.scene.display()
-        );
     }
     let specs: Vec<ObjectSpec> = args
         .objects
         .iter()
         .map(|name| ObjectSpec::from_name(name).with_context(|| format!("--objects: {name}")))
         .collect::<Result<_>>()?;
-    let mut rng = SimRng::new(args.seed);
-    let plans: Vec<(ObjectSpec, usize, Pose2, u64)> = specs
-        .iter()
-        .flat_map(|spec| (0..args.runs).map(move |run| (*spec, run)))
-        .map(|(spec, run)| (spec, run, random_feature(&spec, &mut rng), rng.next_u64()))
-        .collect();
+    let starts = random_starts(&specs, args.runs, args.seed);
     let origin = args.scene.display().to_string();
-    let bar = progress_bar(plans.len() as u64, "pose adjustment");
-    let rows = run_parallel(&plans, |&(spec, run, feature, seed)| {
-        let row = run_once(&scene, &origin, spec, run, feature, seed, args.gap);
-        bar.inc(1);
-        row
+    let rows = run_parallel(&starts, "pose adjustment", |start| {
+        run_once(&scene, &origin, specs[start.object], start, args.gap)
     })?;
-    bar.finish_and_clear();
     let summaries: Vec<ObjectSummary> = specs.iter().map(|s| summarise(&s.name(), &rows)).collect();
     write_outputs(&args.out, &rows, &summaries)?;
     Ok((rows, summaries))
@@ -161,12 +144,11 @@ fn run_once(
     scene: &Scene,
     origin: &str,
     spec: ObjectSpec,
-    run: usize,
-    feature: Pose2,
-    seed: u64,
+    start: &TrialStart,
     gap_mm: f64,
 ) -> Result<RunRow> {
-    let (report, placed) = run_placed(scene, origin, spec, feature, seed, gap_mm)?;
+    let (run, feature) = (start.run, start.feature);
+    let (report, placed) = run_placed(scene, origin, spec, feature, start.seed, gap_mm)?;
     let mut row = RunRow {
         object: spec.name(),
         run,

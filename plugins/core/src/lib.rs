@@ -1,6 +1,7 @@
 //! The shared vocabulary of TacPalm: the components, resources, messages and ordered system
-//! sets that every plugin speaks. No logic lives here beyond the clock tick and angle and pose arithmetic; plugins meet
-//! only through these types, never through each other's internals.
+//! sets that every plugin speaks. No logic lives here beyond the clock tick and angle and
+//! pose arithmetic; plugins meet only through these types, never through each other's
+//! internals.
 //!
 //! Units throughout: millimetres (mm), degrees (°), seconds (s), kilopascals (kPa).
 //! Frames: the *robot base frame* has z up and its origin at the arm's base; the *palm frame*

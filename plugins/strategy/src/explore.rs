@@ -205,7 +205,7 @@ impl EdgeExplorer {
                         arm.yaw,
                     )));
                 }
-                Ok(self.grasp(arm, first, taps, estimate.x_mm, normal_deg))
+                Ok(self.end_pass(arm, first, taps, estimate.x_mm, normal_deg))
             }
         }
     }
@@ -224,19 +224,16 @@ impl EdgeExplorer {
 
     /// A tap of `across_mm` along `direction_deg` (robot base frame), turning to `yaw_deg`.
     fn tap(&self, arm: &Pose, direction_deg: f64, yaw_deg: f64) -> [Pose; 2] {
-        let (s, c) = direction_deg.to_radians().sin_cos();
         let to = Pose {
-            x: arm.x + c * self.config.across_mm,
-            y: arm.y + s * self.config.across_mm,
             yaw: wrap_deg(yaw_deg, 360.0),
-            ..*arm
+            ..along(arm, direction_deg, self.config.across_mm)
         };
         retouch(arm, &to, self.config.up_mm)
     }
 
     /// The end of a pass: the move to the middle between its edges — with the fingers across
     /// the width, or first the cross pass.
-    fn grasp(
+    fn end_pass(
         &mut self,
         arm: &Pose,
         first: FirstEdge,
@@ -254,12 +251,7 @@ impl EdgeExplorer {
         } else {
             normal2_deg + 180.0
         };
-        let (s, c) = first.normal_deg.to_radians().sin_cos();
-        let middle = Pose {
-            x: arm.x + c * back,
-            y: arm.y + s * back,
-            ..*arm
-        };
+        let middle = along(arm, first.normal_deg, back);
         let (fingers_deg, width_mm, length_mm) = match self.first_pass {
             None if self.config.cross_pass => {
                 self.first_pass = Some(FirstPass {
@@ -283,6 +275,16 @@ impl EdgeExplorer {
             width_mm,
             length_mm,
         }
+    }
+}
+
+/// `arm` moved `distance_mm` along `direction_deg` (robot base frame), height and yaw kept.
+fn along(arm: &Pose, direction_deg: f64, distance_mm: f64) -> Pose {
+    let (s, c) = direction_deg.to_radians().sin_cos();
+    Pose {
+        x: arm.x + c * distance_mm,
+        y: arm.y + s * distance_mm,
+        ..*arm
     }
 }
 
