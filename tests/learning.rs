@@ -1,37 +1,24 @@
 //! The CNN learns from the synthetic world: a tiny collected dataset, one regressor trained for
 //! about a minute, and its held-out error compared with predicting the training mean.
 
-use tacpalm::commands::collect::{CollectArgs, collect};
 use tacpalm::commands::model_cost::{ModelCostArgs, model_cost};
 use tacpalm::commands::train::ModelSetName;
 use tacpalm_perception::dataset::{Dataset, PoseAxis};
 
+mod common;
+
 #[test]
 fn a_tiny_regressor_beats_predicting_the_mean_on_a_held_out_object() {
     let dir = tempfile::tempdir().unwrap();
-    let objects = dir.path().join("objects.ron");
-    std::fs::write(
-        &objects,
-        "(objects: [(family: Hemisphere, size_mm: 40.0, split: Train), (family: Hemisphere, size_mm: 60.0, split: Train), (family: Hemisphere, size_mm: 50.0, split: Test)])",
-    )
-    .unwrap();
-    let data = dir.path().join("data");
-    collect(
-        &CollectArgs {
-            scene: "scenes/default.ron".into(),
-            objects: Some(objects),
-            train_per_object: 250,
-            test_per_object: 80,
-            scale: 1.0,
-            depth: 3.0,
-            depth_spread: 1.0,
-            seed: 11,
-            raw: false,
-            out: data.clone(),
-        },
-        "test".into(),
-    )
-    .unwrap();
+    let data = common::collect_dataset(
+        dir.path(),
+        Some(
+            "(objects: [(family: Hemisphere, size_mm: 40.0, split: Train), (family: Hemisphere, size_mm: 60.0, split: Train), (family: Hemisphere, size_mm: 50.0, split: Test)])",
+        ),
+        250,
+        80,
+        11,
+    );
     let rows = model_cost(&ModelCostArgs {
         data: data.clone(),
         model_set: ModelSetName::M3,

@@ -1,29 +1,14 @@
 //! The model sets shipped in `assets/models/` load and estimate the pose on a small fresh
 //! sample of the held-out test objects (a seed the training data never used).
 
-use tacpalm::commands::collect::{CollectArgs, collect};
 use tacpalm::commands::eval::{EvalArgs, evaluate};
+
+mod common;
 
 #[test]
 fn shipped_model_sets_estimate_pose_on_fresh_held_out_frames() {
     let dir = tempfile::tempdir().unwrap();
-    let data = dir.path().join("data");
-    collect(
-        &CollectArgs {
-            scene: "scenes/default.ron".into(),
-            objects: None,
-            train_per_object: 1,
-            test_per_object: 40,
-            scale: 1.0,
-            depth: 3.0,
-            depth_spread: 1.0,
-            seed: 20_261_212,
-            raw: false,
-            out: data.clone(),
-        },
-        "test".into(),
-    )
-    .unwrap();
+    let data = common::collect_dataset(dir.path(), None, 1, 40, 20_261_212);
     let scores = evaluate(&EvalArgs {
         models: ["m1", "m2", "m3"]
             .iter()

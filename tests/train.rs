@@ -3,11 +3,12 @@
 
 use bevy_ecs::prelude::*;
 use tacpalm::assemble::build_app;
-use tacpalm::commands::collect::{CollectArgs, collect};
 use tacpalm::commands::eval::{EvalArgs, evaluate};
 use tacpalm::commands::train::{ModelSetName, TrainArgs, train_model_set};
 use tacpalm::scene::{PerceptionScene, Scene};
 use tacpalm_core::{Palm, PoseEstimate};
+
+mod common;
 
 fn train_args(data: &std::path::Path, out: &std::path::Path) -> TrainArgs {
     TrainArgs {
@@ -33,29 +34,15 @@ fn train_args(data: &std::path::Path, out: &std::path::Path) -> TrainArgs {
 #[test]
 fn trains_a_model_set_and_writes_its_card() {
     let dir = tempfile::tempdir().unwrap();
-    let objects = dir.path().join("objects.ron");
-    std::fs::write(
-        &objects,
-        "(objects: [(family: Ellipsoid, size_mm: 80.0, split: Train), (family: Cuboid, size_mm: 60.0, split: Train)])",
-    )
-    .unwrap();
-    let data = dir.path().join("data");
-    collect(
-        &CollectArgs {
-            scene: "scenes/default.ron".into(),
-            objects: Some(objects),
-            train_per_object: 24,
-            test_per_object: 1,
-            scale: 1.0,
-            depth: 3.0,
-            depth_spread: 1.0,
-            seed: 4,
-            raw: false,
-            out: data.clone(),
-        },
-        "test".into(),
-    )
-    .unwrap();
+    let data = common::collect_dataset(
+        dir.path(),
+        Some(
+            "(objects: [(family: Ellipsoid, size_mm: 80.0, split: Train), (family: Cuboid, size_mm: 60.0, split: Train)])",
+        ),
+        24,
+        1,
+        4,
+    );
     let out = dir.path().join("models");
     let card = train_model_set(&train_args(&data, &out), "test".into()).unwrap();
     let names: Vec<&str> = card.networks.iter().map(|n| n.name.as_str()).collect();
