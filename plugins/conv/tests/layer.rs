@@ -2,7 +2,7 @@
 
 mod common;
 
-use candle_core::{D, DType, Device, Result, Tensor};
+use candle_core::{D, DType, Device, Result, Tensor, Var};
 use candle_nn::{AdamW, Conv2dConfig, Module, Optimizer, ParamsAdamW, VarBuilder, VarMap};
 use common::{randn, rel_err};
 
@@ -67,25 +67,48 @@ fn unsupported_configs_fall_back_to_candle() -> Result<()> {
     Ok(())
 }
 
+/// Deterministic values in [−1, 1) (a 64-bit LCG from `seed`): candle's CPU RNG cannot be
+/// seeded, and a random start made the training test below fail now and then.
+fn seeded(shape: &[usize], seed: u64) -> Result<Tensor> {
+    let mut state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    let n = shape.iter().product();
+    let values: Vec<f32> = (0..n)
+        .map(|_| {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            ((state >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+        })
+        .collect();
+    Tensor::from_vec(values, shape, &Device::Cpu)
+}
+
 /// Two conv layers (1→4→2, padding 1), ReLU, global mean pool; regress a fixed target
-/// with AdamW. The loss must fall.
+/// with AdamW from a seeded start. The loss must fall.
 #[test]
 fn toy_model_trains_with_adamw() -> Result<()> {
-    let varmap = VarMap::new();
-    let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
-    let c1 = tacpalm_conv::nn::conv2d(1, 4, 3, cfg(1), vb.pp("c1"))?;
-    let c2 = tacpalm_conv::nn::conv2d(4, 2, 3, cfg(1), vb.pp("c2"))?;
+    // candle_nn's initial ranges: ±1/sqrt(fan in), fan in 9 and 36.
+    let vars = [
+        Var::from_tensor(&(seeded(&[4, 1, 3, 3], 1)? / 3.0)?)?,
+        Var::from_tensor(&(seeded(&[4], 2)? / 3.0)?)?,
+        Var::from_tensor(&(seeded(&[2, 4, 3, 3], 3)? / 6.0)?)?,
+        Var::from_tensor(&(seeded(&[2], 4)? / 6.0)?)?,
+    ];
+    let layer = |w: &Var, b: &Var| {
+        tacpalm_conv::Conv2d::new(w.as_tensor().clone(), Some(b.as_tensor().clone()), cfg(1))
+    };
+    let (c1, c2) = (layer(&vars[0], &vars[1]), layer(&vars[2], &vars[3]));
     let model = |x: &Tensor| -> Result<Tensor> {
         let h = c1.forward(x)?.relu()?;
         c2.forward(&h)?.mean(D::Minus1)?.mean(D::Minus1)
     };
-    let x = randn(&[8, 1, 16, 16])?;
-    let target = randn(&[8, 2])?;
+    let x = seeded(&[8, 1, 16, 16], 5)?;
+    let target = seeded(&[8, 2], 6)?;
     let params = ParamsAdamW {
         lr: 1e-2,
         ..Default::default()
     };
-    let mut opt = AdamW::new(varmap.all_vars(), params)?;
+    let mut opt = AdamW::new(vars.to_vec(), params)?;
     let mut losses = Vec::new();
     for _ in 0..30 {
         let loss = candle_nn::loss::mse(&model(&x)?, &target)?;
