@@ -3,6 +3,7 @@
 use bevy_app::App;
 use tacpalm_contact::ContactPlugin;
 use tacpalm_core::{Clock, CorePlugin};
+use tacpalm_gripper::{CLOSING_AXIS_DEG, GripperPlugin};
 use tacpalm_perception::{PerceptionPlugin, PoseModel};
 use tacpalm_sensor::SensorPlugin;
 use tacpalm_sim::SimPlugin;
@@ -31,7 +32,15 @@ pub fn build_app(scene: &Scene, origin: &str) -> Result<App, SceneError> {
         let model = PoseModel::load(&p.models).map_err(|e| invalid(format!("perception: {e}")))?;
         app.add_plugins(PerceptionPlugin::new(model));
     }
-    if let Some(config) = scene.strategy {
+    if let Some(config) = scene.gripper {
+        let plugin = GripperPlugin::new(config).map_err(|e| invalid(format!("gripper: {e}")))?;
+        app.add_plugins(plugin);
+    }
+    if let Some(mut config) = scene.strategy {
+        if scene.gripper.is_some() {
+            // The fingers close along the gripper's axis, whatever their count.
+            config.tapping.closing_axis_deg = CLOSING_AXIS_DEG;
+        }
         let plugin = StrategyPlugin::new(config).map_err(|e| invalid(format!("strategy: {e}")))?;
         app.add_plugins(plugin);
     }

@@ -21,4 +21,5 @@ pub mod plot;
 pub mod progress;
 pub mod runner;
 pub mod scene;
+pub mod stats;
 pub mod trials;

@@ -10,6 +10,7 @@ use tacpalm::commands::calibrate::{
 };
 use tacpalm::commands::collect::{CollectArgs, collect, describe};
 use tacpalm::commands::eval::{EvalArgs, evaluate};
+use tacpalm::commands::grasp_stability::{GraspStabilityArgs, grasp_stability};
 use tacpalm::commands::light_contact::{IDEAL_DEPTH_MM, LightContactArgs, light_contact};
 use tacpalm::commands::model_cost::{ModelCostArgs, model_cost};
 use tacpalm::commands::pose_adjustment::{PoseAdjustmentArgs, pose_adjustment};
@@ -79,6 +80,10 @@ enum Experiment {
     /// Pre-grasp adjustment test (Fig. 12): random start poses on an egg, bottle rims and a
     /// box; the strategy runs to the grasp pose; errors at each touch, width and centring.
     PoseAdjustment(PoseAdjustmentArgs),
+    /// Grasp-stability ablation (Fig. 13): random grasp, + contact detection, + pose
+    /// adjustment, + loss-of-contact control, on every test and everyday-like object; success =
+    /// still in the hand 5 s after the lift.
+    GraspStability(GraspStabilityArgs),
 }
 
 fn main() -> ExitCode {
@@ -206,6 +211,21 @@ fn execute(command: Command) -> Result<()> {
                 rows.len(),
                 args.out.join("model-cost.md").display()
             );
+        }
+        Command::Experiment(Experiment::GraspStability(args)) => {
+            let (_, summaries) = grasp_stability(&args)?;
+            for s in summaries.iter().filter(|s| s.object == "all") {
+                println!(
+                    "  {:<8} {:>4}/{:<4} = {:5.1} %  (deepest indentation {})",
+                    s.group.name(),
+                    s.successes,
+                    s.runs,
+                    100.0 * s.rate,
+                    s.max_indentation_mm
+                        .map_or("—".into(), |d| format!("{d:.2} mm"))
+                );
+            }
+            println!("  wrote {}", args.out.display());
         }
         Command::Experiment(Experiment::PoseAdjustment(args)) => {
             let (_, summaries) = pose_adjustment(&args)?;

@@ -330,3 +330,83 @@ pub fn adjustment_errors(
         Ok(())
     })
 }
+
+/// One group of bars: a label on the x axis and (series name, value) pairs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BarGroup {
+    /// Label under the group.
+    pub label: String,
+    /// One bar per series: its name and height.
+    pub values: Vec<(String, f64)>,
+}
+
+/// Grouped bar chart (one colour per series, same order in every group), like the paper's
+/// Fig. 13.
+pub fn grouped_bars(path: &Path, caption: &str, y_desc: &str, groups: &[BarGroup]) -> Result<()> {
+    let width = (140 + 90 * groups.len() as u32).max(600);
+    save_png_sized(path, (width, 520), |root| {
+        let e = |e: DrawingAreaErrorKind<_>| anyhow!("drawing: {e}");
+        let top = groups
+            .iter()
+            .flat_map(|g| g.values.iter().map(|v| v.1))
+            .fold(1.0f64, f64::max)
+            * 1.15;
+        let n = groups.len().max(1);
+        let mut chart = ChartBuilder::on(root)
+            .margin(14)
+            .caption(caption, ("sans-serif", 18))
+            .x_label_area_size(70)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0.0..n as f64, 0.0..top)
+            .map_err(e)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(n)
+            .x_label_formatter(&|x| {
+                let i = x.floor() as usize;
+                groups
+                    .get(i)
+                    .filter(|_| (x - x.floor() - 0.5).abs() < 0.26)
+                    .map_or(String::new(), |g| g.label.clone())
+            })
+            .y_desc(y_desc)
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(e)?;
+        let mut names = Vec::new();
+        for (i, g) in groups.iter().enumerate() {
+            let k = g.values.len().max(1) as f64;
+            for (j, (name, v)) in g.values.iter().enumerate() {
+                let colour = colour_of(&mut names, name);
+                let x0 = i as f64 + 0.1 + 0.8 * j as f64 / k;
+                let x1 = x0 + 0.8 / k;
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(x0, 0.0), (x1, *v)],
+                        colour.filled(),
+                    )))
+                    .map_err(e)?;
+            }
+        }
+        for name in &names {
+            let colour = colour_of(&mut names.clone(), name);
+            chart
+                .draw_series(std::iter::empty::<Rectangle<(f64, f64)>>())
+                .map_err(e)?
+                .label(name.clone())
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 10, y + 5)], colour.filled())
+                });
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .draw()
+            .map_err(e)?;
+        Ok(())
+    })
+}

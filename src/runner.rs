@@ -4,11 +4,12 @@ use bevy_app::{App, AppExit, Plugin, Update};
 use bevy_ecs::prelude::*;
 use tacpalm_contact::Descent;
 use tacpalm_core::{
-    Clock, ContactDetected, ContactSettled, Fault, Palm, Pose, PoseEstimate, PoseEstimated,
-    Similarity, TacPalmSet,
+    Clock, ContactDetected, ContactSettled, Fault, FingerState, Gripper, Palm, Pose, PoseEstimate,
+    PoseEstimated, Similarity, TacPalmSet,
 };
-use tacpalm_sim::SimTruth;
+use tacpalm_sim::hand::Grip;
 use tacpalm_sim::objects::Pose2;
+use tacpalm_sim::{PlacedObject, SimTruth};
 use tacpalm_strategy::{GraspPhase, StrategyLog, TopKind};
 
 /// Frames the app keeps running after the descent stops, to show the arm holds.
@@ -33,6 +34,8 @@ pub struct RunReport {
     pub touches: Vec<TouchRecord>,
     /// Where the strategy left the palm, if the scene has one and it got there.
     pub grasp: Option<GraspRecord>,
+    /// The grasp, lift, hold and place, if the strategy went on to grasp.
+    pub hold: Option<HoldRecord>,
     /// How the run ended.
     pub outcome: Outcome,
 }
@@ -71,6 +74,29 @@ pub struct GraspRecord {
     pub ssim: Option<f64>,
 }
 
+/// What happened after the grasp pose: the fingers, the object, the hold loop.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HoldRecord {
+    /// The last phase the strategy reached.
+    pub phase: GraspPhase,
+    /// Application time the lift began, s.
+    pub lift_s: Option<f64>,
+    /// Application time the hold began (lift finished), s.
+    pub hold_s: Option<f64>,
+    /// Tightening steps of the hold loop.
+    pub tightens: u32,
+    /// The fingers' estimated pressure at the end, kPa.
+    pub pressure_kpa: f64,
+    /// What the fingers were doing with the object at the end (synthetic world only).
+    pub grip: Option<Grip>,
+    /// Each finger's true pressure at the end, kPa (synthetic world only).
+    pub finger_pressures_kpa: Vec<f64>,
+    /// Where the object ended up (synthetic world only).
+    pub object: Option<PlacedObject>,
+    /// Deepest the palm pressed into the carried object, mm (synthetic world only).
+    pub max_carried_indentation_mm: Option<f64>,
+}
+
 /// How a run ended.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub enum Outcome {
@@ -79,6 +105,9 @@ pub enum Outcome {
     Running,
     /// The strategy brought the palm to rest at the grasp pose.
     AtGraspPose,
+    /// The strategy grasped (and placed, if asked) and is done; whether the object stayed in
+    /// the hand is in [`RunReport::hold`].
+    Grasped,
     /// Contact declared and the arm stopped (scenes without a strategy).
     Contact,
     /// The descent reached the floor without contact, or a fault stopped it.
@@ -127,6 +156,7 @@ impl Plugin for RunPlugin {
                     record_touches,
                     record_faults,
                     record_grasp,
+                    record_hold,
                     finish_when_done,
                 )
                     .chain()
@@ -223,6 +253,60 @@ fn record_grasp(
     }
 }
 
+/// Keeps the hold's record up to date once the grasp has begun.
+fn record_hold(
+    mut report: ResMut<RunReport>,
+    phase: Option<Res<GraspPhase>>,
+    log: Option<Res<StrategyLog>>,
+    fingers: Option<Single<&FingerState, With<Gripper>>>,
+    clock: Res<Clock>,
+    truth: Option<Res<SimTruth>>,
+) {
+    let (Some(phase), Some(log), Some(fingers)) = (phase, log, fingers) else {
+        return;
+    };
+    if matches!(
+        *phase,
+        GraspPhase::Touching
+            | GraspPhase::Perceiving
+            | GraspPhase::Moving
+            | GraspPhase::AtGraspPose { .. }
+    ) {
+        return;
+    }
+    let now = clock.now_s;
+    let hold = report.hold.get_or_insert_with(|| HoldRecord {
+        phase: GraspPhase::Closing,
+        lift_s: None,
+        hold_s: None,
+        tightens: 0,
+        pressure_kpa: 0.0,
+        grip: None,
+        finger_pressures_kpa: Vec::new(),
+        object: None,
+        max_carried_indentation_mm: None,
+    });
+    match *phase {
+        GraspPhase::Lifting => {
+            hold.lift_s.get_or_insert(now);
+        }
+        GraspPhase::Holding => {
+            hold.hold_s.get_or_insert(now);
+        }
+        _ => {}
+    }
+    hold.phase = phase.clone();
+    hold.tightens = log.tightens;
+    hold.pressure_kpa = fingers.pressure_kpa;
+    if let Some(t) = truth {
+        hold.grip = Some(t.grip);
+        hold.finger_pressures_kpa
+            .clone_from(&t.finger_pressures_kpa);
+        hold.object = t.object;
+        hold.max_carried_indentation_mm = t.max_carried_indentation_mm;
+    }
+}
+
 /// How far the job has got this frame.
 enum Progress {
     Going,
@@ -233,10 +317,12 @@ enum Progress {
 
 /// Ends the app when the job is over (the strategy's, or the descent's when the scene has no
 /// strategy), a fault stopped it, or time ran out.
+#[allow(clippy::too_many_arguments)] // a system: each parameter is one resource it reads
 fn finish_when_done(
     mut report: ResMut<RunReport>,
     descent: Res<Descent>,
     phase: Option<Res<GraspPhase>>,
+    log: Option<Res<StrategyLog>>,
     clock: Res<Clock>,
     limit: Res<TimeLimit>,
     mut lingered: Local<u32>,
@@ -244,8 +330,12 @@ fn finish_when_done(
 ) {
     report.frames = clock.frame + 1;
     report.duration_s = clock.now_s;
+    let grasps = log.is_some_and(|l| l.grasps);
     let progress = match (phase.as_deref(), *descent) {
-        (Some(GraspPhase::AtGraspPose { .. }), _) => Progress::Lingering(Outcome::AtGraspPose),
+        (Some(GraspPhase::AtGraspPose { .. }), _) if !grasps => {
+            Progress::Lingering(Outcome::AtGraspPose)
+        }
+        (Some(GraspPhase::Done), _) => Progress::Lingering(Outcome::Grasped),
         (Some(GraspPhase::Failed(_)), _) | (_, Descent::Failed) => Progress::Done(Outcome::Failed),
         (None, Descent::Stopped(_)) => Progress::Lingering(Outcome::Contact),
         _ if !report.faults.is_empty() => Progress::Done(Outcome::Failed),
@@ -263,7 +353,10 @@ fn finish_when_done(
     if let Some(outcome) = outcome {
         report.outcome = outcome;
         exit.write(
-            if matches!(outcome, Outcome::Contact | Outcome::AtGraspPose) {
+            if matches!(
+                outcome,
+                Outcome::Contact | Outcome::AtGraspPose | Outcome::Grasped
+            ) {
                 AppExit::Success
             } else {
                 AppExit::error()

@@ -5,9 +5,10 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use tacpalm_contact::{ContactConfig, Threshold};
+use tacpalm_gripper::GripperConfig;
 use tacpalm_sensor::SensorConfig;
 use tacpalm_sim::SimConfig;
-use tacpalm_strategy::StrategyConfig;
+use tacpalm_strategy::{Approach, StrategyConfig};
 
 use crate::calibration::{Calibration, CalibrationKind};
 
@@ -38,6 +39,9 @@ pub struct Scene {
     /// at the first contact.
     #[serde(default)]
     pub strategy: Option<StrategyConfig>,
+    /// The fingers and pump; absent: a palm without fingers.
+    #[serde(default)]
+    pub gripper: Option<GripperConfig>,
 }
 
 /// The perception section of a scene.
@@ -243,13 +247,23 @@ impl Scene {
                 self.max_duration_s
             )));
         }
-        if self.strategy.is_some() && self.perception.is_none() {
-            return Err(invalid(
-                "the strategy decides from pose estimates: add a `perception: (models: \"...\")` section, or remove `strategy`".into(),
-            ));
-        }
         if let Some(strategy) = &self.strategy {
+            if strategy.approach == Approach::Adjust && self.perception.is_none() {
+                return Err(invalid(
+                    "the strategy adjusts from pose estimates: add a `perception: (models: \"...\")` section, or set `strategy: (approach: Touch)`".into(),
+                ));
+            }
+            if strategy.grasp.is_some() && self.gripper.is_none() {
+                return Err(invalid(
+                    "the strategy grasps but the scene has no fingers: add a `gripper: (fingers: 2)` section, or remove `strategy.grasp`".into(),
+                ));
+            }
             strategy.validate().map_err(|e| invalid(e.to_string()))?;
+        }
+        if let Some(gripper) = &self.gripper {
+            gripper
+                .validate()
+                .map_err(|e| invalid(format!("gripper: {e}")))?;
         }
         Ok(())
     }

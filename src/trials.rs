@@ -75,13 +75,15 @@ pub fn trial_world(
     Ok((world, placed))
 }
 
-/// Runs `scene` once with `spec` placed so that, from the scene's start pose, its feature has
-/// the relative pose `feature`; the palm starts `gap_mm` above first touch, the world's noise
-/// seeded by `seed`. `origin` names the scene in errors.
+/// Runs `scene` once with `spec` (of mass `mass_g`, or printed) placed so that, from the
+/// scene's start pose, its feature has the relative pose `feature`; the palm starts `gap_mm`
+/// above first touch (negative: pressed in), the world's noise seeded by `seed`. `origin`
+/// names the scene in errors.
 pub fn run_placed(
     scene: &Scene,
     origin: &str,
     spec: ObjectSpec,
+    mass_g: Option<f64>,
     feature: Pose2,
     seed: u64,
     gap_mm: f64,
@@ -89,7 +91,8 @@ pub fn run_placed(
     let mut scene = scene.clone();
     let WorldConfig::Sim(sim) = &mut scene.world;
     let palm = sim.arm_start;
-    let (mut world, placed) = trial_world(sim, spec, &palm, feature, seed)?;
+    let (mut world, mut placed) = trial_world(sim, spec, &palm, feature, seed)?;
+    placed.mass_g = mass_g;
     let touch_z = world
         .palm_z_for_depth(&palm, 0.0)
         .ok_or_else(|| anyhow::anyhow!("{} is not under the palm", spec.name()))?;

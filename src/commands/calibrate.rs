@@ -221,7 +221,15 @@ pub fn calibrate_loss_of_contact(
     let origin = args.scene.display().to_string();
     let ssims = run_parallel(&starts, "calibrating loss of contact", |start| {
         let spec = objects[start.object];
-        let (report, _) = run_placed(&scene, &origin, spec, start.feature, start.seed, args.gap)?;
+        let (report, _) = run_placed(
+            &scene,
+            &origin,
+            spec,
+            None,
+            start.feature,
+            start.seed,
+            args.gap,
+        )?;
         // SSIM and true indentation at the grasp pose.
         let at_grasp = report
             .grasp

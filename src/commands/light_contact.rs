@@ -204,6 +204,7 @@ fn run_trial(scene: &Scene, origin: &str, plan: &TrialPlan) -> Result<TrialRow> 
         scene,
         origin,
         plan.spec,
+        None,
         plan.feature,
         plan.seed,
         plan.gap_mm,

@@ -4,8 +4,10 @@ pub mod bench;
 pub mod calibrate;
 pub mod collect;
 pub mod eval;
+pub mod grasp_stability;
 pub mod light_contact;
 pub mod model_cost;
+pub mod objects;
 pub mod pose_adjustment;
 pub mod run;
 pub mod tools;
@@ -34,6 +36,20 @@ pub fn load_strategy_scene(path: &Path, why: &str) -> Result<Scene> {
     if scene.strategy.is_none() || scene.perception.is_none() {
         anyhow::bail!(
             "{} has no `strategy` or no `perception` section{why}; use a scene like scenes/adjust_egg.ron",
+            path.display()
+        );
+    }
+    Ok(scene)
+}
+
+/// Loads a synthetic-world scene that grasps: it must have `perception`, `gripper` and
+/// `strategy.grasp` sections.
+pub fn load_grasp_scene(path: &Path) -> Result<Scene> {
+    let scene = load_strategy_scene(path, " to grasp with")?;
+    let grasps = scene.strategy.is_some_and(|s| s.grasp.is_some());
+    if !grasps || scene.gripper.is_none() {
+        anyhow::bail!(
+            "{} has no `gripper` or no `strategy.grasp` section; use a scene like scenes/grasp_stability.ron",
             path.display()
         );
     }

@@ -17,6 +17,7 @@ use crate::output::write_atomic;
 use crate::plot::{ErrorSeries, adjustment_errors};
 use crate::runner::{Outcome, RunReport};
 use crate::scene::Scene;
+use crate::stats::{mean_max, median};
 use crate::trials::{TrialStart, random_starts, run_parallel, run_placed};
 
 /// Options of `experiment pose-adjustment`.
@@ -148,7 +149,7 @@ fn run_once(
     gap_mm: f64,
 ) -> Result<RunRow> {
     let (run, feature) = (start.run, start.feature);
-    let (report, placed) = run_placed(scene, origin, spec, feature, start.seed, gap_mm)?;
+    let (report, placed) = run_placed(scene, origin, spec, None, feature, start.seed, gap_mm)?;
     let mut row = RunRow {
         object: spec.name(),
         run,
@@ -228,26 +229,6 @@ fn edged_errors(
             (c * dx + s * dy, -s * dx + c * dy)
         })
         .collect();
-}
-
-fn median(mut v: Vec<f64>) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    Some(if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        (v[n / 2 - 1] + v[n / 2]) / 2.0
-    })
-}
-
-fn mean_max(v: &[f64]) -> Option<(f64, f64)> {
-    (!v.is_empty()).then(|| {
-        let mean = v.iter().sum::<f64>() / v.len() as f64;
-        (mean, v.iter().copied().fold(f64::NEG_INFINITY, f64::max))
-    })
 }
 
 /// The error at touch `k` of a run; a run that stopped earlier keeps its last error.

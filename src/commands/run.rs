@@ -5,7 +5,9 @@ use std::path::PathBuf;
 use anyhow::{Result, bail};
 
 use crate::assemble::build_app;
-use crate::runner::{Outcome, RunReport, run_headless};
+use tacpalm_sim::hand::Grip;
+
+use crate::runner::{HoldRecord, Outcome, RunReport, run_headless};
 use crate::scene::{Scene, WorldConfig};
 
 /// Options of `run`.
@@ -46,7 +48,7 @@ pub fn run_scene(args: &RunArgs) -> Result<RunReport> {
             );
             Ok(report)
         }
-        (Outcome::AtGraspPose, _) => {
+        (Outcome::AtGraspPose | Outcome::Grasped, _) => {
             if let Some(g) = &report.grasp {
                 let width = g
                     .width_mm
@@ -65,6 +67,9 @@ pub fn run_scene(args: &RunArgs) -> Result<RunReport> {
                         .map_or_else(|| "unknown".to_string(), |d| format!("{d:.2} mm"))
                 );
             }
+            if let Some(h) = &report.hold {
+                log_hold(h);
+            }
             Ok(report)
         }
         (Outcome::TimedOut, _) => bail!(
@@ -80,4 +85,30 @@ pub fn run_scene(args: &RunArgs) -> Result<RunReport> {
             }
         ),
     }
+}
+
+/// Logs what became of the grasped object.
+fn log_hold(h: &HoldRecord) {
+    let fate = match h.grip {
+        Some(Grip::Fallen { cause, time_s }) => format!("fell at {time_s:.2} s ({cause:?})"),
+        Some(Grip::Carried(_)) => "still in the hand".to_string(),
+        Some(_) => "standing on its support".to_string(),
+        None => "unknown (no world truth)".to_string(),
+    };
+    let at = h.object.map_or_else(String::new, |o| {
+        format!(
+            " at x = {:.2}, y = {:.2} mm, yaw {:.2}°",
+            o.x_mm, o.y_mm, o.yaw_deg
+        )
+    });
+    tracing::info!(
+        "grasp over ({:?}): object {fate}{at}; {} tightening steps, fingers at {:.1} kPa (estimated), true {:?} kPa",
+        h.phase,
+        h.tightens,
+        h.pressure_kpa,
+        h.finger_pressures_kpa
+            .iter()
+            .map(|p| (p * 10.0).round() / 10.0)
+            .collect::<Vec<_>>()
+    );
 }

@@ -5,9 +5,9 @@ use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
 use tacpalm_core::{
-    Arm, ArmCommand, ArmPose, ContactDetected, ContactLost, ContactSettled, ContactState,
-    ContactStatus, Fault, MotionDone, Palm, Pose, ProcessedFrame, ReferenceFrame, Similarity,
-    TacPalmSet, TouchRequested,
+    Arm, ArmCommand, ArmPose, ContactDetected, ContactLost, ContactRegained, ContactSettled,
+    ContactState, ContactStatus, Fault, MotionDone, Palm, Pose, ProcessedFrame, ReferenceFrame,
+    Similarity, TacPalmSet, TouchRequested,
 };
 
 use crate::detect::{ContactError, Threshold, is_contact, is_loss_of_contact, lowest_safe_z};
@@ -175,24 +175,32 @@ fn detect_contact(
     }
 }
 
-/// Declares loss of contact when SSIM rises above the loss threshold while touching.
+/// Declares loss of contact when SSIM rises above the loss threshold while touching, and
+/// its return when SSIM falls back to the threshold (the hold loop tightens in between).
 fn detect_loss_of_contact(
     settings: Res<Settings>,
     palm: Single<(&Similarity, &mut ContactState), With<Palm>>,
     mut lost: MessageWriter<ContactLost>,
+    mut regained: MessageWriter<ContactRegained>,
 ) {
     let Some(threshold) = settings.0.loss_threshold else {
         return;
     };
     let (similarity, mut state) = palm.into_inner();
     let Some(ssim) = similarity.ssim else { return };
-    if state.status == ContactStatus::Touching && is_loss_of_contact(ssim, threshold) {
-        state.status = ContactStatus::Lost;
-        lost.write(ContactLost {
-            ssim,
-            sequence: similarity.sequence,
-        });
-        tracing::info!(ssim, "contact lost");
+    let sequence = similarity.sequence;
+    match state.status {
+        ContactStatus::Touching if is_loss_of_contact(ssim, threshold) => {
+            state.status = ContactStatus::Lost;
+            lost.write(ContactLost { ssim, sequence });
+            tracing::info!(ssim, "contact lost");
+        }
+        ContactStatus::Lost if !is_loss_of_contact(ssim, threshold) => {
+            state.status = ContactStatus::Touching;
+            regained.write(ContactRegained { ssim, sequence });
+            tracing::info!(ssim, "contact regained");
+        }
+        _ => {}
     }
 }
 

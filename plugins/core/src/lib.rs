@@ -23,10 +23,10 @@ pub use angle::wrap_deg;
 pub use arm::{Arm, ArmCommand, ArmPose, Pose};
 pub use clock::Clock;
 pub use contact::{ContactState, ContactStatus, PoseEstimate, Similarity};
-pub use gripper::{FingerState, Gripper, PumpCommand};
+pub use gripper::{FingerLayout, FingerState, GripCommand, Gripper, PumpCommand};
 pub use messages::{
-    ContactDetected, ContactLost, ContactSettled, Fault, FrameCaptured, MotionDone, PoseEstimated,
-    TouchRequested,
+    ContactDetected, ContactLost, ContactRegained, ContactSettled, Fault, FrameCaptured,
+    MotionDone, PoseEstimated, TouchRequested,
 };
 pub use sensor::{Palm, ProcessedFrame, ReferenceFrame, SensorFrame};
 pub use sets::TacPalmSet;
@@ -50,6 +50,8 @@ impl Plugin for CorePlugin {
             .add_message::<MotionDone>()
             .add_message::<Fault>()
             .add_message::<PoseEstimated>()
+            .add_message::<GripCommand>()
+            .add_message::<ContactRegained>()
             .configure_sets(
                 Update,
                 (

@@ -45,6 +45,16 @@ pub struct ContactLost {
     pub sequence: u64,
 }
 
+/// SSIM fell back to or below the loss-of-contact threshold after a loss: the object presses
+/// on the palm again.
+#[derive(Message, Debug, Clone, Copy, PartialEq)]
+pub struct ContactRegained {
+    /// SSIM of the frame that showed it.
+    pub ssim: f64,
+    /// Sequence of that frame.
+    pub sequence: u64,
+}
+
 /// The arm reached its commanded target.
 #[derive(Message, Debug, Clone, Copy, PartialEq)]
 pub struct MotionDone {

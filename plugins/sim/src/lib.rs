@@ -16,6 +16,8 @@
 #![warn(missing_docs)]
 
 pub mod arm;
+pub mod grasp;
+pub mod hand;
 pub mod objects;
 pub mod render;
 pub mod rng;

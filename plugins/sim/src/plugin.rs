@@ -4,11 +4,12 @@ use bevy_app::{App, Plugin, Startup, Update};
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
 use tacpalm_core::{
-    Arm, ArmCommand, ArmPose, Clock, Fault, FrameCaptured, MotionDone, Palm, Pose, SensorFrame,
-    TacPalmSet,
+    Arm, ArmCommand, ArmPose, Clock, Fault, FingerLayout, FrameCaptured, Gripper, MotionDone, Palm,
+    Pose, PumpCommand, SensorFrame, TacPalmSet,
 };
 
 use crate::arm::{ArmLimits, step_towards};
+use crate::hand::{Grip, Hand, HandModel};
 use crate::objects::Pose2;
 use crate::render::{CameraModel, RenderError};
 use crate::skin::SkinModel;
@@ -32,6 +33,8 @@ pub struct SimConfig {
     pub skin: SkinModel,
     /// The palm camera.
     pub camera: CameraModel,
+    /// The fingers' and the object's mechanics (used when the scene has a gripper).
+    pub hand: HandModel,
 }
 
 impl Default for SimConfig {
@@ -44,13 +47,14 @@ impl Default for SimConfig {
             arm_limits: ArmLimits::default(),
             skin: SkinModel::default(),
             camera: CameraModel::default(),
+            hand: HandModel::default(),
         }
     }
 }
 
 /// Sim-only truth about the run so far. Tests, calibration and experiments may read it;
 /// strategy and perception code must not (they do not depend on this crate).
-#[derive(Resource, Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Resource, Debug, Clone, Default, PartialEq)]
 pub struct SimTruth {
     /// True indentation of the newest frame, mm (negative: the gap to the object).
     pub indentation_mm: f64,
@@ -60,6 +64,16 @@ pub struct SimTruth {
     pub relative_pose: Option<Pose2>,
     /// True palm pose of the newest frame (robot base frame).
     pub palm: Pose,
+    /// What the fingers are doing with the object (scenes with a gripper).
+    pub grip: Grip,
+    /// Each finger's true chamber pressure, kPa.
+    pub finger_pressures_kpa: Vec<f64>,
+    /// Where the object is now (robot base frame).
+    pub object: Option<PlacedObject>,
+    /// Height of the object's bottom above the table, mm.
+    pub object_lift_mm: f64,
+    /// Deepest the palm pressed into the object while carrying it, mm.
+    pub max_carried_indentation_mm: Option<f64>,
 }
 
 /// The world and the arm's limits, as one resource.
@@ -70,6 +84,9 @@ struct SimState {
     start: Pose,
     sequence: u64,
     target: Option<Pose>,
+    hand_model: HandModel,
+    hand: Option<Hand>,
+    world_seed: u64,
 }
 
 /// Adds the synthetic world: spawns the palm and arm and simulates both.
@@ -101,6 +118,9 @@ impl Plugin for SimPlugin {
             start: self.config.arm_start,
             sequence: 0,
             target: None,
+            hand_model: self.config.hand,
+            hand: None,
+            world_seed: self.config.seed,
         })
         .insert_resource(SimTruth {
             max_indentation_mm: f64::NEG_INFINITY,
@@ -108,7 +128,12 @@ impl Plugin for SimPlugin {
         })
         .add_systems(Startup, spawn_rig)
         .add_systems(Update, render_palm_frame.in_set(TacPalmSet::Capture))
-        .add_systems(Update, drive_arm.in_set(TacPalmSet::Actuate));
+        .add_systems(
+            Update,
+            (drive_arm, simulate_hand)
+                .chain()
+                .in_set(TacPalmSet::Actuate),
+        );
     }
 }
 
@@ -136,12 +161,39 @@ fn render_palm_frame(
     captured.write(FrameCaptured {
         sequence: state.sequence,
     });
-    *truth = SimTruth {
-        indentation_mm: contact.indentation_mm,
-        max_indentation_mm: truth.max_indentation_mm.max(contact.indentation_mm),
-        relative_pose: contact.relative_pose,
-        palm,
-    };
+    truth.max_indentation_mm = truth.max_indentation_mm.max(contact.indentation_mm);
+    truth.indentation_mm = contact.indentation_mm;
+    truth.relative_pose = contact.relative_pose;
+    truth.palm = palm;
+    truth.object = state.world.object();
+    truth.object_lift_mm = state.world.lift_mm();
+}
+
+/// The fingers act on the object: their true pressures follow the valves, and the object is
+/// pushed, carried, dropped or set down (scenes with a gripper).
+fn simulate_hand(
+    mut state: ResMut<SimState>,
+    mut truth: ResMut<SimTruth>,
+    clock: Res<Clock>,
+    arm: Single<&ArmPose, With<Arm>>,
+    gripper: Option<Single<(&FingerLayout, &PumpCommand), With<Gripper>>>,
+) {
+    let Some(gripper) = gripper else { return };
+    let (layout, valves) = *gripper;
+    let state = &mut *state;
+    let model = state.hand_model;
+    let seed = state.world_seed;
+    let hand = state
+        .hand
+        .get_or_insert_with(|| Hand::new(model, layout.slots_deg.clone(), seed));
+    hand.step(&mut state.world, &arm.0, *valves, clock.step_s, clock.now_s);
+    truth.grip = hand.grip;
+    truth.finger_pressures_kpa.clear();
+    truth
+        .finger_pressures_kpa
+        .extend_from_slice(hand.pressures_kpa());
+    truth.max_carried_indentation_mm =
+        Some(hand.max_carried_indentation_mm).filter(|d| d.is_finite());
 }
 
 /// Moves the arm one frame towards its commanded target; refuses targets outside the workspace.

@@ -23,6 +23,9 @@ pub struct PlacedObject {
     pub y_mm: f64,
     /// Body-frame yaw, degrees.
     pub yaw_deg: f64,
+    /// Its mass, g; absent: printed at [`PRINT_DENSITY_G_CM3`](crate::objects::PRINT_DENSITY_G_CM3).
+    #[serde(default)]
+    pub mass_g: Option<f64>,
 }
 
 impl PlacedObject {
@@ -37,14 +40,41 @@ impl PlacedObject {
     /// Places `spec` so that, seen from a palm at `palm` (robot base frame), its feature has
     /// the relative pose `feature` (palm frame).
     pub fn with_feature_at(spec: ObjectSpec, palm: &Pose, feature: Pose2) -> Self {
-        let body = spec.body_from_feature(feature);
-        let (s, c) = palm.yaw.to_radians().sin_cos();
-        Self {
+        let at_palm = Self {
             family: spec.family,
             size_mm: spec.size_mm,
-            x_mm: palm.x + c * body.x - s * body.y,
-            y_mm: palm.y + s * body.x + c * body.y,
+            x_mm: palm.x,
+            y_mm: palm.y,
+            yaw_deg: palm.yaw,
+            mass_g: None,
+        };
+        at_palm.moved_to(palm, spec.body_from_feature(feature))
+    }
+
+    /// Its mass, g.
+    pub fn mass(&self) -> f64 {
+        self.mass_g.unwrap_or_else(|| self.spec().mass_g())
+    }
+
+    /// Where its body frame lies in the palm frame of a palm at `palm` (robot base frame).
+    pub fn body_in_palm(&self, palm: &Pose) -> Pose2 {
+        let (ps, pc) = palm.yaw.to_radians().sin_cos();
+        let (dx, dy) = (self.x_mm - palm.x, self.y_mm - palm.y);
+        Pose2 {
+            x: pc * dx + ps * dy,
+            y: -ps * dx + pc * dy,
+            yaw_deg: self.yaw_deg - palm.yaw,
+        }
+    }
+
+    /// The same object with its body frame at `body` in the palm frame of `palm`.
+    pub fn moved_to(&self, palm: &Pose, body: Pose2) -> Self {
+        let (ps, pc) = palm.yaw.to_radians().sin_cos();
+        Self {
+            x_mm: palm.x + pc * body.x - ps * body.y,
+            y_mm: palm.y + ps * body.x + pc * body.y,
             yaw_deg: palm.yaw + body.yaw_deg,
+            ..*self
         }
     }
 }
@@ -56,6 +86,8 @@ pub struct World {
     pub table_z_mm: f64,
     /// The object, if any (change it with [`World::place`]).
     object: Option<PlacedObject>,
+    /// How far the object's bottom is above the table, mm (0: standing on it).
+    lift_mm: f64,
     /// The palm skin.
     pub skin: SkinModel,
     renderer: Renderer,
@@ -86,6 +118,7 @@ impl World {
         Ok(Self {
             table_z_mm,
             object,
+            lift_mm: 0.0,
             skin,
             renderer: Renderer::new(camera, skin, seed)?,
             field: IndentationField::default(),
@@ -100,8 +133,19 @@ impl World {
 
     /// Puts `object` on the table in place of whatever was there.
     pub fn place(&mut self, object: Option<PlacedObject>) {
+        self.hold_at(object, 0.0);
+    }
+
+    /// Puts `object` with its bottom `lift_mm` above the table (carried by the hand).
+    pub fn hold_at(&mut self, object: Option<PlacedObject>, lift_mm: f64) {
         self.object = object;
+        self.lift_mm = lift_mm.max(0.0);
         self.reach_cache = None;
+    }
+
+    /// How far the object's bottom is above the table, mm.
+    pub fn lift_mm(&self) -> f64 {
+        self.lift_mm
     }
 
     /// Restarts the sensor noise and lighting drift from `seed`.
@@ -124,7 +168,7 @@ impl World {
             };
         };
         let spec = obj.spec();
-        let top = self.table_z_mm + spec.height_mm() - palm.z;
+        let top = self.table_z_mm + self.lift_mm + spec.height_mm() - palm.z;
         let (ps, pc) = palm.yaw.to_radians().sin_cos();
         let (os, oc) = obj.yaw_deg.to_radians().sin_cos();
         // Palm-frame point → world → body frame → top height in the palm frame.
@@ -148,12 +192,7 @@ impl World {
                 deepest
             }
         };
-        let (dx, dy) = (obj.x_mm - palm.x, obj.y_mm - palm.y);
-        let body = Pose2 {
-            x: pc * dx + ps * dy,
-            y: -ps * dx + pc * dy,
-            yaw_deg: obj.yaw_deg - palm.yaw,
-        };
+        let body = obj.body_in_palm(palm);
         Contact {
             indentation_mm,
             relative_pose: Some(spec.feature_from_body(body)),

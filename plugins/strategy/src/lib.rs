@@ -9,19 +9,24 @@
 //! - [`touch`]: a re-touch — lift, move (and turn) at the lifted height; a descent follows.
 //! - [`servo`]: pre-grasp adjustment on curved tops.
 //! - [`explore`]: tapping exploration on edged tops, the width `W = D1 + 24·n + D2`.
-//! - [`StrategyPlugin`]: the systems that run these after every touch, until the palm rests
-//!   at the grasp pose ([`GraspPhase`]).
+//! - [`grasp`]: after the adjustment — close, lift, hold with the loss-of-contact loop, carry
+//!   to a known place, release.
+//! - [`StrategyPlugin`]: the systems that run these after every touch, through the phases of
+//!   [`GraspPhase`].
 
 #![warn(missing_docs)]
 
 pub mod explore;
+pub mod grasp;
 pub mod servo;
 pub mod touch;
 
+mod grasping;
 mod plugin;
 
 pub use explore::{EdgeEstimate, EdgeExplorer, ExploreStep, TapConfig, adjustment_angle_deg};
-pub use plugin::{GraspPhase, StrategyConfig, StrategyLog, StrategyPlugin, TopKind};
+pub use grasp::{GraspConfig, PlaceConfig};
+pub use plugin::{Approach, GraspPhase, StrategyConfig, StrategyLog, StrategyPlugin, TopKind};
 pub use servo::{CurvedEstimate, ServoConfig, ServoStep, servo_step};
 pub use touch::retouch;
 

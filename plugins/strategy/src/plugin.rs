@@ -13,6 +13,8 @@ use tacpalm_core::{
     TouchRequested, wrap_deg,
 };
 
+use crate::grasp::GraspConfig;
+use crate::grasping::{GraspRun, advance_grasp};
 use crate::{
     CurvedEstimate, EdgeEstimate, EdgeExplorer, ExploreStep, ServoConfig, ServoStep, StrategyError,
     TapConfig, check_positive, servo_step,
@@ -30,6 +32,22 @@ pub struct StrategyConfig {
     pub move_speed_mm_s: f64,
     /// A waypoint counts as reached within this distance, mm (and a tenth of it in degrees).
     pub arrival_tolerance_mm: f64,
+    /// How the grasp pose is found.
+    pub approach: Approach,
+    /// Grasp, lift and hold after the adjustment; absent: the trial ends at the grasp pose.
+    pub grasp: Option<GraspConfig>,
+}
+
+/// How the strategy arrives at the grasp pose (the ablation's groups, paper §V.D).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum Approach {
+    /// Grasp where the palm starts, without touching first (random grasp).
+    Blind,
+    /// Touch (light contact detection), then grasp where the palm touched.
+    Touch,
+    /// Touch, then adjust the pose (servo or tapping) before grasping: the full strategy.
+    #[default]
+    Adjust,
 }
 
 impl Default for StrategyConfig {
@@ -39,6 +57,8 @@ impl Default for StrategyConfig {
             tapping: TapConfig::default(),
             move_speed_mm_s: 20.0,
             arrival_tolerance_mm: 0.01,
+            approach: Approach::Adjust,
+            grasp: None,
         }
     }
 }
@@ -48,6 +68,9 @@ impl StrategyConfig {
     pub fn validate(&self) -> Result<(), StrategyError> {
         self.servo.validate()?;
         self.tapping.validate()?;
+        if let Some(grasp) = &self.grasp {
+            grasp.validate()?;
+        }
         check_positive(&[
             ("move_speed_mm_s", self.move_speed_mm_s),
             ("arrival_tolerance_mm", self.arrival_tolerance_mm),
@@ -92,8 +115,34 @@ pub enum GraspPhase {
         /// The width between the two edges, mm (edged tops only).
         width_mm: Option<f64>,
     },
+    /// Closing the fingers to the grasp pressure.
+    Closing,
+    /// Lifting the object.
+    Lifting,
+    /// Holding it up (the hold loop tightens on loss of contact).
+    Holding,
+    /// Carrying it to the place and setting it down there.
+    Transferring,
+    /// Opening the fingers.
+    Releasing,
+    /// Lifting the open hand off the placed object.
+    Retreating,
+    /// The grasp (and place, if asked) is over.
+    Done,
     /// The trial failed; why, in plain words.
     Failed(String),
+}
+
+impl GraspPhase {
+    /// True when nothing more will happen: failed, done, or at the grasp pose of a strategy
+    /// that does not grasp (`grasps`).
+    pub fn is_over(&self, grasps: bool) -> bool {
+        match self {
+            GraspPhase::AtGraspPose { .. } => !grasps,
+            GraspPhase::Done | GraspPhase::Failed(_) => true,
+            _ => false,
+        }
+    }
 }
 
 /// The counts of one trial, for reports.
@@ -105,6 +154,10 @@ pub struct StrategyLog {
     pub touches: u32,
     /// Servo adjustments or taps made.
     pub moves: u32,
+    /// Tightening steps of the hold loop.
+    pub tightens: u32,
+    /// The strategy goes on to grasp after the adjustment.
+    pub grasps: bool,
 }
 
 /// What the touch after a move is for.
@@ -140,25 +193,53 @@ impl StrategyPlugin {
 }
 
 #[derive(Resource, Debug, Clone, Copy)]
-struct Settings(StrategyConfig);
+pub(crate) struct Settings(pub(crate) StrategyConfig);
 
 impl Plugin for StrategyPlugin {
     fn build(&self, app: &mut App) {
         app.insert_resource(Settings(self.config))
             .init_resource::<GraspPhase>()
-            .init_resource::<StrategyLog>()
+            .insert_resource(StrategyLog {
+                grasps: self.config.grasp.is_some(),
+                ..StrategyLog::default()
+            })
             .init_resource::<Plan>()
+            .init_resource::<GraspRun>()
             .add_systems(
                 Update,
-                (note_settled, plan_next_move, follow_waypoints)
+                (
+                    // First, so that a grasp pose reached this frame is seen by the rest of
+                    // the frame (reports) before the grasp moves on from it.
+                    advance_grasp,
+                    start_blind,
+                    note_settled,
+                    plan_next_move,
+                    follow_waypoints,
+                )
                     .chain()
                     .in_set(TacPalmSet::Decide),
             );
     }
 }
 
-/// The palm settled after a descent: perceive, or (after the final move) the grasp pose.
+/// A blind grasp starts where the palm is, without touching.
+fn start_blind(
+    settings: Res<Settings>,
+    mut phase: ResMut<GraspPhase>,
+    arm: Single<&ArmPose, With<Arm>>,
+) {
+    if settings.0.approach == Approach::Blind && *phase == GraspPhase::Touching {
+        *phase = GraspPhase::AtGraspPose {
+            pose: arm.0,
+            width_mm: None,
+        };
+    }
+}
+
+/// The palm settled after a descent: perceive, or (after the final move, or at once when the
+/// strategy does not adjust) the grasp pose.
 fn note_settled(
+    settings: Res<Settings>,
     mut settled: MessageReader<ContactSettled>,
     mut phase: ResMut<GraspPhase>,
     mut plan: ResMut<Plan>,
@@ -183,6 +264,10 @@ fn note_settled(
                 width_mm,
             }
         }
+        AfterMove::Perceive if settings.0.approach == Approach::Touch => GraspPhase::AtGraspPose {
+            pose: at.pose,
+            width_mm: None,
+        },
         AfterMove::Perceive => GraspPhase::Perceiving,
     };
 }
@@ -262,6 +347,16 @@ fn curved_step(
             waypoints,
             after: AfterMove::Perceive,
         }),
+        ServoStep::Last(waypoints) => {
+            tracing::info!(
+                adjustments,
+                "pose adjustment not converged; grasping at the last estimate"
+            );
+            Ok(Decision::Move {
+                waypoints,
+                after: AfterMove::Grasp { width_mm: None },
+            })
+        }
     }
 }
 
@@ -328,10 +423,7 @@ fn follow_waypoints(
     let (pose, mut command) = arm.into_inner();
     let tolerance = settings.0.arrival_tolerance_mm;
     while let Some(next) = plan.waypoints.front() {
-        let arrived = pose.0.planar_distance(next) < tolerance
-            && (pose.0.z - next.z).abs() < tolerance
-            && wrap_deg(pose.0.yaw - next.yaw, 360.0).abs() < tolerance / 10.0;
-        if !arrived {
+        if !arrived(&pose.0, next, tolerance) {
             *command = ArmCommand::move_to(*next, settings.0.move_speed_mm_s);
             return;
         }
@@ -340,4 +432,11 @@ fn follow_waypoints(
     *command = ArmCommand::stop();
     touch.write(TouchRequested);
     *phase = GraspPhase::Touching;
+}
+
+/// True when `pose` is within `tolerance_mm` of `target` (and a tenth of it in degrees).
+pub(crate) fn arrived(pose: &Pose, target: &Pose, tolerance_mm: f64) -> bool {
+    pose.planar_distance(target) < tolerance_mm
+        && (pose.z - target.z).abs() < tolerance_mm
+        && wrap_deg(pose.yaw - target.yaw, 360.0).abs() < tolerance_mm / 10.0
 }

@@ -26,6 +26,9 @@ pub struct ServoConfig {
     pub max_adjustments: u32,
     /// How far the palm lifts off the object to move, mm.
     pub lift_mm: f64,
+    /// At the adjustment limit, make the last correction and grasp there instead of failing
+    /// (a grasp strategy would rather grasp at its best estimate than not at all).
+    pub grasp_at_limit: bool,
 }
 
 impl Default for ServoConfig {
@@ -35,6 +38,7 @@ impl Default for ServoConfig {
             tolerance_deg: 1.0,
             max_adjustments: 5,
             lift_mm: 8.0,
+            grasp_at_limit: false,
         }
     }
 }
@@ -95,6 +99,9 @@ pub enum ServoStep {
     Converged,
     /// Lift and move through these waypoints (robot base frame), touch again, estimate again.
     Adjust([Pose; 2]),
+    /// The adjustment limit is reached (`grasp_at_limit`): make this last correction, touch
+    /// and grasp there.
+    Last([Pose; 2]),
 }
 
 /// The servo's decision for an estimate made at palm pose `arm`, after `adjustments` earlier
@@ -108,6 +115,13 @@ pub fn servo_step(
     let (offset, yaw) = (estimate.offset_mm(), estimate.yaw_error_deg());
     if offset < config.tolerance_mm && yaw < config.tolerance_deg {
         return Ok(ServoStep::Converged);
+    }
+    if adjustments >= config.max_adjustments && config.grasp_at_limit {
+        return Ok(ServoStep::Last(retouch(
+            arm,
+            &estimate.corrected(arm),
+            config.lift_mm,
+        )));
     }
     if adjustments >= config.max_adjustments {
         return Err(StrategyError::NotConverged {
@@ -184,6 +198,21 @@ mod tests {
             matches!(err, StrategyError::NotConverged { adjustments: 2, offset_mm, .. } if offset_mm == 5.0)
         );
         assert!(err.to_string().contains("max_adjustments"));
+    }
+
+    #[test]
+    fn at_the_limit_it_can_make_a_last_correction_instead_of_failing() {
+        let config = ServoConfig {
+            max_adjustments: 2,
+            grasp_at_limit: true,
+            ..ServoConfig::default()
+        };
+        let arm = Pose::new(300.0, 0.0, -40.0, 0.0);
+        let step = servo_step(&arm, &estimate(3.0, 4.0, 0.0), 2, &config).unwrap();
+        let ServoStep::Last([_, across]) = step else {
+            panic!("{step:?}")
+        };
+        assert_eq!((across.x, across.y), (303.0, 4.0));
     }
 
     #[test]

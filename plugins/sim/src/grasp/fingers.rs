@@ -1,0 +1,230 @@
+//! The soft fingers as springs about a pressure-dependent free position, and the forces they
+//! put on an object (palm frame, mm, N, kPa).
+
+use serde::{Deserialize, Serialize};
+
+use super::section::{normal_elevation_deg, section_at, widest_depth_mm};
+use crate::objects::{ObjectSpec, Pose2};
+
+/// The fingers' mechanics, as written in a scene file (`world: Sim((fingers: (…)))`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FingerModel {
+    /// Distance of the finger roots from the palm axis, mm.
+    pub root_radius_mm: f64,
+    /// How far an unloaded fingertip closes towards the palm axis per kPa, mm/kPa.
+    pub closing_mm_per_kpa: f64,
+    /// Force per mm a finger is held back from its free position, N/mm.
+    pub stiffness_n_per_mm: f64,
+    /// Depth of the closed fingertip below the skin's apex, mm: a finger is blocked where the
+    /// object is widest above this depth and wraps down to it.
+    pub tip_depth_mm: f64,
+    /// Friction coefficient of the textured silicone on the object.
+    pub friction: f64,
+    /// Torsional friction radius of a fingertip's contact patch, mm.
+    pub patch_radius_mm: f64,
+}
+
+impl Default for FingerModel {
+    fn default() -> Self {
+        Self {
+            root_radius_mm: 45.0,
+            closing_mm_per_kpa: 1.0,
+            stiffness_n_per_mm: 0.06,
+            tip_depth_mm: 30.0,
+            friction: 0.8,
+            patch_radius_mm: 5.0,
+        }
+    }
+}
+
+impl FingerModel {
+    /// Where an unloaded fingertip at `pressure_kpa` would be, mm from the palm axis (it
+    /// stops at the axis).
+    pub fn free_radius_mm(&self, pressure_kpa: f64) -> f64 {
+        (self.root_radius_mm - self.closing_mm_per_kpa * pressure_kpa.max(0.0)).max(0.0)
+    }
+
+    /// The force of a finger at `pressure_kpa` held at `radius_mm` from the palm axis, N.
+    pub fn force_n(&self, pressure_kpa: f64, radius_mm: f64) -> f64 {
+        self.stiffness_n_per_mm * (radius_mm - self.free_radius_mm(pressure_kpa)).max(0.0)
+    }
+}
+
+/// One finger's contact with the object, palm frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FingerContact {
+    /// Normal force on the object, N.
+    pub normal_n: f64,
+    /// Horizontal force on the object (normal and friction), N.
+    pub force: [f64; 2],
+    /// Contact point, palm frame, mm.
+    pub point: [f64; 2],
+    /// Elevation of the surface normal there, degrees (see `SectionHit`).
+    pub elevation_deg: f64,
+}
+
+/// What the fingers do to an object whose body frame lies at `body` (palm frame) when the
+/// fingertips are `depth_mm` below its top.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Squeeze {
+    /// The contacts of fingers that touch the object's side.
+    pub contacts: Vec<FingerContact>,
+    /// Fingers that landed on the object's top: it is wider than the finger roots there.
+    pub on_top: usize,
+}
+
+impl Squeeze {
+    /// Net horizontal force on the object, N (palm frame).
+    pub fn net_force(&self) -> [f64; 2] {
+        self.contacts.iter().fold([0.0, 0.0], |acc, c| {
+            [acc[0] + c.force[0], acc[1] + c.force[1]]
+        })
+    }
+
+    /// Net torque about the body origin `centre` (palm frame), N·mm, counter-clockwise.
+    pub fn net_torque(&self, centre: [f64; 2]) -> f64 {
+        self.contacts
+            .iter()
+            .map(|c| {
+                let r = [c.point[0] - centre[0], c.point[1] - centre[1]];
+                r[0] * c.force[1] - r[1] * c.force[0]
+            })
+            .sum()
+    }
+
+    /// Upward force of the squeeze on the object, N (negative: pushes it down).
+    pub fn lift_n(&self) -> f64 {
+        -self
+            .contacts
+            .iter()
+            .map(|c| c.normal_n * c.elevation_deg.to_radians().sin())
+            .sum::<f64>()
+    }
+
+    /// Sum of the normal forces, N.
+    pub fn total_normal_n(&self) -> f64 {
+        self.contacts.iter().map(|c| c.normal_n).sum()
+    }
+
+    /// Contacts that push (normal force above a millinewton).
+    pub fn pushing(&self) -> impl Iterator<Item = &FingerContact> {
+        self.contacts.iter().filter(|c| c.normal_n > 1e-3)
+    }
+}
+
+/// The squeeze of fingers in slots `slots_deg` (palm frame) at chamber pressures
+/// `pressures_kpa` on `spec` lying at `body` (palm frame), the fingertips `tip_mm` below its
+/// top: each finger is blocked where the object is widest above its tip, and the surface
+/// normal at its tip sets how much of its force lifts or pushes down.
+pub fn squeeze(
+    model: &FingerModel,
+    spec: &ObjectSpec,
+    body: Pose2,
+    slots_deg: &[f64],
+    pressures_kpa: &[f64],
+    tip_mm: f64,
+) -> Squeeze {
+    let mut out = Squeeze::default();
+    let blocked_mm = tip_mm.min(widest_depth_mm(spec) - 1e-6);
+    let Some(section) = section_at(spec, blocked_mm) else {
+        return out;
+    };
+    let (bs, bc) = body.yaw_deg.to_radians().sin_cos();
+    let to_body = |p: [f64; 2]| [bc * p[0] + bs * p[1], -bs * p[0] + bc * p[1]];
+    let to_palm = |p: [f64; 2]| [bc * p[0] - bs * p[1], bs * p[0] + bc * p[1]];
+    let origin = to_body([-body.x, -body.y]);
+    for (&slot, &pressure) in slots_deg.iter().zip(pressures_kpa) {
+        let (s, c) = slot.to_radians().sin_cos();
+        let u = [c, s];
+        let Some((along, point_b, normal_b)) = section.first_hit(origin, to_body(u)) else {
+            continue;
+        };
+        if along >= model.root_radius_mm {
+            out.on_top += 1;
+            continue;
+        }
+        let push = model.force_n(pressure, along);
+        let n = to_palm(normal_b);
+        let cos_b = (u[0] * n[0] + u[1] * n[1]).clamp(-1.0, 1.0);
+        let elevation_deg = normal_elevation_deg(spec, point_b, tip_mm);
+        let normal_n = push * cos_b.max(0.0);
+        // The finger pushes along −u; what the surface does not take as normal force it takes
+        // as friction, up to the friction cone, along the tangent the finger would slide.
+        let tangent = [-u[0] + cos_b * n[0], -u[1] + cos_b * n[1]];
+        let t_len = tangent[0].hypot(tangent[1]);
+        let friction = (push * t_len).min(model.friction * normal_n);
+        let horizontal = normal_n * elevation_deg.to_radians().cos();
+        let mut force = [-n[0] * horizontal, -n[1] * horizontal];
+        if t_len > 1e-12 {
+            force[0] += tangent[0] / t_len * friction;
+            force[1] += tangent[1] / t_len * friction;
+        }
+        let p = to_palm(point_b);
+        out.contacts.push(FingerContact {
+            normal_n,
+            force,
+            point: [p[0] + body.x, p[1] + body.y],
+            elevation_deg,
+        });
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::objects::Family;
+
+    fn centred() -> Pose2 {
+        Pose2 {
+            x: 0.0,
+            y: 0.0,
+            yaw_deg: 0.0,
+        }
+    }
+
+    #[test]
+    fn fingers_are_springs_about_their_pressure_dependent_free_position() {
+        let m = FingerModel::default();
+        assert_eq!(m.free_radius_mm(0.0), 45.0);
+        assert_eq!(m.free_radius_mm(25.0), 20.0);
+        assert_eq!(m.free_radius_mm(90.0), 0.0);
+        assert!((m.force_n(25.0, 30.0) - 0.6).abs() < 1e-12);
+        assert_eq!(m.force_n(10.0, 30.0), 0.0);
+    }
+
+    #[test]
+    fn a_centred_squeeze_balances_and_an_off_axis_sphere_is_pushed_sideways() {
+        let m = FingerModel {
+            friction: 0.3,
+            ..FingerModel::default()
+        };
+        let spec = ObjectSpec::new(Family::Hemisphere, 50.0).unwrap();
+        let slots = [90.0, 270.0];
+        let s = squeeze(&m, &spec, centred(), &slots, &[30.0, 30.0], 20.0);
+        assert_eq!(s.contacts.len(), 2);
+        let f = s.net_force();
+        assert!(f[0].abs() < 1e-9 && f[1].abs() < 1e-9, "{f:?}");
+        // Off the closing axis by 15 mm (beyond the friction cone): pushed further off.
+        let off = Pose2 {
+            x: 15.0,
+            ..centred()
+        };
+        let s = squeeze(&m, &spec, off, &slots, &[30.0, 30.0], 20.0);
+        assert!(s.net_force()[0] > 0.1, "{:?}", s.net_force());
+        // A dome squeezed above its base is pushed down, not lifted.
+        assert!(s.lift_n() < 0.0);
+    }
+
+    #[test]
+    fn a_box_wider_than_the_finger_roots_is_landed_on_not_gripped() {
+        let m = FingerModel::default();
+        let spec = ObjectSpec::new(Family::Cuboid, 60.0).unwrap();
+        // Long axis (v) along the closing axis: the fingers meet the 100 mm length.
+        let s = squeeze(&m, &spec, centred(), &[0.0, 180.0], &[30.0, 30.0], 20.0);
+        assert_eq!(s.on_top, 0);
+        let s = squeeze(&m, &spec, centred(), &[90.0, 270.0], &[30.0, 30.0], 20.0);
+        assert_eq!((s.on_top, s.contacts.len()), (2, 0));
+    }
+}

@@ -1,0 +1,272 @@
+//! The hand in the synthetic world: each finger's true chamber pressure (with its own flow
+//! and seal, so fingers differ), and what the fingers do to the object frame by frame — push
+//! it while it stands on the table, carry it once the palm rises, let it sink or fall, and set
+//! it down when they open. Truth only: strategy code sees none of this.
+
+use serde::{Deserialize, Serialize};
+use tacpalm_core::{Pose, PumpCommand};
+use tacpalm_gripper::Pneumatics;
+
+use crate::grasp::{
+    FallCause, FingerModel, Fingers, ObjectInHand, Support, SupportModel, hold_step, settle,
+};
+use crate::rng::SimRng;
+use crate::world::{PlacedObject, World};
+
+/// The hand's physics, as written in a scene file (`world: Sim((hand: (…)))`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HandModel {
+    /// The fingers' mechanics.
+    pub fingers: FingerModel,
+    /// Palm, table and contact creep.
+    pub support: SupportModel,
+    /// The true pneumatics of a nominal finger.
+    pub pneumatics: Pneumatics,
+    /// Each finger's flow rate is the nominal one times a factor drawn from 1 ± this.
+    pub flow_spread: f64,
+    /// Each finger's leak time is the nominal one times a factor drawn from 1 ± this.
+    pub seal_spread: f64,
+    /// The object starts on a fixture's square peg with this play, mm; absent: on the table.
+    pub peg_clearance_mm: Option<f64>,
+}
+
+impl Default for HandModel {
+    fn default() -> Self {
+        Self {
+            fingers: FingerModel::default(),
+            support: SupportModel::default(),
+            pneumatics: Pneumatics::default(),
+            flow_spread: 0.15,
+            seal_spread: 0.5,
+            peg_clearance_mm: None,
+        }
+    }
+}
+
+/// What the hand is doing with the object.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum Grip {
+    /// Fingers not holding it (it stands where it is, or there is none).
+    #[default]
+    Free,
+    /// Two or more fingers squeeze it; it still stands on its support. `grip_z_mm`: the palm
+    /// height when they took hold.
+    Squeezed {
+        /// Palm height at the moment of the grip, robot base frame, mm.
+        grip_z_mm: f64,
+    },
+    /// Lifted and carried.
+    Carried(ObjectInHand),
+    /// It fell out of the hand at `time_s`.
+    Fallen {
+        /// Why.
+        cause: FallCause,
+        /// Application time of the fall, s.
+        time_s: f64,
+    },
+    /// The fingers opened over its support and it stands there again.
+    Released {
+        /// Height of its bottom above the table when the fingers let go, mm.
+        from_mm: f64,
+    },
+}
+
+/// One finger's true state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SimFinger {
+    pneumatics: Pneumatics,
+    pressure_kpa: f64,
+}
+
+/// The hand: fingers in their slots and what they hold.
+#[derive(Debug, Clone)]
+pub struct Hand {
+    model: HandModel,
+    slots_deg: Vec<f64>,
+    fingers: Vec<SimFinger>,
+    pressures: Vec<f64>,
+    /// What the fingers are doing with the object.
+    pub grip: Grip,
+    /// Deepest the palm's skin was pressed into the carried object, mm.
+    pub max_carried_indentation_mm: f64,
+}
+
+impl Hand {
+    /// A hand with fingers in `slots_deg` (palm frame, degrees), each finger's deviations drawn
+    /// from `seed`.
+    pub fn new(model: HandModel, slots_deg: Vec<f64>, seed: u64) -> Self {
+        let mut rng = SimRng::new(seed ^ 0x6a09_e667_f3bc_c909);
+        let fingers: Vec<SimFinger> = slots_deg
+            .iter()
+            .map(|_| {
+                let flow = rng.uniform(1.0 - model.flow_spread, 1.0 + model.flow_spread);
+                let seal = rng.uniform(1.0 - model.seal_spread, 1.0 + model.seal_spread);
+                SimFinger {
+                    pneumatics: model.pneumatics.scaled(flow, seal.max(0.05)),
+                    pressure_kpa: 0.0,
+                }
+            })
+            .collect();
+        Self {
+            model,
+            pressures: vec![0.0; fingers.len()],
+            slots_deg,
+            fingers,
+            grip: Grip::Free,
+            max_carried_indentation_mm: f64::NEG_INFINITY,
+        }
+    }
+
+    /// Each finger's true chamber pressure, kPa.
+    pub fn pressures_kpa(&self) -> &[f64] {
+        &self.pressures
+    }
+
+    /// One frame of `dt_s` seconds ending at `now_s`: the valves act on every finger, then the
+    /// fingers act on the object in `world` with the palm at `palm` (robot base frame).
+    pub fn step(
+        &mut self,
+        world: &mut World,
+        palm: &Pose,
+        valves: PumpCommand,
+        dt_s: f64,
+        now_s: f64,
+    ) {
+        for (finger, p) in self.fingers.iter_mut().zip(&mut self.pressures) {
+            finger.pressure_kpa =
+                finger
+                    .pneumatics
+                    .next_pressure(finger.pressure_kpa, valves, dt_s);
+            *p = finger.pressure_kpa;
+        }
+        let Some(placed) = world.object() else {
+            return;
+        };
+        let fingers = Fingers {
+            model: &self.model.fingers,
+            slots_deg: &self.slots_deg,
+            pressures_kpa: &self.pressures,
+        };
+        let support = &self.model.support;
+        self.grip = match self.grip {
+            Grip::Free | Grip::Released { .. } | Grip::Squeezed { .. } => {
+                self.on_support(world, placed, palm, now_s)
+            }
+            Grip::Carried(mut object) => {
+                let deepest = world.skin.thickness_mm;
+                match hold_step(&fingers, support, &mut object, 0.0, dt_s, deepest) {
+                    Ok(()) => {
+                        self.max_carried_indentation_mm =
+                            self.max_carried_indentation_mm.max(object.indentation_mm);
+                        carry(world, placed, palm, object, now_s)
+                    }
+                    Err(FallCause::NotGripped) if valves == PumpCommand::Vent => {
+                        let from_mm = world.lift_mm();
+                        world.place(Some(placed));
+                        Grip::Released { from_mm }
+                    }
+                    Err(cause) => {
+                        world.place(Some(placed));
+                        tracing::debug!(?cause, time_s = now_s, "object fell");
+                        Grip::Fallen {
+                            cause,
+                            time_s: now_s,
+                        }
+                    }
+                }
+            }
+            fallen @ Grip::Fallen { .. } => fallen,
+        };
+    }
+
+    /// The object stands on its support: the fingers push it, may take hold, and carry it
+    /// off once the palm rises with it held.
+    fn on_support(
+        &mut self,
+        world: &mut World,
+        placed: PlacedObject,
+        palm: &Pose,
+        now_s: f64,
+    ) -> Grip {
+        let fingers = Fingers {
+            model: &self.model.fingers,
+            slots_deg: &self.slots_deg,
+            pressures_kpa: &self.pressures,
+        };
+        let mut object = ObjectInHand {
+            spec: placed.spec(),
+            mass_g: placed.mass(),
+            body: placed.body_in_palm(palm),
+            indentation_mm: world.contact(palm).indentation_mm,
+        };
+        let support = match self.model.peg_clearance_mm {
+            Some(clearance_mm) if world.lift_mm() == 0.0 => Support::Peg { clearance_mm },
+            _ => Support::Table,
+        };
+        let squeeze = fingers.on(&object.spec, object.body, object.indentation_mm);
+        if squeeze.pushing().count() == 0 {
+            return match self.grip {
+                released @ Grip::Released { .. } => released,
+                _ => Grip::Free,
+            };
+        }
+        let start = object.body;
+        let moved = settle(&fingers, &self.model.support, &mut object, support);
+        if moved > 0.0 || object.body.yaw_deg != start.yaw_deg {
+            world.place(Some(placed.moved_to(palm, object.body)));
+        }
+        if fingers
+            .on(&object.spec, object.body, object.indentation_mm)
+            .pushing()
+            .count()
+            < 2
+        {
+            return Grip::Free;
+        }
+        match self.grip {
+            Grip::Squeezed { grip_z_mm } if palm.z > grip_z_mm + 0.1 => {
+                // Off the support, the object rises with the fingers from where they took
+                // hold; re-centred by the fingers alone, then carried.
+                object.indentation_mm += palm.z - grip_z_mm;
+                settle(&fingers, &self.model.support, &mut object, Support::Air);
+                carry(world, placed, palm, object, now_s)
+            }
+            Grip::Squeezed { grip_z_mm } => Grip::Squeezed {
+                grip_z_mm: grip_z_mm.min(palm.z),
+            },
+            _ => Grip::Squeezed { grip_z_mm: palm.z },
+        }
+    }
+}
+
+/// Moves the carried object with the palm in `world` and returns the grip. Set down on the
+/// table by the palm, it stands there again, still squeezed; sunk out of the palm all the way
+/// down to the table, it has slid out of the hand.
+fn carry(
+    world: &mut World,
+    placed: PlacedObject,
+    palm: &Pose,
+    object: ObjectInHand,
+    now_s: f64,
+) -> Grip {
+    let top_z = palm.z + object.indentation_mm;
+    let lift = top_z - object.spec.height_mm() - world.table_z_mm;
+    let moved = placed.moved_to(palm, object.body);
+    if lift <= 0.0 {
+        world.place(Some(moved));
+        return if object.indentation_mm >= 0.0 {
+            Grip::Squeezed { grip_z_mm: palm.z }
+        } else {
+            Grip::Fallen {
+                cause: FallCause::SlidOut,
+                time_s: now_s,
+            }
+        };
+    }
+    world.hold_at(Some(moved), lift);
+    Grip::Carried(object)
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,176 @@
+//! The grasp's systems: from the grasp pose, close, lift, hold (tightening on loss of
+//! contact), carry, set down and release, one phase after the other.
+
+use std::collections::VecDeque;
+
+use bevy_ecs::prelude::*;
+use tacpalm_core::{
+    Arm, ArmCommand, ArmPose, Clock, ContactState, FingerState, GripCommand, Gripper, Palm, Pose,
+};
+
+use crate::grasp::{GraspAction, GraspConfig, carry_waypoints, should_tighten};
+use crate::plugin::{Settings, arrived};
+use crate::{GraspPhase, StrategyLog};
+
+/// Pressure counts as reached within this, kPa.
+const PRESSURE_TOLERANCE_KPA: f64 = 0.5;
+/// The fingers count as open below this, kPa.
+const OPEN_KPA: f64 = 0.5;
+
+/// The grasp's progress between frames.
+#[derive(Resource, Debug, Default)]
+pub(crate) struct GraspRun {
+    grasp_pose: Option<Pose>,
+    since_s: f64,
+    reached_s: Option<f64>,
+    last_step_s: f64,
+    waypoints: VecDeque<Pose>,
+}
+
+/// Moves the grasp on by one frame.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn advance_grasp(
+    settings: Res<Settings>,
+    clock: Res<Clock>,
+    mut phase: ResMut<GraspPhase>,
+    mut run: ResMut<GraspRun>,
+    mut log: ResMut<StrategyLog>,
+    arm: Single<(&ArmPose, &mut ArmCommand), With<Arm>>,
+    fingers: Option<Single<&FingerState, With<Gripper>>>,
+    contact: Single<&ContactState, With<Palm>>,
+    mut grip: MessageWriter<GripCommand>,
+) {
+    let (Some(config), Some(fingers)) = (settings.0.grasp, fingers) else {
+        return;
+    };
+    let (pose, mut command) = arm.into_inner();
+    let now = clock.now_s;
+    let action = next_action(&mut phase, &mut run, &config, now, &pose.0, &fingers);
+    let holding = matches!(
+        *phase,
+        GraspPhase::Lifting | GraspPhase::Holding | GraspPhase::Transferring
+    );
+    let tighten = config.loss_control
+        && holding
+        && should_tighten(
+            contact.status,
+            &fingers,
+            now - run.last_step_s,
+            config.step_interval_s,
+            PRESSURE_TOLERANCE_KPA,
+        );
+    if tighten {
+        run.last_step_s = now;
+        log.tightens += 1;
+        grip.write(GripCommand::Tighten);
+    }
+    match action {
+        GraspAction::Wait => {}
+        GraspAction::Grip(c) => {
+            grip.write(c);
+        }
+        GraspAction::MoveTo(target) => *command = ArmCommand::move_to(target, config.speed_mm_s),
+    }
+}
+
+/// The grasp's state machine: what to do this frame, and the next phase.
+fn next_action(
+    phase: &mut GraspPhase,
+    run: &mut GraspRun,
+    config: &GraspConfig,
+    now: f64,
+    arm: &Pose,
+    fingers: &FingerState,
+) -> GraspAction {
+    let enter = |phase: &mut GraspPhase, next: GraspPhase, run: &mut GraspRun| {
+        tracing::info!(?next, time_s = now, "grasp phase");
+        *phase = next;
+        run.since_s = now;
+    };
+    let lifted = |run: &GraspRun| {
+        let grasp = run.grasp_pose.unwrap_or(*arm);
+        Pose {
+            z: grasp.z + config.lift_mm,
+            ..grasp
+        }
+    };
+    match phase {
+        GraspPhase::AtGraspPose { pose, .. } => {
+            run.grasp_pose = Some(*pose);
+            enter(phase, GraspPhase::Closing, run);
+            GraspAction::Grip(GripCommand::Close {
+                pressure_kpa: config.pressure_kpa,
+            })
+        }
+        GraspPhase::Closing => {
+            if fingers.at_target(PRESSURE_TOLERANCE_KPA) {
+                let reached = *run.reached_s.get_or_insert(now);
+                if now - reached >= config.settle_s {
+                    enter(phase, GraspPhase::Lifting, run);
+                    return GraspAction::MoveTo(lifted(run));
+                }
+            }
+            GraspAction::Wait
+        }
+        GraspPhase::Lifting => {
+            if arrived(arm, &lifted(run), 0.01) {
+                enter(phase, GraspPhase::Holding, run);
+                return GraspAction::Wait;
+            }
+            GraspAction::MoveTo(lifted(run))
+        }
+        GraspPhase::Holding => {
+            if now - run.since_s < config.hold_s {
+                return GraspAction::Wait;
+            }
+            match (config.place, run.grasp_pose) {
+                (Some(place), Some(grasp)) => {
+                    run.waypoints = carry_waypoints(&grasp, lifted(run).z, &place).into();
+                    enter(phase, GraspPhase::Transferring, run);
+                }
+                _ => enter(phase, GraspPhase::Done, run),
+            }
+            GraspAction::Wait
+        }
+        GraspPhase::Transferring => match follow(run, arm) {
+            Some(next) => GraspAction::MoveTo(next),
+            None => {
+                enter(phase, GraspPhase::Releasing, run);
+                GraspAction::Grip(GripCommand::Release)
+            }
+        },
+        GraspPhase::Releasing => {
+            if fingers.pressure_kpa < OPEN_KPA && now - run.since_s >= config.settle_s {
+                run.waypoints = [Pose {
+                    z: arm.z + config.lift_mm,
+                    ..*arm
+                }]
+                .into();
+                enter(phase, GraspPhase::Retreating, run);
+            }
+            GraspAction::Wait
+        }
+        GraspPhase::Retreating => match follow(run, arm) {
+            Some(next) => GraspAction::MoveTo(next),
+            None => {
+                enter(phase, GraspPhase::Done, run);
+                GraspAction::Wait
+            }
+        },
+        _ => GraspAction::Wait,
+    }
+}
+
+/// The first waypoint not yet reached, dropping those that are; `None` when all are.
+fn follow(run: &mut GraspRun, arm: &Pose) -> Option<Pose> {
+    while let Some(next) = run.waypoints.front().copied() {
+        if !arrived(arm, &next, 0.01) {
+            return Some(next);
+        }
+        run.waypoints.pop_front();
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests;

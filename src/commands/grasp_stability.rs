@@ -1,0 +1,379 @@
+//! `tacpalm experiment grasp-stability`: the paper's ablation (§V.D, Fig. 13). Four groups
+//! grasp every held-out test object and a few everyday-like ones from the same random starts:
+//!
+//! 1. `random`: the palm is put down blind at the object's height ± 5 mm and the fingers
+//!    close there (the palm is only a passive support);
+//! 2. `contact`: light contact detection first, then grasp where the palm touched;
+//! 3. `adjust`: contact, then the pose adjustment (servo or tapping), then grasp;
+//! 4. `full`: as 3, with the loss-of-contact loop tightening the fingers during the hold.
+//!
+//! A grasp succeeds when the object is still in the hand 5 s after the lift (the world's
+//! truth decides; the strategy never sees it). Writes `runs.csv`, `summary.json` and
+//! `grasp-stability.png`.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use serde::Serialize;
+use tacpalm_sim::hand::Grip;
+use tacpalm_sim::objects::{ObjectSpec, Split};
+use tacpalm_strategy::Approach;
+
+use crate::commands::load_objects;
+use crate::commands::objects::TrialObject;
+use crate::output::write_atomic;
+use crate::plot::{BarGroup, grouped_bars};
+use crate::runner::{Outcome, RunReport};
+use crate::scene::Scene;
+use crate::stats::{max_of, median};
+use crate::trials::{TrialStart, random_starts, run_placed};
+
+/// Options of `experiment grasp-stability`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct GraspStabilityArgs {
+    /// Scene with `perception`, `gripper` and `strategy.grasp` to run each trial with (its
+    /// object, start pose and approach are replaced per trial).
+    #[arg(long, default_value = "scenes/grasp_stability.ron")]
+    pub scene: PathBuf,
+    /// Grasps per object and group.
+    #[arg(long, default_value_t = 30)]
+    pub runs: usize,
+    /// Only these objects (`family-size` or an everyday name); default: every held-out test
+    /// object and every everyday-like object.
+    #[arg(long, value_delimiter = ',')]
+    pub objects: Vec<String>,
+    /// Only these groups (random, contact, adjust, full); default: all four.
+    #[arg(long, value_delimiter = ',')]
+    pub groups: Vec<String>,
+    /// Gap between the palm's start and first touch in the touching groups, mm.
+    #[arg(long, default_value_t = 4.0)]
+    pub gap: f64,
+    /// Seed for the start poses, the random heights and the world's noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output folder.
+    #[arg(long, default_value = "out/grasp-stability")]
+    pub out: PathBuf,
+}
+
+/// The ablation's groups, in the paper's order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Group {
+    /// Blind grasp at a random height.
+    Random,
+    /// + light contact detection.
+    Contact,
+    /// + pose adjustment.
+    Adjust,
+    /// + loss-of-contact control.
+    Full,
+}
+
+impl Group {
+    /// All four, in order.
+    pub const ALL: [Group; 4] = [Group::Random, Group::Contact, Group::Adjust, Group::Full];
+
+    /// The name on the command line and in the outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Group::Random => "random",
+            Group::Contact => "contact",
+            Group::Adjust => "adjust",
+            Group::Full => "full",
+        }
+    }
+
+    fn from_name(name: &str) -> Result<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|g| g.name() == name)
+            .with_context(|| format!("unknown group `{name}`: use random, contact, adjust, full"))
+    }
+
+    /// `scene` set up for this group.
+    pub fn configure(self, scene: &Scene) -> Scene {
+        let mut scene = scene.clone();
+        if let Some(strategy) = scene.strategy.as_mut() {
+            strategy.approach = match self {
+                Group::Random => Approach::Blind,
+                Group::Contact => Approach::Touch,
+                Group::Adjust | Group::Full => Approach::Adjust,
+            };
+            if let Some(grasp) = strategy.grasp.as_mut() {
+                grasp.loss_control = self == Group::Full;
+            }
+        }
+        scene.contact.descend = self != Group::Random;
+        scene
+    }
+}
+
+/// One grasp (a row of `runs.csv`).
+#[derive(Debug, Clone, Serialize)]
+pub struct GraspRow {
+    /// The group.
+    pub group: Group,
+    /// Object name.
+    pub object: String,
+    /// `curved` or `edged`.
+    pub class: &'static str,
+    /// Mass, g.
+    pub mass_g: f64,
+    /// Run index.
+    pub run: usize,
+    /// The object's feature pose at the start, palm frame: X, Y (mm), yaw (°).
+    pub start: (f64, f64, f64),
+    /// Blind start depth of the random group (negative: above the top), mm.
+    pub blind_depth_mm: Option<f64>,
+    /// The object was still in the hand at the end of the hold.
+    pub success: bool,
+    /// What went wrong, if it failed.
+    pub failure: Option<String>,
+    /// Time from first contact to the lift, s (touching groups).
+    pub contact_to_grasp_s: Option<f64>,
+    /// Tightening steps of the hold loop.
+    pub tightens: u32,
+    /// The fingers' estimated pressure at the end, kPa.
+    pub pressure_kpa: f64,
+    /// Deepest true indentation of any frame, mm.
+    pub max_indentation_mm: Option<f64>,
+}
+
+/// Success rate per object and group (`summary.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct GroupSummary {
+    /// The group.
+    pub group: Group,
+    /// Object name, or `all`.
+    pub object: String,
+    /// Grasps.
+    pub runs: usize,
+    /// Successful grasps.
+    pub successes: usize,
+    /// successes / runs.
+    pub rate: f64,
+    /// Median time from contact to the lift, s.
+    pub median_contact_to_grasp_s: Option<f64>,
+    /// Deepest true indentation over the runs, mm.
+    pub max_indentation_mm: Option<f64>,
+}
+
+/// Runs the experiment and writes its outputs.
+pub fn grasp_stability(args: &GraspStabilityArgs) -> Result<(Vec<GraspRow>, Vec<GroupSummary>)> {
+    if args.runs == 0 {
+        bail!("--runs must be at least 1");
+    }
+    let scene = crate::commands::load_grasp_scene(&args.scene)?;
+    let objects = pick_objects(&args.objects)?;
+    let groups: Vec<Group> = if args.groups.is_empty() {
+        Group::ALL.to_vec()
+    } else {
+        args.groups
+            .iter()
+            .map(|g| Group::from_name(g))
+            .collect::<Result<_>>()?
+    };
+    let specs: Vec<ObjectSpec> = objects.iter().map(|o| o.spec).collect();
+    let starts = random_starts(&specs, args.runs, args.seed);
+    let trials: Vec<(Group, &TrialStart)> = groups
+        .iter()
+        .flat_map(|&g| starts.iter().map(move |s| (g, s)))
+        .collect();
+    let origin = args.scene.display().to_string();
+    let rows = crate::trials::run_parallel(&trials, "grasp stability", |&(group, start)| {
+        grasp_once(
+            &scene,
+            &origin,
+            group,
+            &objects[start.object],
+            start,
+            args.gap,
+        )
+    })?;
+    let summaries = summarise(&rows, &groups, &objects);
+    write_outputs(&args.out, &rows, &summaries)?;
+    Ok((rows, summaries))
+}
+
+/// The objects to grasp: the named ones, or all held-out and everyday-like ones.
+fn pick_objects(names: &[String]) -> Result<Vec<TrialObject>> {
+    let mut all: Vec<TrialObject> = load_objects(None)?
+        .split(Split::Test)
+        .into_iter()
+        .map(TrialObject::printed)
+        .collect();
+    all.extend(TrialObject::everyday());
+    if names.is_empty() {
+        return Ok(all);
+    }
+    names.iter().map(|n| TrialObject::named(n, &all)).collect()
+}
+
+/// One grasp of `object` by `group` from `start`.
+fn grasp_once(
+    scene: &Scene,
+    origin: &str,
+    group: Group,
+    object: &TrialObject,
+    start: &TrialStart,
+    gap_mm: f64,
+) -> Result<GraspRow> {
+    let scene = group.configure(scene);
+    // The random group's height: the object's top ± 5 mm, never deeper than the 4 mm rule.
+    let blind_depth_mm = (group == Group::Random).then(|| {
+        let mut rng = tacpalm_sim::rng::SimRng::new(start.seed ^ 0x5eed);
+        rng.uniform(-5.0, 5.0).min(4.0)
+    });
+    let gap = blind_depth_mm.map_or(gap_mm, |d| -d);
+    let (report, _) = run_placed(
+        &scene,
+        origin,
+        object.spec,
+        Some(object.mass_g),
+        start.feature,
+        start.seed,
+        gap,
+    )?;
+    let (success, failure) = judge(&report);
+    let f = start.feature;
+    Ok(GraspRow {
+        group,
+        object: object.name.clone(),
+        class: if object.spec.family.is_edged() {
+            "edged"
+        } else {
+            "curved"
+        },
+        mass_g: object.mass_g,
+        run: start.run,
+        start: (f.x, f.y, f.yaw_deg),
+        blind_depth_mm,
+        success,
+        failure,
+        contact_to_grasp_s: report
+            .hold
+            .as_ref()
+            .and_then(|h| h.lift_s)
+            .zip(report.contact)
+            .map(|(lift, c)| lift - c.time_s),
+        tightens: report.hold.as_ref().map_or(0, |h| h.tightens),
+        pressure_kpa: report.hold.as_ref().map_or(0.0, |h| h.pressure_kpa),
+        max_indentation_mm: max_of([
+            report.max_indentation_mm,
+            report
+                .hold
+                .as_ref()
+                .and_then(|h| h.max_carried_indentation_mm),
+        ]),
+    })
+}
+
+/// Success: the strategy finished the hold and the object is still carried.
+fn judge(report: &RunReport) -> (bool, Option<String>) {
+    let grip = report.hold.as_ref().and_then(|h| h.grip);
+    match (report.outcome, grip) {
+        (Outcome::Grasped, Some(Grip::Carried(_))) => (true, None),
+        (Outcome::Grasped, Some(Grip::Fallen { cause, time_s })) => {
+            let lift = report.hold.as_ref().and_then(|h| h.lift_s).unwrap_or(0.0);
+            (
+                false,
+                Some(format!(
+                    "fell {:.2} s after the lift ({cause:?})",
+                    time_s - lift
+                )),
+            )
+        }
+        (Outcome::Grasped, _) => (
+            false,
+            Some("not lifted: the fingers did not hold it".into()),
+        ),
+        (outcome, _) => (
+            false,
+            Some(format!("{outcome:?}: {}", report.faults.join("; "))),
+        ),
+    }
+}
+
+fn summarise(rows: &[GraspRow], groups: &[Group], objects: &[TrialObject]) -> Vec<GroupSummary> {
+    let summary = |group: Group, object: &str, mine: Vec<&GraspRow>| {
+        let successes = mine.iter().filter(|r| r.success).count();
+        GroupSummary {
+            group,
+            object: object.to_string(),
+            runs: mine.len(),
+            successes,
+            rate: successes as f64 / mine.len().max(1) as f64,
+            median_contact_to_grasp_s: median(
+                mine.iter().filter_map(|r| r.contact_to_grasp_s).collect(),
+            ),
+            max_indentation_mm: max_of(mine.iter().map(|r| r.max_indentation_mm)),
+        }
+    };
+    let mut out = Vec::new();
+    for &g in groups {
+        for o in objects {
+            let mine = rows.iter().filter(|r| r.group == g && r.object == o.name);
+            out.push(summary(g, &o.name, mine.collect()));
+        }
+        for class in ["curved", "edged"] {
+            let mine = rows.iter().filter(|r| r.group == g && r.class == class);
+            out.push(summary(g, class, mine.collect()));
+        }
+        out.push(summary(
+            g,
+            "all",
+            rows.iter().filter(|r| r.group == g).collect(),
+        ));
+    }
+    out
+}
+
+fn write_outputs(out: &Path, rows: &[GraspRow], summaries: &[GroupSummary]) -> Result<()> {
+    let mut csv = String::from(
+        "group,object,class,mass_g,run,start_x_mm,start_y_mm,start_yaw_deg,blind_depth_mm,success,contact_to_grasp_s,tightens,pressure_kpa,max_indentation_mm,failure\n",
+    );
+    let opt = |v: Option<f64>| v.map_or_else(String::new, |v| format!("{v:.3}"));
+    for r in rows {
+        csv.push_str(&format!(
+            "{},{},{},{:.1},{},{:.3},{:.3},{:.3},{},{},{},{},{:.2},{},\"{}\"\n",
+            r.group.name(),
+            r.object,
+            r.class,
+            r.mass_g,
+            r.run,
+            r.start.0,
+            r.start.1,
+            r.start.2,
+            opt(r.blind_depth_mm),
+            r.success,
+            opt(r.contact_to_grasp_s),
+            r.tightens,
+            r.pressure_kpa,
+            opt(r.max_indentation_mm),
+            r.failure.clone().unwrap_or_default().replace('"', "'"),
+        ));
+    }
+    write_atomic(&out.join("runs.csv"), csv.as_bytes())
+        .with_context(|| format!("writing {}", out.join("runs.csv").display()))?;
+    let json = serde_json::to_string_pretty(summaries)?;
+    write_atomic(&out.join("summary.json"), json.as_bytes())
+        .with_context(|| format!("writing {}", out.join("summary.json").display()))?;
+    let mut bars: Vec<BarGroup> = Vec::new();
+    for s in summaries {
+        let value = (s.group.name().to_string(), 100.0 * s.rate);
+        match bars.iter_mut().find(|b| b.label == s.object) {
+            Some(b) => b.values.push(value),
+            None => bars.push(BarGroup {
+                label: s.object.clone(),
+                values: vec![value],
+            }),
+        }
+    }
+    grouped_bars(
+        &out.join("grasp-stability.png"),
+        "grasp success per object and group (%)",
+        "success (%)",
+        &bars,
+    )
+}
