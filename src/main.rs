@@ -13,6 +13,7 @@ use tacpalm::commands::eval::{EvalArgs, evaluate};
 use tacpalm::commands::grasp_stability::{GraspStabilityArgs, grasp_stability};
 use tacpalm::commands::light_contact::{IDEAL_DEPTH_MM, LightContactArgs, light_contact};
 use tacpalm::commands::model_cost::{ModelCostArgs, model_cost};
+use tacpalm::commands::placement::{PlacementArgs, placement};
 use tacpalm::commands::pose_adjustment::{PoseAdjustmentArgs, pose_adjustment};
 use tacpalm::commands::run::{RunArgs, run_scene};
 use tacpalm::commands::tools::{RenderArgs, SsimArgs, render_frame, ssim_of_files};
@@ -84,6 +85,10 @@ enum Experiment {
     /// adjustment, + loss-of-contact control, on every test and everyday-like object; success =
     /// still in the hand 5 s after the lift.
     GraspStability(GraspStabilityArgs),
+    /// Placement test (Fig. 14): grasp from a fixture's 7 mm peg, carry to a second fixture,
+    /// release; placed when the peg fits the object's 8 mm slot. Random grasp vs the full
+    /// strategy.
+    Placement(PlacementArgs),
 }
 
 fn main() -> ExitCode {
@@ -221,6 +226,23 @@ fn execute(command: Command) -> Result<()> {
                     s.successes,
                     s.runs,
                     100.0 * s.rate,
+                    s.max_indentation_mm
+                        .map_or("—".into(), |d| format!("{d:.2} mm"))
+                );
+            }
+            println!("  wrote {}", args.out.display());
+        }
+        Command::Experiment(Experiment::Placement(args)) => {
+            let (_, summaries) = placement(&args)?;
+            for s in summaries.iter().filter(|s| s.object == "all") {
+                println!(
+                    "  {:<8} placed {:>4}/{:<4} held grasps = {:5.1} % ({:5.1} % of all {} trials; deepest indentation {})",
+                    s.group.name(),
+                    s.placed,
+                    s.grasped,
+                    100.0 * s.rate_of_grasped,
+                    100.0 * s.rate_of_all,
+                    s.runs,
                     s.max_indentation_mm
                         .map_or("—".into(), |d| format!("{d:.2} mm"))
                 );

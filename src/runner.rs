@@ -95,6 +95,8 @@ pub struct HoldRecord {
     pub object: Option<PlacedObject>,
     /// Deepest the palm pressed into the carried object, mm (synthetic world only).
     pub max_carried_indentation_mm: Option<f64>,
+    /// The hand lifted the object off its support at some point (synthetic world only).
+    pub lifted: bool,
 }
 
 /// How a run ended.
@@ -285,6 +287,7 @@ fn record_hold(
         finger_pressures_kpa: Vec::new(),
         object: None,
         max_carried_indentation_mm: None,
+        lifted: false,
     });
     match *phase {
         GraspPhase::Lifting => {
@@ -304,6 +307,7 @@ fn record_hold(
             .clone_from(&t.finger_pressures_kpa);
         hold.object = t.object;
         hold.max_carried_indentation_mm = t.max_carried_indentation_mm;
+        hold.lifted = t.object_lifted;
     }
 }
 

@@ -100,6 +100,9 @@ pub struct ContactScene {
     /// Lower the palm on start.
     #[serde(default = "yes")]
     pub descend: bool,
+    /// Declare contacts (`false`: a blind run, as the random-grasp baseline).
+    #[serde(default = "yes")]
+    pub detect: bool,
     /// Touch-then-press instead of the paper's single threshold: declare contact at first
     /// touch, then press on to a target depth.
     #[serde(default)]
@@ -352,6 +355,7 @@ impl Scene {
             max_indentation_mm: c.max_indentation_mm,
             z_floor_mm: c.z_floor_mm,
             descend: c.descend,
+            detect: c.detect,
         })
     }
 }

@@ -104,7 +104,9 @@ impl Group {
                 grasp.loss_control = self == Group::Full;
             }
         }
+        // The blind group neither lowers onto the object nor declares contacts.
         scene.contact.descend = self != Group::Random;
+        scene.contact.detect = self != Group::Random;
         scene
     }
 }
@@ -197,7 +199,7 @@ pub fn grasp_stability(args: &GraspStabilityArgs) -> Result<(Vec<GraspRow>, Vec<
 }
 
 /// The objects to grasp: the named ones, or all held-out and everyday-like ones.
-fn pick_objects(names: &[String]) -> Result<Vec<TrialObject>> {
+pub fn pick_objects(names: &[String]) -> Result<Vec<TrialObject>> {
     let mut all: Vec<TrialObject> = load_objects(None)?
         .split(Split::Test)
         .into_iter()
@@ -210,6 +212,15 @@ fn pick_objects(names: &[String]) -> Result<Vec<TrialObject>> {
     names.iter().map(|n| TrialObject::named(n, &all)).collect()
 }
 
+/// The random group's blind palm depth for `start`: the object's top ± 5 mm (negative: above
+/// it), never deeper than the 4 mm rule; `None` for the touching groups.
+pub fn blind_depth_mm(group: Group, start: &TrialStart) -> Option<f64> {
+    (group == Group::Random).then(|| {
+        let mut rng = tacpalm_sim::rng::SimRng::new(start.seed ^ 0x5eed);
+        rng.uniform(-5.0, 5.0).min(4.0)
+    })
+}
+
 /// One grasp of `object` by `group` from `start`.
 fn grasp_once(
     scene: &Scene,
@@ -220,11 +231,7 @@ fn grasp_once(
     gap_mm: f64,
 ) -> Result<GraspRow> {
     let scene = group.configure(scene);
-    // The random group's height: the object's top ± 5 mm, never deeper than the 4 mm rule.
-    let blind_depth_mm = (group == Group::Random).then(|| {
-        let mut rng = tacpalm_sim::rng::SimRng::new(start.seed ^ 0x5eed);
-        rng.uniform(-5.0, 5.0).min(4.0)
-    });
+    let blind_depth_mm = blind_depth_mm(group, start);
     let gap = blind_depth_mm.map_or(gap_mm, |d| -d);
     let (report, _) = run_placed(
         &scene,
@@ -251,11 +258,13 @@ fn grasp_once(
         blind_depth_mm,
         success,
         failure,
+        // The blind group makes no contact of its own (SSIM may cross the threshold at its
+        // first frame, pressed in from the start): no time from contact.
         contact_to_grasp_s: report
             .hold
             .as_ref()
             .and_then(|h| h.lift_s)
-            .zip(report.contact)
+            .zip(report.contact.filter(|_| group != Group::Random))
             .map(|(lift, c)| lift - c.time_s),
         tightens: report.hold.as_ref().map_or(0, |h| h.tightens),
         pressure_kpa: report.hold.as_ref().map_or(0.0, |h| h.pressure_kpa),

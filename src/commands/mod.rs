@@ -8,6 +8,7 @@ pub mod grasp_stability;
 pub mod light_contact;
 pub mod model_cost;
 pub mod objects;
+pub mod placement;
 pub mod pose_adjustment;
 pub mod run;
 pub mod tools;

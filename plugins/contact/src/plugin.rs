@@ -31,6 +31,9 @@ pub struct ContactConfig {
     pub z_floor_mm: f64,
     /// Start lowering the palm as soon as the reference is taken.
     pub descend: bool,
+    /// Declare contacts at all (`false`: a blind run — no contact, no loss of contact, and so
+    /// no indentation limit relative to a contact).
+    pub detect: bool,
     /// Touch-then-press: after contact is declared, press on by this much more, mm, then
     /// stop. `None`: stop at the moment of contact (the paper's method).
     pub press_mm: Option<f64>,
@@ -160,6 +163,9 @@ fn detect_contact(
 ) {
     let (similarity, mut state) = palm.into_inner();
     let Some(ssim) = similarity.ssim else { return };
+    if !settings.0.detect {
+        return;
+    }
     if state.status == ContactStatus::Free && is_contact(ssim, settings.0.threshold) {
         let pose = arm.0;
         *state = ContactState {
@@ -274,6 +280,7 @@ fn limit_indentation(
     settings: Res<Settings>,
     palm: Single<&ContactState, With<Palm>>,
     mut arm: Single<&mut ArmCommand, With<Arm>>,
+    mut warned_for: Local<Option<f64>>,
 ) {
     let Some(target) = arm.target else { return };
     let lowest = lowest_safe_z(
@@ -282,11 +289,15 @@ fn limit_indentation(
         settings.0.max_indentation_mm,
     );
     if target.z < lowest {
-        tracing::warn!(
-            asked = target.z,
-            allowed = lowest,
-            "command clamped by the indentation limit"
-        );
+        // Once per command, not once per frame it stays clamped.
+        if *warned_for != Some(target.z) {
+            tracing::warn!(
+                asked = target.z,
+                allowed = lowest,
+                "command clamped by the indentation limit"
+            );
+            *warned_for = Some(target.z);
+        }
         arm.target = Some(Pose {
             z: lowest,
             ..target

@@ -90,6 +90,12 @@ pub struct Hand {
     pub grip: Grip,
     /// Deepest the palm's skin was pressed into the carried object, mm.
     pub max_carried_indentation_mm: f64,
+    /// Palm height of the last frame, mm (to tell setting down from sinking out).
+    last_palm_z_mm: f64,
+    /// Where the first fixture's peg holds the object (its pose at the start).
+    peg: Option<PlacedObject>,
+    /// The object has been lifted off its first support.
+    pub lifted: bool,
 }
 
 impl Hand {
@@ -115,6 +121,9 @@ impl Hand {
             fingers,
             grip: Grip::Free,
             max_carried_indentation_mm: f64::NEG_INFINITY,
+            last_palm_z_mm: f64::NAN,
+            peg: None,
+            lifted: false,
         }
     }
 
@@ -140,6 +149,8 @@ impl Hand {
                     .next_pressure(finger.pressure_kpa, valves, dt_s);
             *p = finger.pressure_kpa;
         }
+        let lowering = palm.z < self.last_palm_z_mm;
+        self.last_palm_z_mm = palm.z;
         let Some(placed) = world.object() else {
             return;
         };
@@ -159,7 +170,7 @@ impl Hand {
                     Ok(()) => {
                         self.max_carried_indentation_mm =
                             self.max_carried_indentation_mm.max(object.indentation_mm);
-                        carry(world, placed, palm, object, now_s)
+                        carry(world, placed, palm, object, lowering, now_s)
                     }
                     Err(FallCause::NotGripped) if valves == PumpCommand::Vent => {
                         let from_mm = world.lift_mm();
@@ -194,14 +205,28 @@ impl Hand {
             slots_deg: &self.slots_deg,
             pressures_kpa: &self.pressures,
         };
+        // Fingers below a hundredth of a kPa are open (they close by 0.01 mm per 0.01 kPa and
+        // push with under a millinewton): skip the contact computation.
+        if self.pressures.iter().all(|&p| p < 0.01) {
+            return match self.grip {
+                released @ Grip::Released { .. } => released,
+                _ => Grip::Free,
+            };
+        }
         let mut object = ObjectInHand {
             spec: placed.spec(),
             mass_g: placed.mass(),
             body: placed.body_in_palm(palm),
             indentation_mm: world.contact(palm).indentation_mm,
         };
+        let peg = *self.peg.get_or_insert(placed);
         let support = match self.model.peg_clearance_mm {
-            Some(clearance_mm) if world.lift_mm() == 0.0 => Support::Peg { clearance_mm },
+            // Only the first fixture's peg is modelled as a constraint; at the second one the
+            // fit is judged from the pose the object is set down in.
+            Some(clearance_mm) if !self.lifted => Support::Peg {
+                clearance_mm,
+                centred: peg.body_in_palm(palm),
+            },
             _ => Support::Table,
         };
         let squeeze = fingers.on(&object.spec, object.body, object.indentation_mm);
@@ -229,8 +254,9 @@ impl Hand {
                 // Off the support, the object rises with the fingers from where they took
                 // hold; re-centred by the fingers alone, then carried.
                 object.indentation_mm += palm.z - grip_z_mm;
+                self.lifted = true;
                 settle(&fingers, &self.model.support, &mut object, Support::Air);
-                carry(world, placed, palm, object, now_s)
+                carry(world, placed, palm, object, false, now_s)
             }
             Grip::Squeezed { grip_z_mm } => Grip::Squeezed {
                 grip_z_mm: grip_z_mm.min(palm.z),
@@ -241,13 +267,15 @@ impl Hand {
 }
 
 /// Moves the carried object with the palm in `world` and returns the grip. Set down on the
-/// table by the palm, it stands there again, still squeezed; sunk out of the palm all the way
-/// down to the table, it has slid out of the hand.
+/// table by the lowering hand (`lowering`), it stands there again, still squeezed; sunk out
+/// of the palm all the way down to the table while the hand was not lowering, it has slid
+/// out of the hand (at `now_s`).
 fn carry(
     world: &mut World,
     placed: PlacedObject,
     palm: &Pose,
     object: ObjectInHand,
+    lowering: bool,
     now_s: f64,
 ) -> Grip {
     let top_z = palm.z + object.indentation_mm;
@@ -255,7 +283,7 @@ fn carry(
     let moved = placed.moved_to(palm, object.body);
     if lift <= 0.0 {
         world.place(Some(moved));
-        return if object.indentation_mm >= 0.0 {
+        return if lowering || object.indentation_mm >= 0.0 {
             Grip::Squeezed { grip_z_mm: palm.z }
         } else {
             Grip::Fallen {

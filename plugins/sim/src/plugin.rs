@@ -74,6 +74,8 @@ pub struct SimTruth {
     pub object_lift_mm: f64,
     /// Deepest the palm pressed into the object while carrying it, mm.
     pub max_carried_indentation_mm: Option<f64>,
+    /// The hand has lifted the object off its first support.
+    pub object_lifted: bool,
 }
 
 /// The world and the arm's limits, as one resource.
@@ -192,6 +194,7 @@ fn simulate_hand(
     truth
         .finger_pressures_kpa
         .extend_from_slice(hand.pressures_kpa());
+    truth.object_lifted = hand.lifted;
     truth.max_carried_indentation_mm =
         Some(hand.max_carried_indentation_mm).filter(|d| d.is_finite());
 }

@@ -5,7 +5,8 @@ use std::collections::VecDeque;
 
 use bevy_ecs::prelude::*;
 use tacpalm_core::{
-    Arm, ArmCommand, ArmPose, Clock, ContactState, FingerState, GripCommand, Gripper, Palm, Pose,
+    Arm, ArmCommand, ArmPose, Clock, ContactState, FingerState, GripCommand, Gripper, MotionDone,
+    Palm, Pose,
 };
 
 use crate::grasp::{GraspAction, GraspConfig, carry_waypoints, should_tighten};
@@ -25,6 +26,8 @@ pub(crate) struct GraspRun {
     reached_s: Option<f64>,
     last_step_s: f64,
     waypoints: VecDeque<Pose>,
+    /// The arm came to rest at its commanded target last frame.
+    stopped: bool,
 }
 
 /// Moves the grasp on by one frame.
@@ -36,6 +39,7 @@ pub(crate) fn advance_grasp(
     mut run: ResMut<GraspRun>,
     mut log: ResMut<StrategyLog>,
     arm: Single<(&ArmPose, &mut ArmCommand), With<Arm>>,
+    mut arrivals: MessageReader<MotionDone>,
     fingers: Option<Single<&FingerState, With<Gripper>>>,
     contact: Single<&ContactState, With<Palm>>,
     mut grip: MessageWriter<GripCommand>,
@@ -45,6 +49,9 @@ pub(crate) fn advance_grasp(
     };
     let (pose, mut command) = arm.into_inner();
     let now = clock.now_s;
+    // The arm reports where it came to rest; a guard may have stopped it short of the
+    // waypoint (the indentation rule), and waiting for the waypoint would wait forever.
+    run.stopped = arrivals.read().count() > 0;
     let action = next_action(&mut phase, &mut run, &config, now, &pose.0, &fingers);
     let holding = matches!(
         *phase,
@@ -161,8 +168,18 @@ fn next_action(
     }
 }
 
-/// The first waypoint not yet reached, dropping those that are; `None` when all are.
+/// The first waypoint not yet reached, dropping those that are; `None` when all are. If the
+/// arm came to rest short of the waypoint it was sent to (a guard stopped it), that one
+/// counts as done.
 fn follow(run: &mut GraspRun, arm: &Pose) -> Option<Pose> {
+    let stopped = std::mem::take(&mut run.stopped);
+    if let Some(next) = run.waypoints.front().copied()
+        && stopped
+        && !arrived(arm, &next, 0.01)
+    {
+        tracing::info!(?next, at = ?arm, "the arm stopped short of the waypoint; going on");
+        run.waypoints.pop_front();
+    }
     while let Some(next) = run.waypoints.front().copied() {
         if !arrived(arm, &next, 0.01) {
             return Some(next);

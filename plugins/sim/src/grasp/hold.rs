@@ -49,10 +49,13 @@ impl Default for SupportModel {
 pub enum Support {
     /// On the table (its weight and the palm's press hold it by friction).
     Table,
-    /// On a fixture's square peg: it cannot move more than the clearance, mm.
+    /// On a fixture's square peg: it cannot move further than the play from where the peg
+    /// holds it.
     Peg {
         /// Play of the object on the peg, mm.
         clearance_mm: f64,
+        /// Where its body frame sits centred on the peg, palm frame.
+        centred: Pose2,
     },
     /// Lifted: only the palm's friction holds it.
     Air,
@@ -128,9 +131,13 @@ pub fn settle(
         let table_mu = table_resistance(support_model, spec, body, f);
         let hold = support_model.palm_friction * palm_n + table_mu * table_n;
         let torque = s.net_torque([body.x, body.y]);
+        // Support friction over its patch, and each pushing fingertip's contact patch, resist
+        // turning (without the fingertips, an object pinched between two sticking fingers
+        // would spin freely about the vertical).
         let hold_torque = (support_model.palm_friction * palm_n
             + support_model.table_friction * table_n)
-            * support_model.support_radius_mm;
+            * support_model.support_radius_mm
+            + fingers.model.friction * fingers.model.patch_radius_mm * s.total_normal_n();
         let stiffness: f64 = s.pushing().count() as f64 * fingers.model.stiffness_n_per_mm;
         if stiffness == 0.0 || (f_len <= hold && torque.abs() <= hold_torque) {
             break;
@@ -149,8 +156,12 @@ pub fn settle(
         .to_degrees()
         .min(5.0);
         body.yaw_deg += turn * torque.signum();
-        if let Support::Peg { clearance_mm } = support {
-            clamp_to_peg(&start, body, clearance_mm);
+        if let Support::Peg {
+            clearance_mm,
+            centred,
+        } = support
+        {
+            clamp_to_peg(&centred, body, clearance_mm);
         }
     }
     (body.x - start.x).hypot(body.y - start.y)

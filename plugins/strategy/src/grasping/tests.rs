@@ -101,3 +101,25 @@ fn without_a_place_the_trial_is_done_after_the_hold() {
     );
     assert_eq!(phase, GraspPhase::Done);
 }
+
+#[test]
+fn a_set_down_stopped_short_by_a_guard_still_releases() {
+    let config = GraspConfig::default();
+    let mut phase = GraspPhase::Transferring;
+    let target = Pose::new(300.0, -80.0, -60.0, 0.0);
+    let mut run = GraspRun {
+        waypoints: [target].into(),
+        ..GraspRun::default()
+    };
+    let short = Pose { z: -59.3, ..target };
+    let f = fingers(25.0, 25.0);
+    assert_eq!(
+        next_action(&mut phase, &mut run, &config, 1.0, &short, &f),
+        GraspAction::MoveTo(target)
+    );
+    run.stopped = true;
+    assert_eq!(
+        next_action(&mut phase, &mut run, &config, 1.1, &short, &f),
+        GraspAction::Grip(GripCommand::Release)
+    );
+}

@@ -40,12 +40,11 @@ fn closing_fingers_centre_an_object_along_the_closing_axis_when_nothing_holds_it
     assert!((o.body.y - 8.0).abs() < 1e-9, "{o:?}");
     // On a peg it moves at most the clearance.
     let mut o = object(Family::Hemisphere, 45.0, at(0.0, 8.0, 0.0), -1.0);
-    let moved = settle(
-        &fingers,
-        &support,
-        &mut o,
-        Support::Peg { clearance_mm: 0.5 },
-    );
+    let peg = Support::Peg {
+        clearance_mm: 0.5,
+        centred: o.body,
+    };
+    let moved = settle(&fingers, &support, &mut o, peg);
     assert!(moved <= 0.5 + 1e-9);
 }
 
