@@ -5,6 +5,7 @@ use std::process::ExitCode;
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 use tacpalm::commands::bench::{CnnBenchArgs, bench_cnn};
+use tacpalm::commands::bench_grasp::{GraspBenchArgs, bench_grasp_stability};
 use tacpalm::commands::calibrate::{
     ContactCalibrationArgs, LossCalibrationArgs, calibrate_contact, calibrate_loss_of_contact,
 };
@@ -60,6 +61,8 @@ enum Command {
 enum Bench {
     /// The paper's CNN: training images/s and single-frame inference latency.
     Cnn(CnnBenchArgs),
+    /// Wall time of the whole grasp-stability experiment (aim: ≤ 60 s on 2 cores).
+    GraspStability(GraspBenchArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -329,6 +332,13 @@ fn execute(command: Command) -> Result<()> {
         Command::Render(args) => {
             render_frame(&args)?;
             println!("wrote {}", args.output.display());
+        }
+        Command::Bench(Bench::GraspStability(args)) => {
+            let b = bench_grasp_stability(&args)?;
+            println!(
+                "grasp stability: {} grasps in {:.1} s on {} CPUs ({:.1} grasps/s)",
+                b.grasps, b.wall_s, b.cpus, b.grasps_per_s
+            );
         }
         Command::Bench(Bench::Cnn(args)) => {
             let b = bench_cnn(&args)?;

@@ -343,26 +343,28 @@ pub struct BarGroup {
 /// Grouped bar chart (one colour per series, same order in every group), like the paper's
 /// Fig. 13.
 pub fn grouped_bars(path: &Path, caption: &str, y_desc: &str, groups: &[BarGroup]) -> Result<()> {
-    let width = (140 + 90 * groups.len() as u32).max(600);
+    let width = (140 + 130 * groups.len() as u32).max(600);
     save_png_sized(path, (width, 520), |root| {
         let e = |e: DrawingAreaErrorKind<_>| anyhow!("drawing: {e}");
         let top = groups
             .iter()
             .flat_map(|g| g.values.iter().map(|v| v.1))
             .fold(1.0f64, f64::max)
-            * 1.15;
+            * 1.3;
         let n = groups.len().max(1);
         let mut chart = ChartBuilder::on(root)
             .margin(14)
             .caption(caption, ("sans-serif", 18))
-            .x_label_area_size(70)
+            .x_label_area_size(40)
             .y_label_area_size(55)
             .build_cartesian_2d(0.0..n as f64, 0.0..top)
             .map_err(e)?;
         chart
             .configure_mesh()
             .disable_x_mesh()
-            .x_labels(n)
+            // Ticks every half group; only the ones mid-group carry a label.
+            .x_labels(2 * n + 1)
+            .x_label_style(("sans-serif", 12))
             .x_label_formatter(&|x| {
                 let i = x.floor() as usize;
                 groups

@@ -122,3 +122,41 @@ fn the_hold_loop_tightens_on_loss_of_contact_and_keeps_a_heavy_jar() {
     assert!(held(&with), "{hold:?}");
     assert!(with.max_indentation_mm.expect("sim") <= 4.0);
 }
+
+#[test]
+fn a_place_beyond_the_arms_reach_is_a_logged_safe_failure() {
+    let mut scene = load("grasp_egg");
+    let grasp = scene
+        .strategy
+        .as_mut()
+        .and_then(|s| s.grasp.as_mut())
+        .expect("a grasp");
+    grasp.place = Some(tacpalm_strategy::PlaceConfig {
+        dx_mm: 300.0,
+        dy_mm: 0.0,
+    });
+    let report = run_headless(build_app(&scene, "far place").expect("the app builds"));
+    assert_eq!(report.outcome, Outcome::Failed, "{report:?}");
+    assert!(
+        report.faults.iter().any(|f| f.contains("motion refused")),
+        "{:?}",
+        report.faults
+    );
+}
+
+#[test]
+fn an_object_outside_the_workspace_fails_the_trial_with_the_reason() {
+    let mut scene = load("grasp_stability");
+    let tacpalm::scene::WorldConfig::Sim(sim) = &mut scene.world;
+    sim.arm_start.x = 600.0;
+    if let Some(object) = sim.object.as_mut() {
+        object.x_mm = 600.0;
+    }
+    let report = run_headless(build_app(&scene, "far object").expect("the app builds"));
+    assert_eq!(report.outcome, Outcome::Failed, "{report:?}");
+    assert!(
+        report.faults.iter().any(|f| f.contains("the arm reaches")),
+        "{:?}",
+        report.faults
+    );
+}

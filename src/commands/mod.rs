@@ -1,6 +1,7 @@
 //! The subcommands, one module each, and the helpers they share.
 
 pub mod bench;
+pub mod bench_grasp;
 pub mod calibrate;
 pub mod collect;
 pub mod eval;
