@@ -340,6 +340,23 @@ pub struct BarGroup {
     pub values: Vec<(String, f64)>,
 }
 
+impl BarGroup {
+    /// Groups `(label, series, value)` triples by label, in first-seen order.
+    pub fn collect(items: impl IntoIterator<Item = (String, String, f64)>) -> Vec<BarGroup> {
+        let mut groups: Vec<BarGroup> = Vec::new();
+        for (label, series, value) in items {
+            match groups.iter_mut().find(|g| g.label == label) {
+                Some(g) => g.values.push((series, value)),
+                None => groups.push(BarGroup {
+                    label,
+                    values: vec![(series, value)],
+                }),
+            }
+        }
+        groups
+    }
+}
+
 /// Grouped bar chart (one colour per series, same order in every group), like the paper's
 /// Fig. 13.
 pub fn grouped_bars(path: &Path, caption: &str, y_desc: &str, groups: &[BarGroup]) -> Result<()> {

@@ -21,7 +21,7 @@ use tacpalm_strategy::Approach;
 
 use crate::commands::load_objects;
 use crate::commands::objects::TrialObject;
-use crate::output::write_atomic;
+use crate::output::{csv_opt, write_runs_and_summary};
 use crate::plot::{BarGroup, grouped_bars};
 use crate::runner::{Outcome, RunReport};
 use crate::scene::Scene;
@@ -342,7 +342,7 @@ fn write_outputs(out: &Path, rows: &[GraspRow], summaries: &[GroupSummary]) -> R
     let mut csv = String::from(
         "group,object,class,mass_g,run,start_x_mm,start_y_mm,start_yaw_deg,blind_depth_mm,success,contact_to_grasp_s,tightens,pressure_kpa,max_indentation_mm,failure\n",
     );
-    let opt = |v: Option<f64>| v.map_or_else(String::new, |v| format!("{v:.3}"));
+    let opt = csv_opt;
     for r in rows {
         csv.push_str(&format!(
             "{},{},{},{:.1},{},{:.3},{:.3},{:.3},{},{},{},{},{:.2},{},\"{}\"\n",
@@ -363,22 +363,12 @@ fn write_outputs(out: &Path, rows: &[GraspRow], summaries: &[GroupSummary]) -> R
             r.failure.clone().unwrap_or_default().replace('"', "'"),
         ));
     }
-    write_atomic(&out.join("runs.csv"), csv.as_bytes())
-        .with_context(|| format!("writing {}", out.join("runs.csv").display()))?;
-    let json = serde_json::to_string_pretty(summaries)?;
-    write_atomic(&out.join("summary.json"), json.as_bytes())
-        .with_context(|| format!("writing {}", out.join("summary.json").display()))?;
-    let mut bars: Vec<BarGroup> = Vec::new();
-    for s in summaries {
-        let value = (s.group.name().to_string(), 100.0 * s.rate);
-        match bars.iter_mut().find(|b| b.label == s.object) {
-            Some(b) => b.values.push(value),
-            None => bars.push(BarGroup {
-                label: s.object.clone(),
-                values: vec![value],
-            }),
-        }
-    }
+    write_runs_and_summary(out, &csv, &summaries)?;
+    let bars = BarGroup::collect(
+        summaries
+            .iter()
+            .map(|s| (s.object.clone(), s.group.name().to_string(), 100.0 * s.rate)),
+    );
     grouped_bars(
         &out.join("grasp-stability.png"),
         "grasp success per object and group (%)",

@@ -17,7 +17,7 @@ use tacpalm_sim::hand::Grip;
 
 use crate::commands::grasp_stability::{Group, blind_depth_mm, pick_objects};
 use crate::commands::objects::TrialObject;
-use crate::output::write_atomic;
+use crate::output::{csv_opt, write_runs_and_summary};
 use crate::plot::{BarGroup, grouped_bars};
 use crate::runner::Outcome;
 use crate::scene::Scene;
@@ -262,7 +262,7 @@ fn write_outputs(out: &Path, rows: &[PlacementRow], summaries: &[PlacementSummar
     let mut csv = String::from(
         "group,object,run,grasped,placed,error_along_mm,error_across_mm,yaw_error_deg,max_indentation_mm,failure\n",
     );
-    let opt = |v: Option<f64>| v.map_or_else(String::new, |v| format!("{v:.3}"));
+    let opt = csv_opt;
     for r in rows {
         csv.push_str(&format!(
             "{},{},{},{},{},{},{},{},{},\"{}\"\n",
@@ -278,22 +278,14 @@ fn write_outputs(out: &Path, rows: &[PlacementRow], summaries: &[PlacementSummar
             r.failure.clone().unwrap_or_default().replace('"', "'"),
         ));
     }
-    write_atomic(&out.join("runs.csv"), csv.as_bytes())
-        .with_context(|| format!("writing {}", out.join("runs.csv").display()))?;
-    let json = serde_json::to_string_pretty(summaries)?;
-    write_atomic(&out.join("summary.json"), json.as_bytes())
-        .with_context(|| format!("writing {}", out.join("summary.json").display()))?;
-    let mut bars: Vec<BarGroup> = Vec::new();
-    for s in summaries {
-        let value = (s.group.name().to_string(), 100.0 * s.rate_of_grasped);
-        match bars.iter_mut().find(|b| b.label == s.object) {
-            Some(b) => b.values.push(value),
-            None => bars.push(BarGroup {
-                label: s.object.clone(),
-                values: vec![value],
-            }),
-        }
-    }
+    write_runs_and_summary(out, &csv, &summaries)?;
+    let bars = BarGroup::collect(summaries.iter().map(|s| {
+        (
+            s.object.clone(),
+            s.group.name().to_string(),
+            100.0 * s.rate_of_grasped,
+        )
+    }));
     grouped_bars(
         &out.join("placement.png"),
         "placed on the 7 mm peg, % of held grasps",

@@ -13,7 +13,7 @@ use tacpalm_core::wrap_deg;
 use tacpalm_sim::objects::{Family, ObjectSpec};
 
 use crate::commands::load_strategy_scene;
-use crate::output::write_atomic;
+use crate::output::{csv_opt, write_runs_and_summary};
 use crate::plot::{ErrorSeries, adjustment_errors};
 use crate::runner::{Outcome, RunReport};
 use crate::scene::Scene;
@@ -268,7 +268,7 @@ fn write_outputs(out: &Path, rows: &[RunRow], summaries: &[ObjectSummary]) -> Re
     let mut csv = String::from(
         "object,run,start_x_mm,start_y_mm,start_yaw_deg,reached,touches,moves,time_s,offset_mm,yaw_deg,width_mm,width_error_mm,centring_error_mm,closing_error_deg,edge_touches_mm,max_indentation_mm,failure\n",
     );
-    let opt = |v: Option<f64>| v.map_or_else(String::new, |v| format!("{v:.3}"));
+    let opt = csv_opt;
     let list = |v: &[f64]| {
         v.iter()
             .map(|e| format!("{e:.3}"))
@@ -302,11 +302,7 @@ fn write_outputs(out: &Path, rows: &[RunRow], summaries: &[ObjectSummary]) -> Re
             r.failure.clone().unwrap_or_default().replace('"', "'"),
         ));
     }
-    write_atomic(&out.join("runs.csv"), csv.as_bytes())
-        .with_context(|| format!("writing {}", out.join("runs.csv").display()))?;
-    let json = serde_json::to_string_pretty(summaries)?;
-    write_atomic(&out.join("summary.json"), json.as_bytes())
-        .with_context(|| format!("writing {}", out.join("summary.json").display()))?;
+    write_runs_and_summary(out, &csv, &summaries)?;
     let series: Vec<ErrorSeries> = rows
         .iter()
         .filter(|r| !r.offset_mm.is_empty())
