@@ -11,6 +11,7 @@ use tacpalm::commands::calibrate::{
 };
 use tacpalm::commands::collect::{CollectArgs, collect, describe};
 use tacpalm::commands::eval::{EvalArgs, evaluate};
+use tacpalm::commands::fake_mg400::{FakeMg400Args, fake_mg400};
 use tacpalm::commands::grasp_stability::{GraspStabilityArgs, grasp_stability};
 use tacpalm::commands::light_contact::{IDEAL_DEPTH_MM, LightContactArgs, light_contact};
 use tacpalm::commands::model_cost::{ModelCostArgs, model_cost};
@@ -52,6 +53,8 @@ enum Command {
     Ssim(SsimArgs),
     /// Render one synthetic palm frame to a PNG.
     Render(RenderArgs),
+    /// Serve a fake Dobot MG400 controller (real protocol, kinematic robot, injectable faults).
+    FakeMg400(FakeMg400Args),
     /// Measure speed (JSON out); see BENCHMARKS.md.
     #[command(subcommand)]
     Bench(Bench),
@@ -329,6 +332,7 @@ fn execute(command: Command) -> Result<()> {
             println!("wrote {}", args.out.join("table2.md").display());
         }
         Command::Ssim(args) => println!("{:.6}", ssim_of_files(&args)?),
+        Command::FakeMg400(args) => fake_mg400(&args)?,
         Command::Render(args) => {
             render_frame(&args)?;
             println!("wrote {}", args.output.display());

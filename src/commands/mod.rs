@@ -5,6 +5,7 @@ pub mod bench_grasp;
 pub mod calibrate;
 pub mod collect;
 pub mod eval;
+pub mod fake_mg400;
 pub mod grasp_stability;
 pub mod light_contact;
 pub mod model_cost;

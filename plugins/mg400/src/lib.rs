@@ -13,13 +13,19 @@
 //! - [`command`]: typed commands, which port each goes to, their wire text.
 //! - [`reply`]: reply parsing and the ErrorID scheme as typed errors.
 //! - [`feedback`]: the feedback packet: parse (with its checks) and encode.
+//! - [`client`]: blocking clients with timeouts for the command and feedback ports, and
+//!   motion-done detection from feedback.
+//! - [`fake`]: a fake controller on TCP with a kinematic robot and injectable faults.
 
 #![warn(missing_docs)]
 
+pub mod client;
 pub mod command;
+pub mod fake;
 pub mod feedback;
 pub mod reply;
 
+pub use client::{ClientError, CommandClient, FeedbackClient, motion_done};
 pub use command::{Command, Port, ToolPose};
 pub use feedback::{FEEDBACK_LEN, Feedback, FeedbackError, RobotMode, TEST_VALUE};
 pub use reply::{DobotError, Reply, ReplyError, parse_reply};
