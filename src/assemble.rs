@@ -4,6 +4,7 @@ use bevy_app::App;
 use tacpalm_contact::ContactPlugin;
 use tacpalm_core::{Clock, CorePlugin};
 use tacpalm_gripper::{CLOSING_AXIS_DEG, GripperPlugin};
+use tacpalm_mg400::Mg400Plugin;
 use tacpalm_perception::{PerceptionPlugin, PoseModel};
 use tacpalm_sensor::SensorPlugin;
 use tacpalm_sim::SimPlugin;
@@ -48,6 +49,14 @@ pub fn build_app(scene: &Scene, origin: &str) -> Result<App, SceneError> {
         WorldConfig::Sim(sim) => {
             let plugin = SimPlugin::new(sim.clone()).map_err(|e| invalid(format!("world: {e}")))?;
             app.add_plugins(plugin);
+        }
+        WorldConfig::Mg400(robot) => {
+            let frames = SimPlugin::new(robot.frames.clone())
+                .map_err(|e| invalid(format!("world.frames: {e}")))?
+                .without_arm();
+            let arm =
+                Mg400Plugin::new(robot.robot).map_err(|e| invalid(format!("world.robot: {e}")))?;
+            app.add_plugins((frames, arm));
         }
     }
     Ok(app)

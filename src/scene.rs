@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use tacpalm_contact::{ContactConfig, Threshold};
 use tacpalm_gripper::GripperConfig;
+use tacpalm_mg400::Mg400Config;
 use tacpalm_sensor::SensorConfig;
 use tacpalm_sim::SimConfig;
 use tacpalm_strategy::{Approach, StrategyConfig};
@@ -66,6 +67,38 @@ fn default_max_duration() -> f64 {
 pub enum WorldConfig {
     /// The synthetic world.
     Sim(SimConfig),
+    /// A Dobot MG400 (or `tacpalm fake-mg400`) as the arm and pump outputs, with palm frames
+    /// from the synthetic world at the pose the robot reports.
+    Mg400(RobotWorld),
+}
+
+/// The robot path: a real (or fake) MG400 arm, frames from the synthetic world.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotWorld {
+    /// How to reach the controller and which outputs drive the pump.
+    pub robot: Mg400Config,
+    /// The synthetic world that renders the palm frames (its arm limits are not used: the
+    /// robot enforces its own).
+    pub frames: SimConfig,
+}
+
+impl WorldConfig {
+    /// The synthetic world's settings (the one that renders the frames).
+    pub fn sim(&self) -> &SimConfig {
+        match self {
+            WorldConfig::Sim(sim) => sim,
+            WorldConfig::Mg400(r) => &r.frames,
+        }
+    }
+
+    /// The same, to change.
+    pub fn sim_mut(&mut self) -> &mut SimConfig {
+        match self {
+            WorldConfig::Sim(sim) => sim,
+            WorldConfig::Mg400(r) => &mut r.frames,
+        }
+    }
 }
 
 /// An SSIM threshold given directly or taken from a calibration file.

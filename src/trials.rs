@@ -17,7 +17,7 @@ use tacpalm_sim::{PlacedObject, SimConfig, World};
 use crate::assemble::build_app;
 use crate::progress::progress_bar;
 use crate::runner::{RunReport, run_headless};
-use crate::scene::{Scene, WorldConfig};
+use crate::scene::Scene;
 
 /// A relative feature pose drawn uniformly from the family's Table 1 ranges (palm frame).
 pub fn random_feature(spec: &ObjectSpec, rng: &mut SimRng) -> Pose2 {
@@ -89,7 +89,7 @@ pub fn run_placed(
     gap_mm: f64,
 ) -> Result<(RunReport, PlacedObject)> {
     let mut scene = scene.clone();
-    let WorldConfig::Sim(sim) = &mut scene.world;
+    let sim = scene.world.sim_mut();
     let palm = sim.arm_start;
     let (mut world, mut placed) = trial_world(sim, spec, &palm, feature, seed)?;
     placed.mass_g = mass_g;

@@ -28,7 +28,12 @@ use crate::scene::{Scene, WorldConfig};
 pub fn load_sim_scene(path: &Path) -> Result<(Scene, SimConfig)> {
     let scene = Scene::load(path)?;
     scene.validate(&path.display().to_string())?;
-    let WorldConfig::Sim(sim) = scene.world.clone();
+    let WorldConfig::Sim(sim) = scene.world.clone() else {
+        anyhow::bail!(
+            "{} runs on a robot (`world: Mg400`); experiments and calibrations need the synthetic world alone (`world: Sim`)",
+            path.display()
+        );
+    };
     Ok((scene, sim))
 }
 

@@ -8,7 +8,7 @@ use crate::assemble::build_app;
 use tacpalm_sim::hand::Grip;
 
 use crate::runner::{HoldRecord, Outcome, RunReport, run_headless};
-use crate::scene::{Scene, WorldConfig};
+use crate::scene::Scene;
 
 /// Options of `run`.
 #[derive(Debug, Clone, clap::Args)]
@@ -26,7 +26,7 @@ pub fn run_scene(args: &RunArgs) -> Result<RunReport> {
     let origin = args.scene.display().to_string();
     let mut scene = Scene::load(&args.scene)?;
     if let Some(seed) = args.seed {
-        let WorldConfig::Sim(sim) = &mut scene.world;
+        let sim = scene.world.sim_mut();
         sim.seed = seed;
     }
     tracing::info!(scene = %origin, name = %scene.name, "starting");

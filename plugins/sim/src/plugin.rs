@@ -96,6 +96,7 @@ struct SimState {
 pub struct SimPlugin {
     world: World,
     config: SimConfig,
+    drives_arm: bool,
 }
 
 impl SimPlugin {
@@ -108,7 +109,18 @@ impl SimPlugin {
             config.camera,
             config.seed,
         )?;
-        Ok(Self { world, config })
+        Ok(Self {
+            world,
+            config,
+            drives_arm: true,
+        })
+    }
+
+    /// The same world without its kinematic arm: another plugin (a real robot) moves the
+    /// `Arm`; the world renders frames and simulates the hand at the pose it reports.
+    pub fn without_arm(mut self) -> Self {
+        self.drives_arm = false;
+        self
     }
 }
 
@@ -129,13 +141,17 @@ impl Plugin for SimPlugin {
             ..SimTruth::default()
         })
         .add_systems(Startup, spawn_rig)
-        .add_systems(Update, render_palm_frame.in_set(TacPalmSet::Capture))
-        .add_systems(
-            Update,
-            (drive_arm, simulate_hand)
-                .chain()
-                .in_set(TacPalmSet::Actuate),
-        );
+        .add_systems(Update, render_palm_frame.in_set(TacPalmSet::Capture));
+        if self.drives_arm {
+            app.add_systems(
+                Update,
+                (drive_arm, simulate_hand)
+                    .chain()
+                    .in_set(TacPalmSet::Actuate),
+            );
+        } else {
+            app.add_systems(Update, simulate_hand.in_set(TacPalmSet::Actuate));
+        }
     }
 }
 

@@ -1,0 +1,189 @@
+//! The MG400 plugin's systems: feedback in (before the frame), commands out (after it),
+//! and wall-clock pacing (a real arm moves in real time).
+
+use std::time::Instant;
+
+use bevy_app::{App, First, Last, Plugin, Startup, Update};
+use bevy_ecs::prelude::*;
+use mg400::{RobotMode, ToolPose, motion_done};
+use tacpalm_core::{
+    Arm, ArmCommand, ArmPose, Clock, Fault, Gripper, MotionDone, Pose, PumpCommand, TacPalmSet,
+};
+
+use crate::worker::{Event, Request, Workers, start};
+use crate::{Mg400Config, config::Mg400ConfigError};
+
+/// Drives the MG400 (or the fake controller) as the app's arm and pump outputs. The world
+/// that renders frames (the synthetic one, or a camera) is another plugin; this one spawns
+/// nothing and expects an `Arm` entity.
+#[derive(Debug, Clone)]
+pub struct Mg400Plugin {
+    config: Mg400Config,
+}
+
+impl Mg400Plugin {
+    /// A plugin for these settings; fails on settings that cannot work.
+    pub fn new(config: Mg400Config) -> Result<Self, Mg400ConfigError> {
+        config.validate()?;
+        Ok(Self { config })
+    }
+}
+
+#[derive(Resource)]
+struct Link {
+    config: Mg400Config,
+    workers: Option<Workers>,
+    /// The target last sent, and whether its arrival was announced.
+    target: Option<Pose>,
+    arrived: bool,
+    valves: Option<PumpCommand>,
+    in_error: bool,
+    frame_started: Option<Instant>,
+}
+
+impl Plugin for Mg400Plugin {
+    fn build(&self, app: &mut App) {
+        app.insert_resource(Link {
+            config: self.config,
+            workers: None,
+            target: None,
+            arrived: false,
+            valves: None,
+            in_error: false,
+            frame_started: None,
+        })
+        .add_systems(Startup, start_workers)
+        .add_systems(First, read_feedback)
+        .add_systems(
+            Update,
+            (send_motion, send_pump_outputs).in_set(TacPalmSet::Actuate),
+        )
+        .add_systems(Last, pace_to_wall_clock);
+    }
+}
+
+fn start_workers(mut link: ResMut<Link>) {
+    let config = link.config;
+    link.workers = Some(start(config));
+    tracing::info!(host = %config.host, "MG400 workers started");
+}
+
+fn to_pose(t: &[f64; 6]) -> Pose {
+    Pose::new(t[0], t[1], t[2], t[3])
+}
+
+fn to_tool(p: &Pose) -> ToolPose {
+    ToolPose {
+        x: p.x,
+        y: p.y,
+        z: p.z,
+        r: p.yaw,
+    }
+}
+
+/// Takes the newest feedback as the arm's pose; announces arrivals; reports faults.
+fn read_feedback(
+    mut link: ResMut<Link>,
+    mut arm: Single<&mut ArmPose, With<Arm>>,
+    mut done: MessageWriter<MotionDone>,
+    mut faults: MessageWriter<Fault>,
+) {
+    let Some(workers) = &link.workers else { return };
+    let mut newest = None;
+    let mut reasons = Vec::new();
+    for event in workers.events.try_iter() {
+        match event {
+            Event::Feedback(f) => newest = Some(f),
+            Event::Fault(reason) => reasons.push(reason),
+        }
+    }
+    for reason in reasons {
+        faults.write(Fault {
+            source: "mg400",
+            reason,
+        });
+    }
+    let Some(f) = newest else { return };
+    arm.0 = to_pose(&f.tool_actual);
+    if f.mode == RobotMode::Error && !link.in_error {
+        faults.write(Fault {
+            source: "mg400",
+            reason: "the robot went into error mode (alarm); read GetErrorID() for the Dobot error, clear it with ClearError() once safe".into(),
+        });
+    }
+    link.in_error = f.mode == RobotMode::Error;
+    let tolerance = link.config.arrival_tolerance_mm;
+    if let Some(target) = link.target
+        && !link.arrived
+        && motion_done(&f, &to_tool(&target), tolerance)
+    {
+        link.arrived = true;
+        done.write(MotionDone { pose: arm.0 });
+    }
+}
+
+/// Sends a move when the commanded target changes, a stop when the command is cleared. The
+/// controller queues motions, so a move that replaces one still running stops it first
+/// (otherwise the old one — say, a descent to the floor — would run to its end).
+fn send_motion(mut link: ResMut<Link>, command: Single<&ArmCommand, With<Arm>>) {
+    let config = link.config;
+    let wanted = command.target;
+    let same = match (wanted, link.target) {
+        (Some(a), Some(b)) => a.planar_distance(&b) < 1e-6 && a.z == b.z && a.yaw == b.yaw,
+        (None, None) => true,
+        _ => false,
+    };
+    if same {
+        return;
+    }
+    let running = link.target.is_some() && !link.arrived;
+    if let Some(w) = &link.workers {
+        if running || wanted.is_none() {
+            let _ = w.requests.send(Request::Stop);
+        }
+        if let Some(to) = wanted {
+            let _ = w.requests.send(Request::Move {
+                to: to_tool(&to),
+                speed_factor: config.speed_factor(command.speed_mm_s),
+            });
+        }
+    }
+    link.target = wanted;
+    link.arrived = false;
+}
+
+/// Switches the pump box's outputs when the valve state changes.
+fn send_pump_outputs(mut link: ResMut<Link>, valves: Option<Single<&PumpCommand, With<Gripper>>>) {
+    let Some(valves) = valves else { return };
+    let valves = **valves;
+    if link.valves == Some(valves) {
+        return;
+    }
+    let wiring = link.config.pump;
+    let (inflate, vent) = match valves {
+        PumpCommand::Inflate => (true, false),
+        PumpCommand::Vent => (false, true),
+        PumpCommand::Hold => (false, false),
+    };
+    if let Some(w) = &link.workers {
+        // Close before open, so inflate and vent are never both on.
+        let mut order = [(wiring.inflate_do, inflate), (wiring.vent_do, vent)];
+        order.sort_by_key(|&(_, on)| on);
+        for (index, on) in order {
+            let _ = w.requests.send(Request::Output { index, on });
+        }
+    }
+    link.valves = Some(valves);
+}
+
+/// Keeps each frame at least one frame period long in wall-clock time.
+fn pace_to_wall_clock(mut link: ResMut<Link>, clock: Res<Clock>) {
+    let period = std::time::Duration::from_secs_f64(clock.step_s.max(0.0));
+    if let Some(started) = link.frame_started {
+        let spent = started.elapsed();
+        if spent < period {
+            std::thread::sleep(period - spent);
+        }
+    }
+    link.frame_started = Some(Instant::now());
+}

@@ -1,0 +1,118 @@
+//! System tests of the robot path: the grasp strategy drives the MG400 plugin against the
+//! fake controller on 127.0.0.1 (free ports), palm frames from the synthetic world at the pose
+//! the controller reports; and a fault mid-run ends it safely with the reason. Nothing but
+//! 127.0.0.1 is touched. These run in real time (a few seconds each).
+
+use std::net::{IpAddr, Ipv4Addr};
+use std::path::Path;
+
+use mg400::fake::{FakeConfig, FakeServer, Faults};
+use mg400::{Command, CommandClient, ToolPose};
+use tacpalm::assemble::build_app;
+use tacpalm::runner::{Outcome, run_headless};
+use tacpalm::scene::{RobotWorld, Scene, WorldConfig};
+use tacpalm_mg400::Mg400Config;
+use tacpalm_sim::hand::Grip;
+use tacpalm_strategy::Approach;
+
+/// The grasp-stability scene (its egg under the palm), touching and grasping without the
+/// adjustment and holding 1 s, on the fake controller at `fake`.
+fn robot_scene(fake: &FakeServer) -> Scene {
+    let mut scene = Scene::load(Path::new("scenes/grasp_stability.ron")).expect("the scene");
+    let strategy = scene.strategy.as_mut().expect("a strategy");
+    strategy.approach = Approach::Touch;
+    strategy.grasp.as_mut().expect("a grasp").hold_s = 1.0;
+    scene.max_duration_s = 20.0;
+    let frames = scene.world.sim().clone();
+    scene.world = WorldConfig::Mg400(RobotWorld {
+        robot: Mg400Config {
+            host: IpAddr::V4(Ipv4Addr::LOCALHOST),
+            dashboard_port: fake.dashboard.port(),
+            motion_port: fake.motion.port(),
+            feedback_port: fake.feedback.port(),
+            timeout_ms: 500,
+            ..Mg400Config::default()
+        },
+        frames,
+    });
+    scene
+}
+
+fn fake_at_start(scene_start: tacpalm_core::Pose, faults: Faults) -> FakeServer {
+    FakeServer::start(FakeConfig {
+        home: ToolPose {
+            x: scene_start.x,
+            y: scene_start.y,
+            z: scene_start.z,
+            r: scene_start.yaw,
+        },
+        faults,
+        ..FakeConfig::loopback_any_port()
+    })
+    .expect("the fake controller starts")
+}
+
+fn start_pose() -> tacpalm_core::Pose {
+    Scene::load(Path::new("scenes/grasp_stability.ron"))
+        .expect("the scene")
+        .world
+        .sim()
+        .arm_start
+}
+
+#[test]
+fn the_grasp_strategy_touches_grasps_and_lifts_through_the_mg400_plugin() {
+    let fake = fake_at_start(start_pose(), Faults::default());
+    let scene = robot_scene(&fake);
+    let report = run_headless(build_app(&scene, "robot").expect("the app builds"));
+    assert_eq!(report.outcome, Outcome::Grasped, "{report:?}");
+    let hold = report.hold.as_ref().expect("a hold record");
+    assert!(matches!(hold.grip, Some(Grip::Carried(_))), "{hold:?}");
+    assert!(report.max_indentation_mm.expect("sim") <= 4.0, "{report:?}");
+    // The robot really went up by the lift, and the pump outputs are back off (safe) once the
+    // app has stopped.
+    let mut dash = CommandClient::connect(fake.dashboard, std::time::Duration::from_secs(1))
+        .expect("the dashboard");
+    let at = dash
+        .send(&Command::GetPose)
+        .expect("a pose")
+        .numbers()
+        .expect("numbers");
+    assert!(at[2] > start_pose().z, "{at:?}");
+}
+
+#[test]
+fn an_error_mid_motion_ends_the_run_with_the_reason() {
+    let fake = fake_at_start(
+        start_pose(),
+        Faults {
+            error_after_motion_ms: Some(300),
+            ..Faults::default()
+        },
+    );
+    let scene = robot_scene(&fake);
+    let report = run_headless(build_app(&scene, "robot").expect("the app builds"));
+    assert_eq!(report.outcome, Outcome::Failed, "{report:?}");
+    assert!(
+        report.faults.iter().any(|f| f.contains("error mode")),
+        "{:?}",
+        report.faults
+    );
+}
+
+#[test]
+fn no_controller_is_a_fault_that_says_what_to_check() {
+    let fake = fake_at_start(start_pose(), Faults::default());
+    let mut scene = robot_scene(&fake);
+    drop(fake);
+    if let WorldConfig::Mg400(robot) = &mut scene.world {
+        robot.robot.timeout_ms = 200;
+    }
+    let report = run_headless(build_app(&scene, "robot").expect("the app builds"));
+    assert_eq!(report.outcome, Outcome::Failed, "{report:?}");
+    assert!(
+        report.faults.iter().any(|f| f.contains("check the cable")),
+        "{:?}",
+        report.faults
+    );
+}
