@@ -10,6 +10,7 @@ use tacpalm::commands::calibrate::{
     ContactCalibrationArgs, LossCalibrationArgs, calibrate_contact, calibrate_loss_of_contact,
 };
 use tacpalm::commands::collect::{CollectArgs, collect, describe};
+use tacpalm::commands::doctor::{DoctorArgs, doctor};
 use tacpalm::commands::eval::{EvalArgs, evaluate};
 use tacpalm::commands::fake_mg400::{FakeMg400Args, fake_mg400};
 use tacpalm::commands::grasp_stability::{GraspStabilityArgs, grasp_stability};
@@ -55,6 +56,8 @@ enum Command {
     Render(RenderArgs),
     /// Serve a fake Dobot MG400 controller (real protocol, kinematic robot, injectable faults).
     FakeMg400(FakeMg400Args),
+    /// Check what a robot run needs (the MG400's ports, the camera) and say what is wrong.
+    Doctor(DoctorArgs),
     /// Measure speed (JSON out); see BENCHMARKS.md.
     #[command(subcommand)]
     Bench(Bench),
@@ -333,6 +336,20 @@ fn execute(command: Command) -> Result<()> {
         }
         Command::Ssim(args) => println!("{:.6}", ssim_of_files(&args)?),
         Command::FakeMg400(args) => fake_mg400(&args)?,
+        Command::Doctor(args) => {
+            let checks = doctor(&args)?;
+            for c in &checks {
+                println!(
+                    "{} {:<28} {}",
+                    if c.ok { "ok " } else { "NO " },
+                    c.what,
+                    c.detail
+                );
+            }
+            if checks.iter().any(|c| !c.ok) {
+                anyhow::bail!("some checks failed (see above)");
+            }
+        }
         Command::Render(args) => {
             render_frame(&args)?;
             println!("wrote {}", args.output.display());

@@ -5,6 +5,7 @@
 use std::net::IpAddr;
 
 use anyhow::{Context, Result};
+use mg400::ToolPose;
 use mg400::fake::{FakeConfig, FakeServer, Faults};
 
 /// Options of `fake-mg400`.
@@ -22,6 +23,9 @@ pub struct FakeMg400Args {
     /// Real-time feedback port (a 1440-byte packet every 8 ms).
     #[arg(long, default_value_t = 30004)]
     pub feedback_port: u16,
+    /// Where the tool starts: x,y,z (mm), r (°), robot base frame.
+    #[arg(long, value_delimiter = ',', default_value = "300,0,0,0")]
+    pub home: Vec<f64>,
     /// Fault: enter error mode after moving this many ms.
     #[arg(long)]
     pub error_after_motion_ms: Option<u64>,
@@ -35,7 +39,11 @@ pub struct FakeMg400Args {
 
 /// Starts the fake controller and serves until the process is interrupted.
 pub fn fake_mg400(args: &FakeMg400Args) -> Result<()> {
+    let &[x, y, z, r] = args.home.as_slice() else {
+        anyhow::bail!("--home needs four numbers x,y,z,r, got {:?}", args.home);
+    };
     let config = FakeConfig {
+        home: ToolPose { x, y, z, r },
         host: args.host,
         dashboard_port: args.dashboard_port,
         motion_port: args.motion_port,

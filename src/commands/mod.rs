@@ -4,6 +4,7 @@ pub mod bench;
 pub mod bench_grasp;
 pub mod calibrate;
 pub mod collect;
+pub mod doctor;
 pub mod eval;
 pub mod fake_mg400;
 pub mod grasp_stability;

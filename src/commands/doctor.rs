@@ -1,0 +1,164 @@
+//! `tacpalm doctor`: checks, in plain words, what a robot run needs — the MG400's dashboard,
+//! motion and feedback ports, and the camera — and says what is wrong and what to do.
+
+use std::net::IpAddr;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::Result;
+use mg400::{Command, CommandClient, FeedbackClient, RobotMode};
+use tacpalm_mg400::Mg400Config;
+
+use crate::scene::{Scene, WorldConfig};
+
+/// Options of `doctor`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct DoctorArgs {
+    /// A robot scene (`world: Mg400(…)`) whose robot section to check; default: the factory
+    /// address 192.168.1.6 and the standard ports.
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Check this address instead.
+    #[arg(long)]
+    pub host: Option<IpAddr>,
+}
+
+/// One check's outcome.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Check {
+    /// What was checked.
+    pub what: String,
+    /// Whether it is fine.
+    pub ok: bool,
+    /// What was found, and what to do if it is not fine.
+    pub detail: String,
+}
+
+/// Runs every check.
+pub fn doctor(args: &DoctorArgs) -> Result<Vec<Check>> {
+    let mut config = match &args.scene {
+        Some(path) => match Scene::load(path)?.world {
+            WorldConfig::Mg400(robot) => robot.robot,
+            WorldConfig::Sim(_) => anyhow::bail!(
+                "{} runs on the synthetic world; give a robot scene (`world: Mg400(…)`, e.g. scenes/robot_fake.ron)",
+                path.display()
+            ),
+        },
+        None => Mg400Config::default(),
+    };
+    if let Some(host) = args.host {
+        config.host = host;
+    }
+    Ok(check_robot(&config)
+        .into_iter()
+        .chain([check_camera()])
+        .collect())
+}
+
+fn mode_words(mode: RobotMode) -> String {
+    match mode {
+        RobotMode::Disabled => "disabled (the run enables it)".into(),
+        RobotMode::EnabledIdle => "enabled, idle".into(),
+        RobotMode::Running => "running a motion (another program may be driving it)".into(),
+        RobotMode::Error => "in error: read the alarm on the pendant or with GetErrorID(), clear it (ClearError()) once safe".into(),
+        RobotMode::Other(n) => format!("mode {n}"),
+    }
+}
+
+/// The robot's three ports.
+pub fn check_robot(config: &Mg400Config) -> Vec<Check> {
+    let timeout = Duration::from_millis(config.timeout_ms.max(1));
+    let dash = std::net::SocketAddr::new(config.host, config.dashboard_port);
+    let motion = std::net::SocketAddr::new(config.host, config.motion_port);
+    let feedback = std::net::SocketAddr::new(config.host, config.feedback_port);
+    let mut checks = Vec::new();
+    let mut push = |what: String, r: Result<String, String>| {
+        let ok = r.is_ok();
+        checks.push(Check {
+            what,
+            ok,
+            detail: r.unwrap_or_else(|e| e),
+        })
+    };
+    push(
+        format!("dashboard {dash}"),
+        CommandClient::connect(dash, timeout)
+            .and_then(|mut c| c.send(&Command::RobotMode))
+            .map_err(|e| e.to_string())
+            .and_then(|r| {
+                r.numbers()
+                    .and_then(|v| v.first().copied())
+                    .map(|m| {
+                        format!(
+                            "answers; robot {}",
+                            mode_words(RobotMode::from_number(m as u64))
+                        )
+                    })
+                    .ok_or_else(|| {
+                        format!(
+                            "RobotMode() answered `{}`, not a mode number",
+                            r.values.join(",")
+                        )
+                    })
+            }),
+    );
+    push(
+        format!("motion {motion}"),
+        CommandClient::connect(motion, timeout)
+            .map(|_| "accepts a connection".to_string())
+            .map_err(|e| e.to_string()),
+    );
+    push(
+        format!("feedback {feedback}"),
+        FeedbackClient::connect(feedback, timeout)
+            .and_then(|mut c| c.next_packet())
+            .map(|f| {
+                format!(
+                    "streams; tool at x {:.1}, y {:.1}, z {:.1} mm, r {:.1}°",
+                    f.tool_actual[0], f.tool_actual[1], f.tool_actual[2], f.tool_actual[3]
+                )
+            })
+            .map_err(|e| e.to_string()),
+    );
+    checks
+}
+
+/// The camera.
+fn check_camera() -> Check {
+    Check {
+        what: "camera".into(),
+        ok: false,
+        detail: "this build has no camera support yet; robot scenes render the palm frames with the synthetic world".into(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mg400::fake::{FakeConfig, FakeServer};
+
+    fn config_for(fake: &FakeServer) -> Mg400Config {
+        Mg400Config {
+            host: fake.dashboard.ip(),
+            dashboard_port: fake.dashboard.port(),
+            motion_port: fake.motion.port(),
+            feedback_port: fake.feedback.port(),
+            timeout_ms: 500,
+            ..Mg400Config::default()
+        }
+    }
+
+    #[test]
+    fn a_reachable_controller_passes_and_a_missing_one_says_what_to_check() {
+        let fake = FakeServer::start(FakeConfig::loopback_any_port()).unwrap();
+        let config = config_for(&fake);
+        let checks = check_robot(&config);
+        assert!(checks.iter().all(|c| c.ok), "{checks:?}");
+        assert!(checks[0].detail.contains("disabled"), "{checks:?}");
+        drop(fake);
+        let checks = check_robot(&config);
+        assert!(checks.iter().all(|c| !c.ok), "{checks:?}");
+        assert!(checks[0].detail.contains("check the cable"), "{checks:?}");
+        assert!(!check_camera().ok);
+    }
+}
