@@ -15,6 +15,7 @@
 pub mod assemble;
 pub mod calibration;
 pub mod commands;
+pub mod interrupt;
 pub mod output;
 pub mod paper;
 pub mod plot;

@@ -116,6 +116,8 @@ pub enum Outcome {
     Failed,
     /// The scene's time limit passed.
     TimedOut,
+    /// Ctrl-C or SIGTERM asked the run to stop.
+    Interrupted,
 }
 
 /// A declared contact.
@@ -336,6 +338,7 @@ fn finish_when_done(
     report.duration_s = clock.now_s;
     let grasps = log.is_some_and(|l| l.grasps);
     let progress = match (phase.as_deref(), *descent) {
+        _ if crate::interrupt::requested() => Progress::Done(Outcome::Interrupted),
         (Some(GraspPhase::AtGraspPose { .. }), _) if !grasps => {
             Progress::Lingering(Outcome::AtGraspPose)
         }

@@ -116,3 +116,51 @@ fn no_controller_is_a_fault_that_says_what_to_check() {
         report.faults
     );
 }
+
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+#[test]
+fn sigterm_stops_the_arm_switches_the_pump_off_and_disables_the_robot() {
+    let fake = fake_at_start(start_pose(), Faults::default());
+    // The scene, with its files' paths made absolute, written where the binary can read it.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut scene = Scene::load(&root.join("scenes/grasp_stability.ron")).expect("the scene");
+    let robot = robot_scene(&fake);
+    scene.world = robot.world;
+    scene.strategy = robot.strategy;
+    scene.max_duration_s = 60.0;
+    let dir = tempfile::tempdir().expect("a temp dir");
+    let path = dir.path().join("robot.ron");
+    let text = ron::ser::to_string_pretty(&scene, ron::ser::PrettyConfig::default())
+        .expect("the scene serialises");
+    std::fs::write(&path, text).expect("the scene is written");
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_tacpalm"))
+        .arg("run")
+        .arg(&path)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("tacpalm runs");
+    // Let it connect, enable and start descending, then ask it to stop.
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let mut dash =
+        CommandClient::connect(fake.dashboard, std::time::Duration::from_secs(1)).expect("dash");
+    assert_eq!(dash.send(&Command::RobotMode).unwrap().values, vec!["7"]);
+    // SAFETY: kill(2) on our own child's pid.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, libc::SIGTERM);
+    }
+    let out = child.wait_with_output().expect("it exits");
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("interrupted"), "{stderr}");
+    // Disabled, and every output off.
+    assert_eq!(dash.send(&Command::RobotMode).unwrap().values, vec!["4"]);
+    let mut feedback =
+        mg400::FeedbackClient::connect(fake.feedback, std::time::Duration::from_secs(1))
+            .expect("feedback");
+    // Skip packets queued before the exit.
+    let f = (0..50)
+        .map(|_| feedback.next_packet().expect("a packet"))
+        .last()
+        .expect("one");
+    assert_eq!(f.digital_outputs, 0, "{f:?}");
+}

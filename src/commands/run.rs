@@ -72,6 +72,10 @@ pub fn run_scene(args: &RunArgs) -> Result<RunReport> {
             }
             Ok(report)
         }
+        (Outcome::Interrupted, _) => bail!(
+            "interrupted after {:.1} s; the arm was stopped and the pump outputs switched off",
+            report.duration_s
+        ),
         (Outcome::TimedOut, _) => bail!(
             "no contact within the scene's max_duration_s ({:.1} s); start the palm closer to the object or raise the limit",
             report.duration_s

@@ -7,7 +7,8 @@ use bevy_app::{App, First, Last, Plugin, Startup, Update};
 use bevy_ecs::prelude::*;
 use mg400::{RobotMode, ToolPose, motion_done};
 use tacpalm_core::{
-    Arm, ArmCommand, ArmPose, Clock, Fault, Gripper, MotionDone, Pose, PumpCommand, TacPalmSet,
+    Arm, ArmCommand, ArmPose, Clock, Fault, FrameCaptured, Gripper, MotionDone, Pose, PumpCommand,
+    TacPalmSet,
 };
 
 use crate::worker::{Event, Request, Workers, start};
@@ -39,6 +40,8 @@ struct Link {
     valves: Option<PumpCommand>,
     in_error: bool,
     frame_started: Option<Instant>,
+    last_frame: Option<Instant>,
+    watchdog_tripped: bool,
 }
 
 impl Plugin for Mg400Plugin {
@@ -51,6 +54,8 @@ impl Plugin for Mg400Plugin {
             valves: None,
             in_error: false,
             frame_started: None,
+            last_frame: None,
+            watchdog_tripped: false,
         })
         .add_systems(Startup, start_workers)
         .add_systems(First, read_feedback)
@@ -58,7 +63,7 @@ impl Plugin for Mg400Plugin {
             Update,
             (send_motion, send_pump_outputs).in_set(TacPalmSet::Actuate),
         )
-        .add_systems(Last, pace_to_wall_clock);
+        .add_systems(Last, (watch_frames, pace_to_wall_clock).chain());
     }
 }
 
@@ -124,8 +129,13 @@ fn read_feedback(
 
 /// Sends a move when the commanded target changes, a stop when the command is cleared. The
 /// controller queues motions, so a move that replaces one still running stops it first
-/// (otherwise the old one — say, a descent to the floor — would run to its end).
-fn send_motion(mut link: ResMut<Link>, command: Single<&ArmCommand, With<Arm>>) {
+/// (otherwise the old one — say, a descent to the floor — would run to its end). A target
+/// outside the workspace is not sent: the arm stops and a fault says why.
+fn send_motion(
+    mut link: ResMut<Link>,
+    command: Single<&ArmCommand, With<Arm>>,
+    mut faults: MessageWriter<Fault>,
+) {
     let config = link.config;
     let wanted = command.target;
     let same = match (wanted, link.target) {
@@ -135,6 +145,16 @@ fn send_motion(mut link: ResMut<Link>, command: Single<&ArmCommand, With<Arm>>) 
     };
     if same {
         return;
+    }
+    let mut wanted = wanted;
+    if let Some(to) = wanted
+        && let Err(reason) = config.workspace.check(to.x, to.y, to.z)
+    {
+        faults.write(Fault {
+            source: "mg400",
+            reason: format!("{reason}; not sent, arm stopped"),
+        });
+        wanted = None;
     }
     let running = link.target.is_some() && !link.arrived;
     if let Some(w) = &link.workers {
@@ -176,6 +196,47 @@ fn send_pump_outputs(mut link: ResMut<Link>, valves: Option<Single<&PumpCommand,
     link.valves = Some(valves);
 }
 
+/// True when the last palm frame (at `last`) is older than `limit_ms` at `now`.
+pub(crate) fn frames_stalled(last: Instant, now: Instant, limit_ms: u64) -> bool {
+    now.saturating_duration_since(last) > std::time::Duration::from_millis(limit_ms)
+}
+
+/// The frame watchdog: no new palm frame for too long stops the arm and switches the pump off.
+fn watch_frames(
+    mut link: ResMut<Link>,
+    mut frames: MessageReader<FrameCaptured>,
+    mut faults: MessageWriter<Fault>,
+) {
+    let Some(limit) = link.config.frame_watchdog_ms else {
+        return;
+    };
+    let now = Instant::now();
+    if frames.read().count() > 0 {
+        link.last_frame = Some(now);
+        link.watchdog_tripped = false;
+        return;
+    }
+    let Some(last) = link.last_frame else { return };
+    if link.watchdog_tripped || !frames_stalled(last, now, limit) {
+        return;
+    }
+    link.watchdog_tripped = true;
+    if let Some(w) = &link.workers {
+        let _ = w.requests.send(Request::Stop);
+        for index in [link.config.pump.inflate_do, link.config.pump.vent_do] {
+            let _ = w.requests.send(Request::Output { index, on: false });
+        }
+    }
+    link.target = None;
+    link.valves = Some(PumpCommand::Hold);
+    faults.write(Fault {
+        source: "mg400",
+        reason: format!(
+            "no new palm frame for {limit} ms: arm stopped, pump outputs off; check the camera"
+        ),
+    });
+}
+
 /// Keeps each frame at least one frame period long in wall-clock time.
 fn pace_to_wall_clock(mut link: ResMut<Link>, clock: Res<Clock>) {
     let period = std::time::Duration::from_secs_f64(clock.step_s.max(0.0));
@@ -186,4 +247,23 @@ fn pace_to_wall_clock(mut link: ResMut<Link>, clock: Res<Clock>) {
         }
     }
     link.frame_started = Some(Instant::now());
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Duration;
+
+    #[test]
+    fn the_watchdog_trips_only_past_its_limit() {
+        let last = Instant::now();
+        assert!(!frames_stalled(
+            last,
+            last + Duration::from_millis(400),
+            500
+        ));
+        assert!(frames_stalled(last, last + Duration::from_millis(501), 500));
+        // A clock that went backwards is no stall.
+        assert!(!frames_stalled(last + Duration::from_millis(10), last, 500));
+    }
 }
