@@ -146,6 +146,12 @@ impl Mg400Config {
                 format!("must be positive, got {}", self.max_speed_mm_s),
             );
         }
+        if !(self.speed_limit_mm_s > 0.0 && self.speed_limit_mm_s.is_finite()) {
+            return bad(
+                "speed_limit_mm_s",
+                format!("must be positive, got {}", self.speed_limit_mm_s),
+            );
+        }
         let PumpWiring {
             inflate_do,
             vent_do,
