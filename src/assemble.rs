@@ -15,6 +15,17 @@ use crate::scene::{Scene, SceneError, WorldConfig};
 
 /// Builds the headless app for `scene`. `origin` names the scene in error messages.
 pub fn build_app(scene: &Scene, origin: &str) -> Result<App, SceneError> {
+    build(scene, origin, false)
+}
+
+/// The same app, but a robot scene connects to nothing: it prints every command it would send
+/// to the MG400, and the synthetic world's kinematic arm stands in for the robot's motion.
+/// Scenes without a robot run as usual.
+pub fn build_dry_run_app(scene: &Scene, origin: &str) -> Result<App, SceneError> {
+    build(scene, origin, true)
+}
+
+fn build(scene: &Scene, origin: &str, dry_run: bool) -> Result<App, SceneError> {
     scene.validate(origin)?;
     let invalid = |message: String| SceneError::Invalid {
         scene: origin.to_string(),
@@ -52,11 +63,16 @@ pub fn build_app(scene: &Scene, origin: &str) -> Result<App, SceneError> {
         }
         WorldConfig::Mg400(robot) => {
             let frames = SimPlugin::new(robot.frames.clone())
-                .map_err(|e| invalid(format!("world.frames: {e}")))?
-                .without_arm();
-            let arm =
-                Mg400Plugin::new(robot.robot).map_err(|e| invalid(format!("world.robot: {e}")))?;
-            app.add_plugins((frames, arm));
+                .map_err(|e| invalid(format!("world.frames: {e}")))?;
+            let bad_robot =
+                |e: tacpalm_mg400::Mg400ConfigError| invalid(format!("world.robot: {e}"));
+            if dry_run {
+                let printer = Mg400Plugin::dry_run(robot.robot).map_err(bad_robot)?;
+                app.add_plugins((frames, printer));
+            } else {
+                let arm = Mg400Plugin::new(robot.robot).map_err(bad_robot)?;
+                app.add_plugins((frames.without_arm(), arm));
+            }
         }
     }
     Ok(app)

@@ -155,3 +155,50 @@ fn malformed_objects_file_is_named_with_its_position() {
     ]);
     assert_clean_failure(&o, &["objects.ron:2:", "Banana", "Hemisphere"]);
 }
+
+#[test]
+fn a_dry_run_of_the_robot_scene_prints_every_command_and_connects_to_nothing() {
+    let o = tacpalm(&["run", "--dry-run", "scenes/robot_fake.ron"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(
+        lines.first().map(|l| l.trim()),
+        Some("29999  ClearError()"),
+        "{out}"
+    );
+    assert!(lines.iter().any(|l| l.contains("30003  MovL(")), "{out}");
+    assert!(lines.iter().any(|l| l.trim() == "29999  DO(1,1)"), "{out}");
+    assert_eq!(
+        lines.last().map(|l| l.trim()),
+        Some("29999  DisableRobot()"),
+        "{out}"
+    );
+}
+
+#[test]
+fn doctor_without_a_controller_says_what_is_wrong_and_fails() {
+    // A free loopback port: nothing listens there.
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+        .to_string();
+    let dir = tempfile::tempdir().unwrap();
+    let scene = std::fs::read_to_string("scenes/robot_fake.ron")
+        .unwrap()
+        .replace("dashboard_port: 29999", &format!("dashboard_port: {port}"))
+        .replace("motion_port: 30003", &format!("motion_port: {port}"))
+        .replace("feedback_port: 30004", &format!("feedback_port: {port}"))
+        .replace(
+            "\"../assets",
+            &format!("\"{}/assets", env!("CARGO_MANIFEST_DIR")),
+        );
+    let path = write(dir.path(), "robot.ron", &scene);
+    let o = tacpalm(&["doctor", "--scene", &path]);
+    assert!(!o.status.success());
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("check the cable"), "{out}");
+    assert!(out.contains("camera"), "{out}");
+}

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 
-use crate::assemble::build_app;
+use crate::assemble::{build_app, build_dry_run_app};
 use tacpalm_sim::hand::Grip;
 
 use crate::runner::{HoldRecord, Outcome, RunReport, run_headless};
@@ -18,6 +18,10 @@ pub struct RunArgs {
     /// Override the scene's world seed.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Robot scenes: connect to nothing, print every command that would go to the MG400
+    /// (port and text); the synthetic world's arm stands in for the robot.
+    #[arg(long)]
+    pub dry_run: bool,
 }
 
 /// Runs the scene to the end and logs what happened; an error if no contact was made (or,
@@ -30,7 +34,12 @@ pub fn run_scene(args: &RunArgs) -> Result<RunReport> {
         sim.seed = seed;
     }
     tracing::info!(scene = %origin, name = %scene.name, "starting");
-    let report = run_headless(build_app(&scene, &origin)?);
+    let app = if args.dry_run {
+        build_dry_run_app(&scene, &origin)?
+    } else {
+        build_app(&scene, &origin)?
+    };
+    let report = run_headless(app);
     match (&report.outcome, &report.contact) {
         (Outcome::Contact, Some(c)) => {
             let depth = c

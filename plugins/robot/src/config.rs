@@ -125,7 +125,7 @@ impl Default for Mg400Config {
     }
 }
 
-/// A setting that cannot work.
+/// A robot setting that cannot work.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("robot setting `{name}`: {why}")]
 pub struct Mg400ConfigError {

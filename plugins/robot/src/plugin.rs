@@ -11,8 +11,10 @@ use tacpalm_core::{
     TacPalmSet,
 };
 
-use crate::worker::{Event, Request, Workers, start};
-use crate::{Mg400Config, config::Mg400ConfigError};
+use mg400::Command;
+
+use crate::worker::{Event, ON_CONNECT, Request, Workers, commands_for, on_exit, start};
+use crate::{Mg400Config, Mg400ConfigError};
 
 /// Drives the MG400 (or the fake controller) as the app's arm and pump outputs. The world
 /// that renders frames (the synthetic one, or a camera) is another plugin; this one spawns
@@ -20,19 +22,41 @@ use crate::{Mg400Config, config::Mg400ConfigError};
 #[derive(Debug, Clone)]
 pub struct Mg400Plugin {
     config: Mg400Config,
+    dry_run: bool,
 }
 
 impl Mg400Plugin {
     /// A plugin for these settings; fails on settings that cannot work.
     pub fn new(config: Mg400Config) -> Result<Self, Mg400ConfigError> {
         config.validate()?;
-        Ok(Self { config })
+        Ok(Self {
+            config,
+            dry_run: false,
+        })
+    }
+
+    /// The same, but printing every command it would send (port and wire text) to stdout
+    /// instead of connecting. Something else must move the `Arm` (the synthetic world's
+    /// kinematic arm): no feedback arrives.
+    pub fn dry_run(config: Mg400Config) -> Result<Self, Mg400ConfigError> {
+        Ok(Self {
+            dry_run: true,
+            ..Self::new(config)?
+        })
+    }
+}
+
+/// Prints `commands` as a dry run shows them.
+fn print_commands(commands: &[Command]) {
+    for c in commands {
+        println!("{:>5}  {}", c.port().number(), c.to_wire());
     }
 }
 
 #[derive(Resource)]
 struct Link {
     config: Mg400Config,
+    dry_run: Option<DryRun>,
     workers: Option<Workers>,
     /// The target last sent, and whether its arrival was announced.
     target: Option<Pose>,
@@ -48,6 +72,10 @@ impl Plugin for Mg400Plugin {
     fn build(&self, app: &mut App) {
         app.insert_resource(Link {
             config: self.config,
+            dry_run: self.dry_run.then(|| DryRun {
+                config: self.config,
+                speed_factor: None,
+            }),
             workers: None,
             target: None,
             arrived: false,
@@ -57,13 +85,51 @@ impl Plugin for Mg400Plugin {
             last_frame: None,
             watchdog_tripped: false,
         })
-        .add_systems(Startup, start_workers)
-        .add_systems(First, read_feedback)
         .add_systems(
             Update,
             (send_motion, send_pump_outputs).in_set(TacPalmSet::Actuate),
-        )
-        .add_systems(Last, (watch_frames, pace_to_wall_clock).chain());
+        );
+        if self.dry_run {
+            app.add_systems(Startup, print_connect);
+        } else {
+            app.add_systems(Startup, start_workers)
+                .add_systems(First, read_feedback)
+                .add_systems(Last, (watch_frames, pace_to_wall_clock).chain());
+        }
+    }
+}
+
+/// A dry run's printer: what would be sent on connecting, per request, and on exit.
+struct DryRun {
+    config: Mg400Config,
+    speed_factor: Option<u8>,
+}
+
+impl DryRun {
+    fn send(&mut self, request: Request) {
+        print_commands(&commands_for(request, &mut self.speed_factor));
+    }
+}
+
+/// A dry run shows the connect sequence first.
+fn print_connect() {
+    print_commands(&ON_CONNECT);
+}
+
+impl Drop for DryRun {
+    fn drop(&mut self) {
+        print_commands(&on_exit(&self.config));
+    }
+}
+
+impl Link {
+    /// Hands `request` to the workers, or prints it in a dry run.
+    fn send(&mut self, request: Request) {
+        if let Some(dry) = &mut self.dry_run {
+            dry.send(request);
+        } else if let Some(w) = &self.workers {
+            let _ = w.requests.send(request);
+        }
     }
 }
 
@@ -156,17 +222,17 @@ fn send_motion(
         });
         wanted = None;
     }
+    // In a dry run nothing reports arrivals: every replacing move counts as replacing a
+    // running one.
     let running = link.target.is_some() && !link.arrived;
-    if let Some(w) = &link.workers {
-        if running || wanted.is_none() {
-            let _ = w.requests.send(Request::Stop);
-        }
-        if let Some(to) = wanted {
-            let _ = w.requests.send(Request::Move {
-                to: to_tool(&to),
-                speed_factor: config.speed_factor(command.speed_mm_s),
-            });
-        }
+    if running || wanted.is_none() {
+        link.send(Request::Stop);
+    }
+    if let Some(to) = wanted {
+        link.send(Request::Move {
+            to: to_tool(&to),
+            speed_factor: config.speed_factor(command.speed_mm_s),
+        });
     }
     link.target = wanted;
     link.arrived = false;
@@ -185,13 +251,11 @@ fn send_pump_outputs(mut link: ResMut<Link>, valves: Option<Single<&PumpCommand,
         PumpCommand::Vent => (false, true),
         PumpCommand::Hold => (false, false),
     };
-    if let Some(w) = &link.workers {
-        // Close before open, so inflate and vent are never both on.
-        let mut order = [(wiring.inflate_do, inflate), (wiring.vent_do, vent)];
-        order.sort_by_key(|&(_, on)| on);
-        for (index, on) in order {
-            let _ = w.requests.send(Request::Output { index, on });
-        }
+    // Close before open, so inflate and vent are never both on.
+    let mut order = [(wiring.inflate_do, inflate), (wiring.vent_do, vent)];
+    order.sort_by_key(|&(_, on)| on);
+    for (index, on) in order {
+        link.send(Request::Output { index, on });
     }
     link.valves = Some(valves);
 }

@@ -82,8 +82,9 @@ fn connect(config: &Mg400Config) -> Result<Clients, ClientError> {
     let [dash, motion, _] = config.addrs();
     let mut dashboard = CommandClient::connect(dash, config.timeout())?;
     let motion = CommandClient::connect(motion, config.timeout())?;
-    dashboard.send(&Command::ClearError)?;
-    dashboard.send(&Command::EnableRobot)?;
+    for command in &ON_CONNECT {
+        dashboard.send(command)?;
+    }
     Ok(Clients {
         dashboard,
         motion,
@@ -119,32 +120,53 @@ fn command_worker(config: Mg400Config, requests: Receiver<Request>, events: Send
         }
     }
     // The app is stopping: leave the robot still, the pump safe, and (if asked) disabled.
-    let _ = clients.dashboard.send(&Command::ResetRobot);
-    for index in [config.pump.inflate_do, config.pump.vent_do] {
-        let _ = clients.dashboard.send(&Command::Do { index, on: false });
-    }
-    if config.disable_on_exit {
-        let _ = clients.dashboard.send(&Command::DisableRobot);
+    for command in on_exit(&config) {
+        let _ = clients.dashboard.send(&command);
     }
 }
 
-fn execute(clients: &mut Clients, request: Request) -> Result<(), ClientError> {
+/// The commands that carry out `request`, given the speed factor last sent (updated).
+pub(crate) fn commands_for(request: Request, speed_factor: &mut Option<u8>) -> Vec<Command> {
     match request {
-        Request::Move { to, speed_factor } => {
-            if clients.speed_factor != Some(speed_factor) {
-                clients
-                    .dashboard
-                    .send(&Command::SpeedFactor(speed_factor))?;
-                clients.speed_factor = Some(speed_factor);
+        Request::Move {
+            to,
+            speed_factor: wanted,
+        } => {
+            let mut out = Vec::with_capacity(2);
+            if *speed_factor != Some(wanted) {
+                out.push(Command::SpeedFactor(wanted));
+                *speed_factor = Some(wanted);
             }
-            clients.motion.send(&Command::MovL(to))?;
+            out.push(Command::MovL(to));
+            out
         }
-        Request::Stop => {
-            clients.dashboard.send(&Command::ResetRobot)?;
-        }
-        Request::Output { index, on } => {
-            clients.dashboard.send(&Command::Do { index, on })?;
-        }
+        Request::Stop => vec![Command::ResetRobot],
+        Request::Output { index, on } => vec![Command::Do { index, on }],
+    }
+}
+
+/// What the robot is sent when the link opens.
+pub(crate) const ON_CONNECT: [Command; 2] = [Command::ClearError, Command::EnableRobot];
+
+/// What the robot is sent when the app stops: motion cleared, pump outputs off, and
+/// (with `disable_on_exit`) disabled.
+pub(crate) fn on_exit(config: &Mg400Config) -> Vec<Command> {
+    let mut out = vec![Command::ResetRobot];
+    for index in [config.pump.inflate_do, config.pump.vent_do] {
+        out.push(Command::Do { index, on: false });
+    }
+    if config.disable_on_exit {
+        out.push(Command::DisableRobot);
+    }
+    out
+}
+
+fn execute(clients: &mut Clients, request: Request) -> Result<(), ClientError> {
+    for command in commands_for(request, &mut clients.speed_factor) {
+        match command.port() {
+            mg400::Port::Motion => clients.motion.send(&command)?,
+            mg400::Port::Dashboard => clients.dashboard.send(&command)?,
+        };
     }
     Ok(())
 }
