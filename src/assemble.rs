@@ -1,6 +1,7 @@
 //! Scene → App: the plugins a scene asks for, configured from it.
 
 use bevy_app::App;
+use tacpalm_capture::ReplayPlugin;
 use tacpalm_contact::ContactPlugin;
 use tacpalm_core::{Clock, CorePlugin};
 use tacpalm_gripper::{CLOSING_AXIS_DEG, GripperPlugin};
@@ -59,6 +60,10 @@ fn build(scene: &Scene, origin: &str, dry_run: bool) -> Result<App, SceneError> 
     match &scene.world {
         WorldConfig::Sim(sim) => {
             let plugin = SimPlugin::new(sim.clone()).map_err(|e| invalid(format!("world: {e}")))?;
+            app.add_plugins(plugin);
+        }
+        WorldConfig::Replay(replay) => {
+            let plugin = ReplayPlugin::new(replay).map_err(|e| invalid(format!("world: {e}")))?;
             app.add_plugins(plugin);
         }
         WorldConfig::Mg400(robot) => {

@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
+use tacpalm_capture::ReplayConfig;
 use tacpalm_contact::{ContactConfig, Threshold};
 use tacpalm_gripper::GripperConfig;
 use tacpalm_mg400::Mg400Config;
@@ -70,6 +71,8 @@ pub enum WorldConfig {
     /// A Dobot MG400 (or `tacpalm fake-mg400`) as the arm and pump outputs, with palm frames
     /// from the synthetic world at the pose the robot reports.
     Mg400(RobotWorld),
+    /// Recorded palm frames from a folder, played one per frame; the arm stands still.
+    Replay(ReplayConfig),
 }
 
 /// The robot path: a real (or fake) MG400 arm, frames from the synthetic world.
@@ -84,19 +87,21 @@ pub struct RobotWorld {
 }
 
 impl WorldConfig {
-    /// The synthetic world's settings (the one that renders the frames).
-    pub fn sim(&self) -> &SimConfig {
+    /// The synthetic world's settings (the one that renders the frames), if there is one.
+    pub fn sim(&self) -> Option<&SimConfig> {
         match self {
-            WorldConfig::Sim(sim) => sim,
-            WorldConfig::Mg400(r) => &r.frames,
+            WorldConfig::Sim(sim) => Some(sim),
+            WorldConfig::Mg400(r) => Some(&r.frames),
+            WorldConfig::Replay(_) => None,
         }
     }
 
     /// The same, to change.
-    pub fn sim_mut(&mut self) -> &mut SimConfig {
+    pub fn sim_mut(&mut self) -> Option<&mut SimConfig> {
         match self {
-            WorldConfig::Sim(sim) => sim,
-            WorldConfig::Mg400(r) => &mut r.frames,
+            WorldConfig::Sim(sim) => Some(sim),
+            WorldConfig::Mg400(r) => Some(&mut r.frames),
+            WorldConfig::Replay(_) => None,
         }
     }
 }
@@ -256,6 +261,11 @@ impl Scene {
         }
         if let Some(t) = &mut self.contact.loss_threshold {
             fix(t);
+        }
+        if let WorldConfig::Replay(r) = &mut self.world
+            && r.folder.is_relative()
+        {
+            r.folder = dir.join(&r.folder);
         }
         Ok(self)
     }

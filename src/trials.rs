@@ -89,7 +89,10 @@ pub fn run_placed(
     gap_mm: f64,
 ) -> Result<(RunReport, PlacedObject)> {
     let mut scene = scene.clone();
-    let sim = scene.world.sim_mut();
+    let sim = scene
+        .world
+        .sim_mut()
+        .ok_or_else(|| anyhow::anyhow!("{origin} has no synthetic world to place objects in"))?;
     let palm = sim.arm_start;
     let (mut world, mut placed) = trial_world(sim, spec, &palm, feature, seed)?;
     placed.mass_g = mass_g;

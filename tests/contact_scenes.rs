@@ -25,7 +25,7 @@ fn paper_scene() -> Scene {
 /// The default scene with `spec` placed so its feature has relative pose `feature`, the palm
 /// starting `gap_mm` above first touch.
 fn scene_with(mut scene: Scene, spec: ObjectSpec, feature: Pose2, gap_mm: f64) -> Scene {
-    let sim = scene.world.sim_mut();
+    let sim = scene.world.sim_mut().expect("a synthetic world");
     let palm = sim.arm_start;
     let placed = PlacedObject::with_feature_at(spec, &palm, feature);
     let mut world = World::new(sim.table_z_mm, Some(placed), sim.skin, sim.camera, 0).unwrap();
@@ -152,7 +152,7 @@ fn every_family_is_felt_before_the_skin_bottoms_out() {
 #[test]
 fn no_object_means_no_contact_and_a_clear_failure() {
     let mut scene = default_scene();
-    let sim = scene.world.sim_mut();
+    let sim = scene.world.sim_mut().expect("a synthetic world");
     sim.object = None;
     scene.contact.z_floor_mm = sim.arm_start.z - 5.0;
     let report = run_headless(build_app(&scene, "test").unwrap());
@@ -251,7 +251,7 @@ fn no_command_drives_the_palm_past_the_indentation_limit_or_the_floor() {
 
     // Before any contact, the floor holds.
     let mut scene = default_scene();
-    let sim = scene.world.sim_mut();
+    let sim = scene.world.sim_mut().expect("a synthetic world");
     sim.object = None;
     scene.contact.descend = false;
     scene.contact.z_floor_mm = sim.arm_start.z - 2.0;

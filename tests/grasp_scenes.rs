@@ -147,7 +147,7 @@ fn a_place_beyond_the_arms_reach_is_a_logged_safe_failure() {
 #[test]
 fn an_object_outside_the_workspace_fails_the_trial_with_the_reason() {
     let mut scene = load("grasp_stability");
-    let sim = scene.world.sim_mut();
+    let sim = scene.world.sim_mut().expect("a synthetic world");
     sim.arm_start.x = 600.0;
     if let Some(object) = sim.object.as_mut() {
         object.x_mm = 600.0;

@@ -23,7 +23,7 @@ fn robot_scene(fake: &FakeServer) -> Scene {
     strategy.approach = Approach::Touch;
     strategy.grasp.as_mut().expect("a grasp").hold_s = 1.0;
     scene.max_duration_s = 20.0;
-    let frames = scene.world.sim().clone();
+    let frames = scene.world.sim().expect("a synthetic world").clone();
     scene.world = WorldConfig::Mg400(RobotWorld {
         robot: Mg400Config {
             host: IpAddr::V4(Ipv4Addr::LOCALHOST),
@@ -57,6 +57,7 @@ fn start_pose() -> tacpalm_core::Pose {
         .expect("the scene")
         .world
         .sim()
+        .expect("a synthetic world")
         .arm_start
 }
 

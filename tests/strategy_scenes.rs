@@ -45,7 +45,7 @@ fn tapping_measures_and_centres_a_box() {
     let truth = grasp.true_feature.expect("sim truth");
     // In the middle: the nearest edge is half the width away; fingers across the width.
     assert!((truth.x - 30.0).abs() < 2.0, "{truth:?}");
-    let sim = scene.world.sim();
+    let sim = scene.world.sim().expect("a synthetic world");
     let object = sim.object.expect("a box");
     let off = wrap_deg(grasp.pose.yaw + 90.0 - object.yaw_deg, 180.0);
     assert!(off.abs() < 3.0, "fingers {off}° off the box's normal");
@@ -85,7 +85,7 @@ fn a_tap_beyond_the_arms_reach_fails_the_trial_safely() {
     // The box 120 mm further out: the first tap (+24 mm in x) would end 444 mm from the base
     // axis, beyond the arm's 440 mm.
     let mut scene = load("explore_box");
-    let sim = scene.world.sim_mut();
+    let sim = scene.world.sim_mut().expect("a synthetic world");
     sim.arm_start.x += 120.0;
     if let Some(object) = sim.object.as_mut() {
         object.x_mm += 120.0;

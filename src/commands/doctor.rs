@@ -39,8 +39,8 @@ pub fn doctor(args: &DoctorArgs) -> Result<Vec<Check>> {
     let mut config = match &args.scene {
         Some(path) => match Scene::load(path)?.world {
             WorldConfig::Mg400(robot) => robot.robot,
-            WorldConfig::Sim(_) => anyhow::bail!(
-                "{} runs on the synthetic world; give a robot scene (`world: Mg400(…)`, e.g. scenes/robot_fake.ron)",
+            WorldConfig::Sim(_) | WorldConfig::Replay(_) => anyhow::bail!(
+                "{} has no robot (its world is the synthetic one or a replay); give a robot scene (`world: Mg400(…)`, e.g. scenes/robot_fake.ron)",
                 path.display()
             ),
         },

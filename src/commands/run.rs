@@ -30,7 +30,9 @@ pub fn run_scene(args: &RunArgs) -> Result<RunReport> {
     let origin = args.scene.display().to_string();
     let mut scene = Scene::load(&args.scene)?;
     if let Some(seed) = args.seed {
-        let sim = scene.world.sim_mut();
+        let Some(sim) = scene.world.sim_mut() else {
+            bail!("--seed sets the synthetic world's seed, and {origin} has none");
+        };
         sim.seed = seed;
     }
     tracing::info!(scene = %origin, name = %scene.name, "starting");

@@ -1,0 +1,173 @@
+//! Replaying a folder of frames.
+
+use std::path::{Path, PathBuf};
+
+use bevy_app::{App, Plugin, Startup, Update};
+use bevy_ecs::prelude::*;
+use serde::{Deserialize, Serialize};
+use tacpalm_core::{Arm, ArmPose, Fault, FrameCaptured, Palm, Pose, SensorFrame, TacPalmSet};
+
+/// A replay, as written in a scene file (`world: Replay((folder: "…"))`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReplayConfig {
+    /// The folder of frames (relative paths: relative to the scene file).
+    pub folder: PathBuf,
+    /// The pose the arm is reported at throughout (robot base frame).
+    #[serde(default)]
+    pub arm_pose: Pose,
+}
+
+/// Why a replay cannot start or go on.
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    /// The folder cannot be listed.
+    #[error("cannot read the replay folder {path}: {source}")]
+    Folder {
+        /// The folder.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// No PNG in it.
+    #[error("the replay folder {0} holds no .png frames")]
+    Empty(String),
+    /// A frame cannot be read.
+    #[error("replay frame {path}: {source}")]
+    Frame {
+        /// The file.
+        path: String,
+        /// Why.
+        source: image::ImageError,
+    },
+}
+
+/// The PNG frames of `folder` in playing order: by the number in `image_{n}.png` where every
+/// file has one, else by name.
+pub fn frame_paths(folder: &Path) -> Result<Vec<PathBuf>, ReplayError> {
+    let entries = std::fs::read_dir(folder).map_err(|source| ReplayError::Folder {
+        path: folder.display().to_string(),
+        source,
+    })?;
+    let mut paths: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x.eq_ignore_ascii_case("png")))
+        .collect();
+    if paths.is_empty() {
+        return Err(ReplayError::Empty(folder.display().to_string()));
+    }
+    let number = |p: &PathBuf| -> Option<u64> {
+        p.file_stem()?
+            .to_str()?
+            .strip_prefix("image_")?
+            .parse()
+            .ok()
+    };
+    if paths.iter().all(|p| number(p).is_some()) {
+        paths.sort_by_key(|p| number(p));
+    } else {
+        paths.sort();
+    }
+    Ok(paths)
+}
+
+/// Plays recorded frames into the palm, one per app frame; the last stays on once played.
+#[derive(Debug, Clone)]
+pub struct ReplayPlugin {
+    frames: Vec<PathBuf>,
+    arm_pose: Pose,
+}
+
+impl ReplayPlugin {
+    /// A replay of `config`'s folder; fails if it holds no frames.
+    pub fn new(config: &ReplayConfig) -> Result<Self, ReplayError> {
+        Ok(Self {
+            frames: frame_paths(&config.folder)?,
+            arm_pose: config.arm_pose,
+        })
+    }
+}
+
+#[derive(Resource, Debug)]
+struct Replay {
+    frames: Vec<PathBuf>,
+    next: usize,
+    arm_pose: Pose,
+}
+
+impl Plugin for ReplayPlugin {
+    fn build(&self, app: &mut App) {
+        app.insert_resource(Replay {
+            frames: self.frames.clone(),
+            next: 0,
+            arm_pose: self.arm_pose,
+        })
+        .add_systems(Startup, spawn_palm_and_arm)
+        .add_systems(Update, play_next_frame.in_set(TacPalmSet::Capture));
+    }
+}
+
+fn spawn_palm_and_arm(mut commands: Commands, replay: Res<Replay>) {
+    commands.spawn(Palm);
+    commands.spawn((Arm, ArmPose(replay.arm_pose)));
+}
+
+/// Loads the next recorded frame into the palm's sensor frame.
+fn play_next_frame(
+    mut replay: ResMut<Replay>,
+    clock: Res<tacpalm_core::Clock>,
+    mut frame: Single<&mut SensorFrame, With<Palm>>,
+    mut captured: MessageWriter<FrameCaptured>,
+    mut faults: MessageWriter<Fault>,
+) {
+    let Some(path) = replay.frames.get(replay.next).cloned() else {
+        return;
+    };
+    match image::open(&path) {
+        Ok(img) => frame.image = img.into_luma8(),
+        Err(source) => {
+            faults.write(Fault {
+                source: "replay",
+                reason: ReplayError::Frame {
+                    path: path.display().to_string(),
+                    source,
+                }
+                .to_string(),
+            });
+            replay.next = replay.frames.len();
+            return;
+        }
+    }
+    replay.next += 1;
+    let sequence = replay.next as u64;
+    frame.sequence = sequence;
+    frame.timestamp_s = clock.now_s;
+    captured.write(FrameCaptured { sequence });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frames_play_in_number_order_and_an_empty_folder_is_refused() {
+        let dir = std::env::temp_dir().join(format!("tacpalm-replay-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for n in [10, 2, 1] {
+            image::GrayImage::new(2, 2)
+                .save(dir.join(format!("image_{n}.png")))
+                .unwrap();
+        }
+        let names: Vec<String> = frame_paths(&dir)
+            .unwrap()
+            .iter()
+            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names, ["image_1.png", "image_2.png", "image_10.png"]);
+        let empty = dir.join("empty");
+        std::fs::create_dir_all(&empty).unwrap();
+        assert!(matches!(frame_paths(&empty), Err(ReplayError::Empty(_))));
+        assert!(frame_paths(&dir.join("missing")).is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
