@@ -15,6 +15,7 @@
 //! - [`feedback`]: the feedback packet: parse (with its checks) and encode.
 //! - [`client`]: blocking clients with timeouts for the command and feedback ports, and
 //!   motion-done detection from feedback.
+//! - [`workspace`]: the tool's reachable region.
 //! - [`fake`]: a fake controller on TCP with a kinematic robot and injectable faults.
 
 #![warn(missing_docs)]
@@ -24,8 +25,10 @@ pub mod command;
 pub mod fake;
 pub mod feedback;
 pub mod reply;
+pub mod workspace;
 
 pub use client::{ClientError, CommandClient, FeedbackClient, motion_done};
 pub use command::{Command, Port, ToolPose};
 pub use feedback::{FEEDBACK_LEN, Feedback, FeedbackError, RobotMode, TEST_VALUE};
 pub use reply::{DobotError, Reply, ReplyError, parse_reply};
+pub use workspace::{OutOfReach, Workspace};

@@ -3,6 +3,7 @@
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 use std::time::Duration;
 
+use mg400::Workspace;
 use serde::{Deserialize, Serialize};
 
 /// Which of the controller's digital outputs switch the MVPB pump box (installation-specific:
@@ -55,55 +56,6 @@ pub struct Mg400Config {
     /// No new palm frame for this long (wall clock) stops the arm and switches the pump off;
     /// absent: no watchdog.
     pub frame_watchdog_ms: Option<u64>,
-}
-
-/// Where the tool may be sent, robot base frame (mm).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Workspace {
-    /// Nearest reach from the base axis, mm.
-    pub min_reach_mm: f64,
-    /// Farthest reach, mm.
-    pub max_reach_mm: f64,
-    /// Lowest z, mm.
-    pub z_min_mm: f64,
-    /// Highest z, mm.
-    pub z_max_mm: f64,
-}
-
-impl Default for Workspace {
-    /// The MG400's published range.
-    fn default() -> Self {
-        Self {
-            min_reach_mm: 170.0,
-            max_reach_mm: 440.0,
-            z_min_mm: -150.0,
-            z_max_mm: 160.0,
-        }
-    }
-}
-
-impl Workspace {
-    /// `Err` with the reason if `(x, y, z)` (mm) lies outside.
-    pub fn check(&self, x: f64, y: f64, z: f64) -> Result<(), String> {
-        let reach = x.hypot(y);
-        if !(x.is_finite() && y.is_finite() && z.is_finite()) {
-            return Err(format!("target ({x}, {y}, {z}) is not finite"));
-        }
-        if !(self.min_reach_mm..=self.max_reach_mm).contains(&reach) {
-            return Err(format!(
-                "target ({x:.1}, {y:.1}) mm is {reach:.1} mm from the base axis, outside the workspace's {:.0}–{:.0} mm",
-                self.min_reach_mm, self.max_reach_mm
-            ));
-        }
-        if !(self.z_min_mm..=self.z_max_mm).contains(&z) {
-            return Err(format!(
-                "target height {z:.1} mm is outside the workspace's {:.0}–{:.0} mm",
-                self.z_min_mm, self.z_max_mm
-            ));
-        }
-        Ok(())
-    }
 }
 
 impl Default for Mg400Config {
@@ -197,19 +149,6 @@ mod tests {
         assert_eq!(c.speed_factor(0.1), 1);
         // The 100 mm/s limit: a third of the 300 mm/s at 100 %.
         assert_eq!(c.speed_factor(1e4), 33);
-        assert!(c.workspace.check(300.0, 0.0, 0.0).is_ok());
-        assert!(
-            c.workspace
-                .check(500.0, 0.0, 0.0)
-                .unwrap_err()
-                .contains("500.0 mm")
-        );
-        assert!(
-            c.workspace
-                .check(300.0, 0.0, -200.0)
-                .unwrap_err()
-                .contains("height")
-        );
         let same = Mg400Config {
             pump: PumpWiring {
                 inflate_do: 3,

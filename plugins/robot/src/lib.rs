@@ -14,5 +14,5 @@ mod config;
 mod plugin;
 mod worker;
 
-pub use config::{Mg400Config, Mg400ConfigError, PumpWiring, Workspace};
+pub use config::{Mg400Config, Mg400ConfigError, PumpWiring};
 pub use plugin::Mg400Plugin;

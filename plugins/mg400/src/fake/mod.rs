@@ -13,7 +13,9 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
-pub use robot::{FakeRobot, Faults, Workspace};
+pub use robot::{FakeRobot, Faults};
+
+pub use crate::workspace::Workspace;
 
 use crate::command::ToolPose;
 
@@ -30,8 +32,10 @@ pub struct FakeConfig {
     pub feedback_port: u16,
     /// Where the tool starts, robot base frame.
     pub home: ToolPose,
-    /// Reach and speed.
+    /// Where targets may lie.
     pub workspace: Workspace,
+    /// Linear speed at 100 % speed factor, mm/s (the MG400's: 300).
+    pub max_speed_mm_s: f64,
     /// Faults to inject.
     pub faults: Faults,
     /// Feedback period, ms (Dobot: 8).
@@ -52,6 +56,7 @@ impl Default for FakeConfig {
                 r: 0.0,
             },
             workspace: Workspace::default(),
+            max_speed_mm_s: 300.0,
             faults: Faults::default(),
             feedback_period_ms: 8,
         }
@@ -113,7 +118,12 @@ impl FakeServer {
         );
         let stop = Arc::new(AtomicBool::new(false));
         let shared = Arc::new(Shared {
-            robot: Mutex::new(FakeRobot::new(config.home, config.workspace, config.faults)),
+            robot: Mutex::new(FakeRobot::new(
+                config.home,
+                config.workspace,
+                config.max_speed_mm_s,
+                config.faults,
+            )),
             stop: stop.clone(),
             period: Duration::from_millis(config.feedback_period_ms.max(1)),
         });

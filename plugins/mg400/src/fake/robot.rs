@@ -5,6 +5,7 @@ use std::collections::VecDeque;
 
 use crate::command::ToolPose;
 use crate::feedback::{Feedback, RobotMode};
+use crate::workspace::{OutOfReach, Workspace};
 
 /// Faults the fake controller injects, as asked.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -17,35 +18,8 @@ pub struct Faults {
     pub stall_feedback_after: Option<usize>,
 }
 
-/// Where targets may lie, robot base frame (mm, degrees): the MG400's published range.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Workspace {
-    /// Nearest reach from the base axis, mm.
-    pub min_reach_mm: f64,
-    /// Farthest reach, mm.
-    pub max_reach_mm: f64,
-    /// Lowest z, mm.
-    pub z_min_mm: f64,
-    /// Highest z, mm.
-    pub z_max_mm: f64,
-    /// Largest |r|, degrees.
-    pub r_max_deg: f64,
-    /// Linear speed at 100 % speed factor, mm/s.
-    pub max_speed_mm_s: f64,
-}
-
-impl Default for Workspace {
-    fn default() -> Self {
-        Self {
-            min_reach_mm: 170.0,
-            max_reach_mm: 440.0,
-            z_min_mm: -150.0,
-            z_max_mm: 160.0,
-            r_max_deg: 360.0,
-            max_speed_mm_s: 300.0,
-        }
-    }
-}
+/// Largest |r| a target may have, degrees.
+const R_MAX_DEG: f64 = 360.0;
 
 /// Dobot's ErrorIDs the fake controller answers with.
 mod error_id {
@@ -66,14 +40,16 @@ pub struct FakeRobot {
     speed_factor: u8,
     outputs: u64,
     workspace: Workspace,
+    max_speed_mm_s: f64,
     faults: Faults,
     moving_ms: f64,
     error_code: Option<i32>,
 }
 
 impl FakeRobot {
-    /// A disabled robot at `home`, with these limits and faults.
-    pub fn new(home: ToolPose, workspace: Workspace, faults: Faults) -> Self {
+    /// A disabled robot at `home`, with this workspace, linear speed at 100 % (mm/s) and
+    /// faults.
+    pub fn new(home: ToolPose, workspace: Workspace, max_speed_mm_s: f64, faults: Faults) -> Self {
         Self {
             mode: RobotMode::Disabled,
             pose: home,
@@ -81,6 +57,7 @@ impl FakeRobot {
             speed_factor: 100,
             outputs: 0,
             workspace,
+            max_speed_mm_s,
             faults,
             moving_ms: 0.0,
             error_code: None,
@@ -210,22 +187,19 @@ impl FakeRobot {
             RobotMode::Disabled => return Err(error_id::NOT_EXECUTED),
             _ => {}
         }
-        let w = &self.workspace;
         let target = ToolPose {
             x: v[0],
             y: v[1],
             z: v[2],
             r: v[3],
         };
-        let reach = target.x.hypot(target.y);
-        if !(w.min_reach_mm..=w.max_reach_mm).contains(&reach) {
-            // Out of reach: Dobot flags the pose's first parameter.
-            return Err(error_id::PARAM_RANGE - 1);
+        // Dobot flags the parameter that is out of range: x for the reach, z for the height.
+        match self.workspace.check(target.x, target.y, target.z) {
+            Err(OutOfReach::Height { .. }) => return Err(error_id::PARAM_RANGE - 3),
+            Err(_) => return Err(error_id::PARAM_RANGE - 1),
+            Ok(()) => {}
         }
-        if !(w.z_min_mm..=w.z_max_mm).contains(&target.z) {
-            return Err(error_id::PARAM_RANGE - 3);
-        }
-        if target.r.abs() > w.r_max_deg {
+        if target.r.abs() > R_MAX_DEG {
             return Err(error_id::PARAM_RANGE - 4);
         }
         self.queue.push_back(target);
@@ -253,7 +227,7 @@ impl FakeRobot {
             self.queue.clear();
             return;
         }
-        let speed = self.workspace.max_speed_mm_s * f64::from(self.speed_factor) / 100.0;
+        let speed = self.max_speed_mm_s * f64::from(self.speed_factor) / 100.0;
         let step = speed * dt_ms / 1000.0;
         let p = self.pose;
         let (dx, dy, dz) = (target.x - p.x, target.y - p.y, target.z - p.z);
@@ -326,6 +300,7 @@ mod tests {
                 r: 0.0,
             },
             Workspace::default(),
+            300.0,
             faults,
         )
     }
