@@ -124,11 +124,38 @@ pub fn check_robot(config: &Mg400Config) -> Vec<Check> {
 }
 
 /// The camera.
+#[cfg(not(feature = "camera"))]
 fn check_camera() -> Check {
     Check {
         what: "camera".into(),
         ok: false,
-        detail: "this build has no camera support yet; robot scenes render the palm frames with the synthetic world".into(),
+        detail: "this build has no camera support: rebuild with `cargo build --release --features camera` (Linux: needs `apt-get install libclang-dev`)".into(),
+    }
+}
+
+/// The camera.
+#[cfg(feature = "camera")]
+fn check_camera() -> Check {
+    match tacpalm_capture::list_cameras() {
+        Ok(cams) if cams.is_empty() => Check {
+            what: "camera".into(),
+            ok: false,
+            detail: "no camera found: plug the palm's USB camera in (check `ls /dev/video*` and that your user may read it)".into(),
+        },
+        Ok(cams) => Check {
+            what: "camera".into(),
+            ok: true,
+            detail: cams
+                .iter()
+                .map(|(i, name)| format!("{i}: {name}"))
+                .collect::<Vec<_>>()
+                .join("; "),
+        },
+        Err(e) => Check {
+            what: "camera".into(),
+            ok: false,
+            detail: format!("cannot list cameras: {e}"),
+        },
     }
 }
 

@@ -4,10 +4,18 @@
 //! through exactly the sensor, contact and perception plugins a live camera feeds. The arm
 //! stands still: a replay has no robot.
 //!
-//! The USB camera (nokhwa, behind a `camera` feature) is the next source; it is not here yet.
+//! With the `camera` feature, [`CameraPlugin`] reads a USB camera through nokhwa on a capture
+//! thread that keeps only the newest frame ([`NewestSlot`]): the app never processes a stale,
+//! buffered frame.
 
 #![warn(missing_docs)]
 
+#[cfg(feature = "camera")]
+mod camera;
 mod replay;
+mod slot;
 
+#[cfg(feature = "camera")]
+pub use camera::{CameraConfig, CameraError, CameraPlugin, WireFormat, list_cameras};
 pub use replay::{ReplayConfig, ReplayError, ReplayPlugin, frame_paths};
+pub use slot::NewestSlot;
