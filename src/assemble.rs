@@ -12,7 +12,7 @@ use tacpalm_sim::SimPlugin;
 use tacpalm_strategy::StrategyPlugin;
 
 use crate::runner::RunPlugin;
-use crate::scene::{Scene, SceneError, WorldConfig};
+use crate::scene::{FrameSource, Scene, SceneError, WorldConfig};
 
 /// Builds the headless app for `scene`. `origin` names the scene in error messages.
 pub fn build_app(scene: &Scene, origin: &str) -> Result<App, SceneError> {
@@ -59,7 +59,8 @@ fn build(scene: &Scene, origin: &str, dry_run: bool) -> Result<App, SceneError> 
     }
     match &scene.world {
         WorldConfig::Sim(sim) => {
-            let plugin = SimPlugin::new(sim.clone()).map_err(|e| invalid(format!("world: {e}")))?;
+            let plugin =
+                SimPlugin::new(sim.as_ref().clone()).map_err(|e| invalid(format!("world: {e}")))?;
             app.add_plugins(plugin);
         }
         WorldConfig::Replay(replay) => {
@@ -67,18 +68,46 @@ fn build(scene: &Scene, origin: &str, dry_run: bool) -> Result<App, SceneError> 
             app.add_plugins(plugin);
         }
         WorldConfig::Mg400(robot) => {
-            let frames = SimPlugin::new(robot.frames.clone())
-                .map_err(|e| invalid(format!("world.frames: {e}")))?;
             let bad_robot =
                 |e: tacpalm_mg400::Mg400ConfigError| invalid(format!("world.robot: {e}"));
-            if dry_run {
-                let printer = Mg400Plugin::dry_run(robot.robot).map_err(bad_robot)?;
-                app.add_plugins((frames, printer));
+            let arm = if dry_run {
+                Mg400Plugin::dry_run(robot.robot)
             } else {
-                let arm = Mg400Plugin::new(robot.robot).map_err(bad_robot)?;
-                app.add_plugins((frames.without_arm(), arm));
+                Mg400Plugin::new(robot.robot)
+            }
+            .map_err(bad_robot)?;
+            match &robot.frames {
+                FrameSource::Sim(sim) => {
+                    let frames = SimPlugin::new(sim.as_ref().clone())
+                        .map_err(|e| invalid(format!("world.frames: {e}")))?;
+                    // A dry run has no robot to move: the synthetic arm stands in.
+                    let frames = if dry_run {
+                        frames
+                    } else {
+                        frames.without_arm()
+                    };
+                    app.add_plugins((frames, arm));
+                }
+                FrameSource::Camera(camera) => {
+                    add_camera(&mut app, camera).map_err(invalid)?;
+                    // Nothing else spawns the arm: the robot's plugin does.
+                    app.add_plugins(arm.spawning_arm());
+                }
             }
         }
     }
     Ok(app)
+}
+
+/// Adds the palm's camera (builds with the `camera` feature).
+#[cfg(feature = "camera")]
+fn add_camera(app: &mut App, camera: &tacpalm_capture::CameraConfig) -> Result<(), String> {
+    app.add_plugins(tacpalm_capture::CameraPlugin::new(*camera));
+    Ok(())
+}
+
+/// Without the `camera` feature there is no camera to add: say how to get one.
+#[cfg(not(feature = "camera"))]
+fn add_camera(_: &mut App, _: &tacpalm_capture::CameraConfig) -> Result<(), String> {
+    Err("world.frames: Camera needs a build with the camera: `cargo build --release --features camera` (Linux: `apt-get install libclang-dev` first)".into())
 }

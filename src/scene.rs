@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use tacpalm_capture::ReplayConfig;
+use tacpalm_capture::{CameraConfig, ReplayConfig};
 use tacpalm_contact::{ContactConfig, Threshold};
 use tacpalm_gripper::GripperConfig;
 use tacpalm_mg400::Mg400Config;
@@ -67,7 +67,7 @@ fn default_max_duration() -> f64 {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum WorldConfig {
     /// The synthetic world.
-    Sim(SimConfig),
+    Sim(Box<SimConfig>),
     /// A Dobot MG400 (or `tacpalm fake-mg400`) as the arm and pump outputs, with palm frames
     /// from the synthetic world at the pose the robot reports.
     Mg400(RobotWorld),
@@ -75,33 +75,48 @@ pub enum WorldConfig {
     Replay(ReplayConfig),
 }
 
-/// The robot path: a real (or fake) MG400 arm, frames from the synthetic world.
+/// The robot path: a real (or fake) MG400 arm, and where the palm frames come from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RobotWorld {
     /// How to reach the controller and which outputs drive the pump.
     pub robot: Mg400Config,
-    /// The synthetic world that renders the palm frames (its arm limits are not used: the
-    /// robot enforces its own).
-    pub frames: SimConfig,
+    /// The palm frames' source.
+    pub frames: FrameSource,
+}
+
+/// Where a robot scene's palm frames come from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum FrameSource {
+    /// The synthetic world renders them at the pose the robot reports (its arm limits are not
+    /// used: the robot enforces its own), and simulates the object and the fingers.
+    Sim(Box<SimConfig>),
+    /// The palm's USB camera (needs a build with `--features camera`).
+    Camera(CameraConfig),
 }
 
 impl WorldConfig {
     /// The synthetic world's settings (the one that renders the frames), if there is one.
     pub fn sim(&self) -> Option<&SimConfig> {
         match self {
-            WorldConfig::Sim(sim) => Some(sim),
-            WorldConfig::Mg400(r) => Some(&r.frames),
-            WorldConfig::Replay(_) => None,
+            WorldConfig::Sim(sim) => Some(sim.as_ref()),
+            WorldConfig::Mg400(RobotWorld {
+                frames: FrameSource::Sim(sim),
+                ..
+            }) => Some(sim.as_ref()),
+            WorldConfig::Mg400(_) | WorldConfig::Replay(_) => None,
         }
     }
 
     /// The same, to change.
     pub fn sim_mut(&mut self) -> Option<&mut SimConfig> {
         match self {
-            WorldConfig::Sim(sim) => Some(sim),
-            WorldConfig::Mg400(r) => Some(&mut r.frames),
-            WorldConfig::Replay(_) => None,
+            WorldConfig::Sim(sim) => Some(sim.as_mut()),
+            WorldConfig::Mg400(RobotWorld {
+                frames: FrameSource::Sim(sim),
+                ..
+            }) => Some(sim.as_mut()),
+            WorldConfig::Mg400(_) | WorldConfig::Replay(_) => None,
         }
     }
 }

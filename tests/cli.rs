@@ -202,3 +202,10 @@ fn doctor_without_a_controller_says_what_is_wrong_and_fails() {
     assert!(out.contains("check the cable"), "{out}");
     assert!(out.contains("camera"), "{out}");
 }
+
+#[cfg(not(feature = "camera"))]
+#[test]
+fn the_camera_robot_scene_says_how_to_get_the_camera_in_a_build_without_it() {
+    let o = tacpalm(&["run", "scenes/robot_mg400.ron"]);
+    assert_clean_failure(&o, &["--features camera"]);
+}

@@ -10,7 +10,7 @@ use mg400::fake::{FakeConfig, FakeServer, Faults};
 use mg400::{Command, CommandClient, ToolPose};
 use tacpalm::assemble::build_app;
 use tacpalm::runner::{Outcome, run_headless};
-use tacpalm::scene::{RobotWorld, Scene, WorldConfig};
+use tacpalm::scene::{FrameSource, RobotWorld, Scene, WorldConfig};
 use tacpalm_mg400::Mg400Config;
 use tacpalm_sim::hand::Grip;
 use tacpalm_strategy::Approach;
@@ -33,7 +33,7 @@ fn robot_scene(fake: &FakeServer) -> Scene {
             timeout_ms: 500,
             ..Mg400Config::default()
         },
-        frames,
+        frames: FrameSource::Sim(Box::new(frames)),
     });
     scene
 }

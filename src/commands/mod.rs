@@ -35,7 +35,7 @@ pub fn load_sim_scene(path: &Path) -> Result<(Scene, SimConfig)> {
             path.display()
         );
     };
-    Ok((scene, sim))
+    Ok((scene, *sim))
 }
 
 /// Loads a synthetic-world scene that must have `perception` and `strategy` sections, for

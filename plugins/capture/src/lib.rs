@@ -12,10 +12,12 @@
 
 #[cfg(feature = "camera")]
 mod camera;
+mod camera_config;
 mod replay;
 mod slot;
 
 #[cfg(feature = "camera")]
-pub use camera::{CameraConfig, CameraError, CameraPlugin, WireFormat, list_cameras};
+pub use camera::{CameraError, CameraPlugin, list_cameras};
+pub use camera_config::{CameraConfig, WireFormat};
 pub use replay::{ReplayConfig, ReplayError, ReplayPlugin, frame_paths};
 pub use slot::NewestSlot;

@@ -23,6 +23,7 @@ use crate::{Mg400Config, Mg400ConfigError};
 pub struct Mg400Plugin {
     config: Mg400Config,
     dry_run: bool,
+    spawns_arm: bool,
 }
 
 impl Mg400Plugin {
@@ -32,7 +33,15 @@ impl Mg400Plugin {
         Ok(Self {
             config,
             dry_run: false,
+            spawns_arm: false,
         })
+    }
+
+    /// The same, spawning the `Arm` entity itself (when no world plugin does, as with a
+    /// camera); its pose is the robot's from the first feedback on.
+    pub fn spawning_arm(mut self) -> Self {
+        self.spawns_arm = true;
+        self
     }
 
     /// The same, but printing every command it would send (port and wire text) to stdout
@@ -89,6 +98,9 @@ impl Plugin for Mg400Plugin {
             Update,
             (send_motion, send_pump_outputs).in_set(TacPalmSet::Actuate),
         );
+        if self.spawns_arm {
+            app.add_systems(Startup, spawn_arm);
+        }
         if self.dry_run {
             app.add_systems(Startup, print_connect);
         } else {
@@ -109,6 +121,10 @@ impl DryRun {
     fn send(&mut self, request: Request) {
         print_commands(&commands_for(request, &mut self.speed_factor));
     }
+}
+
+fn spawn_arm(mut commands: Commands) {
+    commands.spawn(Arm);
 }
 
 /// A dry run shows the connect sequence first.
