@@ -1,0 +1,85 @@
+//! The grasp experiments end to end at reduced scale: one trial per object and group, their
+//! files written, their rows and summaries consistent.
+
+use tacpalm::commands::grasp_stability::{GraspStabilityArgs, Group, grasp_stability};
+use tacpalm::commands::placement::{PlacementArgs, placement};
+
+#[test]
+fn grasp_stability_writes_one_row_per_grasp_and_a_summary_per_group() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = GraspStabilityArgs {
+        scene: "scenes/grasp_stability.ron".into(),
+        runs: 1,
+        objects: vec!["egg".into(), "hemisphere-55".into()],
+        groups: vec!["random".into(), "full".into()],
+        gap: 4.0,
+        seed: 3,
+        out: dir.path().to_path_buf(),
+    };
+    let (rows, summaries) = grasp_stability(&args).unwrap();
+    assert_eq!(rows.len(), 4);
+    assert!(
+        rows.iter()
+            .any(|r| r.group == Group::Random && r.blind_depth_mm.is_some())
+    );
+    let all_full = summaries
+        .iter()
+        .find(|s| s.group == Group::Full && s.object == "all")
+        .unwrap();
+    assert_eq!(all_full.runs, 2);
+    assert_eq!(
+        all_full.successes,
+        rows.iter()
+            .filter(|r| r.group == Group::Full && r.success)
+            .count()
+    );
+    for file in ["runs.csv", "summary.json", "grasp-stability.png"] {
+        assert!(dir.path().join(file).is_file(), "{file}");
+    }
+    let csv = std::fs::read_to_string(dir.path().join("runs.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 5, "{csv}");
+}
+
+#[test]
+fn placement_judges_the_set_down_pose_and_writes_its_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = PlacementArgs {
+        scene: "scenes/placement.ron".into(),
+        runs: 1,
+        objects: vec!["egg".into()],
+        gap: 4.0,
+        seed: 3,
+        out: dir.path().to_path_buf(),
+    };
+    let (rows, summaries) = placement(&args).unwrap();
+    assert_eq!(rows.len(), 2);
+    for r in &rows {
+        // A placed object was held and set down within the slot's play.
+        if r.placed {
+            let (along, across) = r.error_mm.unwrap();
+            assert!(
+                r.grasped && along.abs() <= 0.5 && across.abs() <= 0.5,
+                "{r:?}"
+            );
+        }
+    }
+    assert!(summaries.iter().any(|s| s.object == "all"));
+    for file in ["runs.csv", "summary.json", "placement.png"] {
+        assert!(dir.path().join(file).is_file(), "{file}");
+    }
+}
+
+#[test]
+fn a_scene_that_does_not_grasp_is_refused_with_what_to_use() {
+    let args = GraspStabilityArgs {
+        scene: "scenes/adjust_egg.ron".into(),
+        runs: 1,
+        objects: vec![],
+        groups: vec![],
+        gap: 4.0,
+        seed: 1,
+        out: std::env::temp_dir(),
+    };
+    let err = grasp_stability(&args).unwrap_err().to_string();
+    assert!(err.contains("scenes/grasp_stability.ron"), "{err}");
+}
