@@ -304,8 +304,58 @@ fn judge(report: &RunReport) -> (bool, Option<String>) {
     }
 }
 
+/// A row of a grasp experiment: which group and object it belongs to.
+pub trait TrialRow {
+    /// Its group.
+    fn group(&self) -> Group;
+    /// Its object's name.
+    fn object(&self) -> &str;
+}
+
+impl TrialRow for GraspRow {
+    fn group(&self) -> Group {
+        self.group
+    }
+    fn object(&self) -> &str {
+        &self.object
+    }
+}
+
+/// A named subset of rows: its name in the summaries and the test for membership.
+pub type Subset<'n, R> = (&'n str, fn(&R) -> bool);
+
+/// `summary` of the rows of each group: per object, per named subset (`subsets`), then `all`.
+pub fn per_group<'a, R: TrialRow, S>(
+    rows: &'a [R],
+    groups: &[Group],
+    objects: &[TrialObject],
+    subsets: &[Subset<R>],
+    summary: impl Fn(Group, &str, Vec<&'a R>) -> S,
+) -> Vec<S> {
+    let mut out = Vec::new();
+    for &g in groups {
+        let mine = || rows.iter().filter(move |r| r.group() == g);
+        for o in objects {
+            out.push(summary(
+                g,
+                &o.name,
+                mine().filter(|r| r.object() == o.name).collect(),
+            ));
+        }
+        for &(name, keep) in subsets {
+            out.push(summary(g, name, mine().filter(|r| keep(r)).collect()));
+        }
+        out.push(summary(g, "all", mine().collect()));
+    }
+    out
+}
+
 fn summarise(rows: &[GraspRow], groups: &[Group], objects: &[TrialObject]) -> Vec<GroupSummary> {
-    let summary = |group: Group, object: &str, mine: Vec<&GraspRow>| {
+    let classes: [Subset<GraspRow>; 2] = [
+        ("curved", |r| r.class == "curved"),
+        ("edged", |r| r.class == "edged"),
+    ];
+    per_group(rows, groups, objects, &classes, |group, object, mine| {
         let successes = mine.iter().filter(|r| r.success).count();
         GroupSummary {
             group,
@@ -318,24 +368,7 @@ fn summarise(rows: &[GraspRow], groups: &[Group], objects: &[TrialObject]) -> Ve
             ),
             max_indentation_mm: max_of(mine.iter().map(|r| r.max_indentation_mm)),
         }
-    };
-    let mut out = Vec::new();
-    for &g in groups {
-        for o in objects {
-            let mine = rows.iter().filter(|r| r.group == g && r.object == o.name);
-            out.push(summary(g, &o.name, mine.collect()));
-        }
-        for class in ["curved", "edged"] {
-            let mine = rows.iter().filter(|r| r.group == g && r.class == class);
-            out.push(summary(g, class, mine.collect()));
-        }
-        out.push(summary(
-            g,
-            "all",
-            rows.iter().filter(|r| r.group == g).collect(),
-        ));
-    }
-    out
+    })
 }
 
 fn write_outputs(out: &Path, rows: &[GraspRow], summaries: &[GroupSummary]) -> Result<()> {

@@ -15,7 +15,7 @@ use tacpalm_core::wrap_deg;
 use tacpalm_sim::PlacedObject;
 use tacpalm_sim::hand::Grip;
 
-use crate::commands::grasp_stability::{Group, blind_depth_mm, pick_objects};
+use crate::commands::grasp_stability::{Group, TrialRow, blind_depth_mm, per_group, pick_objects};
 use crate::commands::objects::TrialObject;
 use crate::output::{csv_opt, write_runs_and_summary};
 use crate::plot::{BarGroup, grouped_bars};
@@ -224,12 +224,21 @@ pub fn placement_error(
     )
 }
 
+impl TrialRow for PlacementRow {
+    fn group(&self) -> Group {
+        self.group
+    }
+    fn object(&self) -> &str {
+        &self.object
+    }
+}
+
 fn summarise(
     rows: &[PlacementRow],
     groups: &[Group],
     objects: &[TrialObject],
 ) -> Vec<PlacementSummary> {
-    let summary = |group: Group, object: &str, mine: Vec<&PlacementRow>| {
+    per_group(rows, groups, objects, &[], |group, object, mine| {
         let grasped = mine.iter().filter(|r| r.grasped).count();
         let placed = mine.iter().filter(|r| r.placed).count();
         PlacementSummary {
@@ -242,20 +251,7 @@ fn summarise(
             rate_of_all: placed as f64 / mine.len().max(1) as f64,
             max_indentation_mm: max_of(mine.iter().map(|r| r.max_indentation_mm)),
         }
-    };
-    let mut out = Vec::new();
-    for &g in groups {
-        for o in objects {
-            let mine = rows.iter().filter(|r| r.group == g && r.object == o.name);
-            out.push(summary(g, &o.name, mine.collect()));
-        }
-        out.push(summary(
-            g,
-            "all",
-            rows.iter().filter(|r| r.group == g).collect(),
-        ));
-    }
-    out
+    })
 }
 
 fn write_outputs(out: &Path, rows: &[PlacementRow], summaries: &[PlacementSummary]) -> Result<()> {
