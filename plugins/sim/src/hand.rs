@@ -72,19 +72,14 @@ pub enum Grip {
     },
 }
 
-/// One finger's true state.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct SimFinger {
-    pneumatics: Pneumatics,
-    pressure_kpa: f64,
-}
-
 /// The hand: fingers in their slots and what they hold.
 #[derive(Debug, Clone)]
 pub struct Hand {
     model: HandModel,
     slots_deg: Vec<f64>,
-    fingers: Vec<SimFinger>,
+    /// Each finger's own pneumatics (its deviations from the nominal one).
+    pneumatics: Vec<Pneumatics>,
+    /// Each finger's true chamber pressure, kPa.
     pressures: Vec<f64>,
     /// What the fingers are doing with the object.
     pub grip: Grip,
@@ -103,22 +98,19 @@ impl Hand {
     /// from `seed`.
     pub fn new(model: HandModel, slots_deg: Vec<f64>, seed: u64) -> Self {
         let mut rng = SimRng::new(seed ^ 0x6a09_e667_f3bc_c909);
-        let fingers: Vec<SimFinger> = slots_deg
+        let pneumatics: Vec<Pneumatics> = slots_deg
             .iter()
             .map(|_| {
                 let flow = rng.uniform(1.0 - model.flow_spread, 1.0 + model.flow_spread);
                 let seal = rng.uniform(1.0 - model.seal_spread, 1.0 + model.seal_spread);
-                SimFinger {
-                    pneumatics: model.pneumatics.scaled(flow, seal.max(0.05)),
-                    pressure_kpa: 0.0,
-                }
+                model.pneumatics.scaled(flow, seal.max(0.05))
             })
             .collect();
         Self {
             model,
-            pressures: vec![0.0; fingers.len()],
+            pressures: vec![0.0; pneumatics.len()],
             slots_deg,
-            fingers,
+            pneumatics,
             grip: Grip::Free,
             max_carried_indentation_mm: f64::NEG_INFINITY,
             last_palm_z_mm: f64::NAN,
@@ -142,12 +134,8 @@ impl Hand {
         dt_s: f64,
         now_s: f64,
     ) {
-        for (finger, p) in self.fingers.iter_mut().zip(&mut self.pressures) {
-            finger.pressure_kpa =
-                finger
-                    .pneumatics
-                    .next_pressure(finger.pressure_kpa, valves, dt_s);
-            *p = finger.pressure_kpa;
+        for (p, finger) in self.pressures.iter_mut().zip(&self.pneumatics) {
+            *p = finger.next_pressure(*p, valves, dt_s);
         }
         let lowering = palm.z < self.last_palm_z_mm;
         self.last_palm_z_mm = palm.z;
