@@ -7,6 +7,7 @@ use tacpalm_core::{Clock, CorePlugin};
 use tacpalm_gripper::{CLOSING_AXIS_DEG, GripperPlugin};
 use tacpalm_mg400::Mg400Plugin;
 use tacpalm_perception::{PerceptionPlugin, PoseModel};
+use tacpalm_record::PlaybackPlugin;
 use tacpalm_sensor::SensorPlugin;
 use tacpalm_sim::SimPlugin;
 use tacpalm_strategy::StrategyPlugin;
@@ -16,17 +17,35 @@ use crate::scene::{FrameSource, Scene, SceneError, WorldConfig};
 
 /// Builds the headless app for `scene`. `origin` names the scene in error messages.
 pub fn build_app(scene: &Scene, origin: &str) -> Result<App, SceneError> {
-    build(scene, origin, false)
+    build(scene, origin, World::Scene { dry_run: false })
 }
 
 /// The same app, but a robot scene connects to nothing: it prints every command it would send
 /// to the MG400, and the synthetic world's kinematic arm stands in for the robot's motion.
 /// Scenes without a robot run as usual.
 pub fn build_dry_run_app(scene: &Scene, origin: &str) -> Result<App, SceneError> {
-    build(scene, origin, true)
+    build(scene, origin, World::Scene { dry_run: true })
 }
 
-fn build(scene: &Scene, origin: &str, dry_run: bool) -> Result<App, SceneError> {
+/// The same app with a recording in place of the scene's world (`tacpalm replay`): the
+/// recorded frames and arm feedback go through the scene's own pipeline plugins.
+pub fn build_playback_app(
+    scene: &Scene,
+    origin: &str,
+    playback: PlaybackPlugin,
+) -> Result<App, SceneError> {
+    build(scene, origin, World::Playback(playback))
+}
+
+/// What provides the frames and moves the arm.
+enum World {
+    /// The scene's own world; a robot prints its commands instead of sending them.
+    Scene { dry_run: bool },
+    /// A recording.
+    Playback(PlaybackPlugin),
+}
+
+fn build(scene: &Scene, origin: &str, world: World) -> Result<App, SceneError> {
     scene.validate(origin)?;
     let invalid = |message: String| SceneError::Invalid {
         scene: origin.to_string(),
@@ -57,6 +76,13 @@ fn build(scene: &Scene, origin: &str, dry_run: bool) -> Result<App, SceneError> 
         let plugin = StrategyPlugin::new(config).map_err(|e| invalid(format!("strategy: {e}")))?;
         app.add_plugins(plugin);
     }
+    let dry_run = match world {
+        World::Scene { dry_run } => dry_run,
+        World::Playback(playback) => {
+            app.add_plugins(playback);
+            return Ok(app);
+        }
+    };
     match &scene.world {
         WorldConfig::Sim(sim) => {
             let plugin =

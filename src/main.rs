@@ -18,6 +18,7 @@ use tacpalm::commands::light_contact::{IDEAL_DEPTH_MM, LightContactArgs, light_c
 use tacpalm::commands::model_cost::{ModelCostArgs, model_cost};
 use tacpalm::commands::placement::{PlacementArgs, placement};
 use tacpalm::commands::pose_adjustment::{PoseAdjustmentArgs, pose_adjustment};
+use tacpalm::commands::replay::{ReplayArgs, replay};
 use tacpalm::commands::run::{RunArgs, run_scene};
 use tacpalm::commands::tools::{RenderArgs, SsimArgs, render_frame, ssim_of_files};
 use tacpalm::commands::train::{TrainArgs, train_model_set};
@@ -38,6 +39,9 @@ struct Cli {
 enum Command {
     /// Run a scene headless (e.g. `tacpalm run scenes/default.ron`).
     Run(RunArgs),
+    /// Play a recording (`run --record FILE`) back through its scene's pipeline and check that
+    /// every decision comes out identical.
+    Replay(ReplayArgs),
     /// Calibrate a detector threshold on the training objects.
     #[command(subcommand)]
     Calibrate(Calibrate),
@@ -165,6 +169,7 @@ fn execute(command: Command) -> Result<()> {
         Command::Run(args) => {
             run_scene(&args)?;
         }
+        Command::Replay(args) => println!("{}", replay(&args)?),
         Command::Calibrate(Calibrate::Contact(args)) => {
             let line = std::env::args().collect::<Vec<_>>().join(" ");
             let cal = calibrate_contact(&args, line)?;

@@ -374,6 +374,12 @@ fn finish_when_done(
 
 /// Steps `app` until it exits and returns its report.
 pub fn run_headless(mut app: App) -> RunReport {
+    run_to_end(&mut app)
+}
+
+/// The same, keeping the app for a look at what else it holds (a replay's check, a recording's
+/// status).
+pub fn run_to_end(app: &mut App) -> RunReport {
     app.finish();
     app.cleanup();
     loop {

@@ -41,6 +41,7 @@ fn help_explains_the_commands() {
         "ssim",
         "render",
         "collect",
+        "replay",
     ] {
         assert!(out.contains(cmd), "{out}");
     }
@@ -208,4 +209,27 @@ fn doctor_without_a_controller_says_what_is_wrong_and_fails() {
 fn the_camera_robot_scene_says_how_to_get_the_camera_in_a_build_without_it() {
     let o = tacpalm(&["run", "scenes/robot_mg400.ron"]);
     assert_clean_failure(&o, &["--features camera"]);
+}
+
+#[test]
+fn a_recorded_run_replays_from_the_command_line_and_a_non_recording_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("default.tprec").display().to_string();
+    let o = tacpalm(&["run", "scenes/default.ron", "--record", &file]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("recorded"), "{}", stderr(&o));
+    let o = tacpalm(&["replay", &file]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.contains("every decision identical"), "{out}");
+
+    let o = tacpalm(&["replay", "scenes/default.ron"]);
+    assert_clean_failure(&o, &["scenes/default.ron is not a TacPalm recording"]);
+    let o = tacpalm(&[
+        "run",
+        "scenes/default.ron",
+        "--record",
+        "/no/such/dir/x.tprec",
+    ]);
+    assert_clean_failure(&o, &["--record /no/such/dir/x.tprec", "No such file"]);
 }

@@ -13,6 +13,7 @@ pub mod model_cost;
 pub mod objects;
 pub mod placement;
 pub mod pose_adjustment;
+pub mod replay;
 pub mod run;
 pub mod tools;
 pub mod train;

@@ -1,13 +1,15 @@
 //! `tacpalm run SCENE`: a headless run of a scene.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
+use tacpalm_record::format::FORMAT_VERSION;
+use tacpalm_record::{RecorderPlugin, RecordingHeader, RecordingStatus};
 
 use crate::assemble::{build_app, build_dry_run_app};
 use tacpalm_sim::hand::Grip;
 
-use crate::runner::{HoldRecord, Outcome, RunReport, run_headless};
+use crate::runner::{HoldRecord, Outcome, RunReport, run_to_end};
 use crate::scene::Scene;
 
 /// Options of `run`.
@@ -22,13 +24,23 @@ pub struct RunArgs {
     /// (port and text); the synthetic world's arm stands in for the robot.
     #[arg(long)]
     pub dry_run: bool,
+    /// Record every frame, world input and decision of the run into FILE (replaced if it
+    /// exists); `tacpalm replay FILE` plays it back and checks the decisions.
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
 }
 
 /// Runs the scene to the end and logs what happened; an error if no contact was made (or,
 /// with a strategy, the palm did not reach the grasp pose).
 pub fn run_scene(args: &RunArgs) -> Result<RunReport> {
     let origin = args.scene.display().to_string();
-    let mut scene = Scene::load(&args.scene)?;
+    // A recording keeps the scene with absolute paths, so it replays from anywhere.
+    let path = match &args.record {
+        Some(_) => std::path::absolute(&args.scene)
+            .with_context(|| format!("cannot find the scene {origin}"))?,
+        None => args.scene.clone(),
+    };
+    let mut scene = Scene::load(&path)?;
     if let Some(seed) = args.seed {
         let Some(sim) = scene.world.sim_mut() else {
             bail!("--seed sets the synthetic world's seed, and {origin} has none");
@@ -36,12 +48,29 @@ pub fn run_scene(args: &RunArgs) -> Result<RunReport> {
         sim.seed = seed;
     }
     tracing::info!(scene = %origin, name = %scene.name, "starting");
-    let app = if args.dry_run {
+    let mut app = if args.dry_run {
         build_dry_run_app(&scene, &origin)?
     } else {
         build_app(&scene, &origin)?
     };
-    let report = run_headless(app);
+    if let Some(path) = &args.record {
+        app.add_plugins(recorder(&scene, &origin, path)?);
+    }
+    let report = run_to_end(&mut app);
+    if let Some(status) = app.world().get_resource::<RecordingStatus>() {
+        match &status.error {
+            None => tracing::info!(
+                "recorded {} frames to {}",
+                status.frames,
+                status.path.display()
+            ),
+            Some(e) => bail!(
+                "the run ended ({:?}), but its recording stopped after {} frames: {e}",
+                report.outcome,
+                status.frames
+            ),
+        }
+    }
     match (&report.outcome, &report.contact) {
         (Outcome::Contact, Some(c)) => {
             let depth = c
@@ -100,6 +129,18 @@ pub fn run_scene(args: &RunArgs) -> Result<RunReport> {
             }
         ),
     }
+}
+
+/// A recorder writing to `path`, its header holding `scene` as it is run.
+fn recorder(scene: &Scene, origin: &str, path: &Path) -> Result<RecorderPlugin> {
+    let header = RecordingHeader {
+        format: FORMAT_VERSION,
+        tacpalm_version: env!("CARGO_PKG_VERSION").into(),
+        origin: origin.into(),
+        scene: ron::to_string(scene).context("cannot write the scene into the recording")?,
+    };
+    RecorderPlugin::create(path.to_path_buf(), &header)
+        .with_context(|| format!("--record {}", path.display()))
 }
 
 /// Logs what became of the grasped object.

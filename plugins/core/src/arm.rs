@@ -51,7 +51,7 @@ impl Pose {
 pub struct ArmPose(pub Pose);
 
 /// The motion the strategy wants now. `target: None` means hold still where you are.
-#[derive(Component, Debug, Default, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Default, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ArmCommand {
     /// Where to go (robot base frame), or `None` to stop and hold.
     pub target: Option<Pose>,

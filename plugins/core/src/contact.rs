@@ -1,6 +1,7 @@
 //! Similarity to the reference and the contact state decided from it.
 
 use bevy_ecs::prelude::*;
+use serde::{Deserialize, Serialize};
 
 use crate::Pose;
 
@@ -14,7 +15,7 @@ pub struct Similarity {
 }
 
 /// Whether the palm touches something, as decided from SSIM.
-#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum ContactStatus {
     /// No contact declared yet (or released).
     #[default]
@@ -26,7 +27,7 @@ pub enum ContactStatus {
 }
 
 /// The palm's contact state.
-#[derive(Component, Debug, Default, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Default, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ContactState {
     /// Current status.
     pub status: ContactStatus,
@@ -35,7 +36,7 @@ pub struct ContactState {
 }
 
 /// The newest estimate of what the palm touches and where, from the frame at contact.
-#[derive(Component, Debug, Default, Clone, PartialEq)]
+#[derive(Component, Debug, Default, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PoseEstimate {
     /// The predicted class (`sphere`, `ellipsoid+`, `edge-`, …); empty before the first estimate.
     pub class: String,

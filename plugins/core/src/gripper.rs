@@ -1,6 +1,7 @@
 //! Fingers and pump: the gripper entity's components and what the strategy asks of it.
 
 use bevy_ecs::prelude::*;
+use serde::{Deserialize, Serialize};
 
 /// Marker for the gripper entity (fingers + pump).
 #[derive(Component, Debug, Default, Clone, Copy)]
@@ -19,7 +20,7 @@ pub struct FingerLayout {
 
 /// The fingers' state as the controller knows it (the pump box has no pressure sensor: the
 /// pressure is estimated from how long the valves were open).
-#[derive(Component, Debug, Default, Clone, Copy, PartialEq)]
+#[derive(Component, Debug, Default, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FingerState {
     /// Number of fingers on the base.
     pub count: u8,
@@ -37,7 +38,7 @@ impl FingerState {
 }
 
 /// The pump box's valves this frame: what goes out on the digital outputs.
-#[derive(Component, Debug, Default, Clone, Copy, PartialEq, Eq)]
+#[derive(Component, Debug, Default, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum PumpCommand {
     /// Both valves closed; the fingers keep their pressure (less leaks).
     #[default]
@@ -49,7 +50,7 @@ pub enum PumpCommand {
 }
 
 /// What the strategy asks of the fingers.
-#[derive(Message, Debug, Clone, Copy, PartialEq)]
+#[derive(Message, Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum GripCommand {
     /// Close the fingers to this chamber pressure, kPa.
     Close {

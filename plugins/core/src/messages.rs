@@ -1,6 +1,7 @@
 //! Messages: things that happened this frame.
 
 use bevy_ecs::prelude::*;
+use serde::{Deserialize, Serialize};
 
 use crate::Pose;
 
@@ -12,7 +13,7 @@ pub struct FrameCaptured {
 }
 
 /// SSIM fell below the contact threshold: the palm touches something.
-#[derive(Message, Debug, Clone, Copy, PartialEq)]
+#[derive(Message, Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ContactDetected {
     /// SSIM of the frame that triggered it.
     pub ssim: f64,
@@ -25,7 +26,7 @@ pub struct ContactDetected {
 /// The descent onto the object is over: the palm rests on it at its working depth (at the
 /// moment of contact, or after pressing on), and the arm holds still. The frame captured
 /// next is the one to perceive.
-#[derive(Message, Debug, Clone, Copy, PartialEq)]
+#[derive(Message, Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ContactSettled {
     /// Where the palm rests (robot base frame).
     pub pose: Pose,
@@ -37,7 +38,7 @@ pub struct ContactSettled {
 pub struct TouchRequested;
 
 /// SSIM rose above the loss-of-contact threshold while touching.
-#[derive(Message, Debug, Clone, Copy, PartialEq)]
+#[derive(Message, Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ContactLost {
     /// SSIM of the frame that triggered it.
     pub ssim: f64,
@@ -47,7 +48,7 @@ pub struct ContactLost {
 
 /// SSIM fell back to or below the loss-of-contact threshold after a loss: the object presses
 /// on the palm again.
-#[derive(Message, Debug, Clone, Copy, PartialEq)]
+#[derive(Message, Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ContactRegained {
     /// SSIM of the frame that showed it.
     pub ssim: f64,

@@ -99,7 +99,7 @@ impl TopKind {
 }
 
 /// Where the pre-grasp adjustment stands.
-#[derive(Resource, Debug, Clone, PartialEq, Default)]
+#[derive(Resource, Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub enum GraspPhase {
     /// Waiting for the palm to settle on the object (first touch or a re-touch).
     #[default]
