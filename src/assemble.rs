@@ -1,15 +1,16 @@
 //! Scene → App: the plugins a scene asks for, configured from it.
 
-use bevy_app::App;
+use bevy_app::{App, Update};
+use bevy_ecs::schedule::IntoScheduleConfigs;
 use tacpalm_capture::ReplayPlugin;
 use tacpalm_contact::ContactPlugin;
 use tacpalm_core::{Clock, CorePlugin};
 use tacpalm_gripper::{CLOSING_AXIS_DEG, GripperPlugin};
-use tacpalm_mg400::Mg400Plugin;
+use tacpalm_mg400::{Mg400Plugin, RobotActuation};
 use tacpalm_perception::{PerceptionPlugin, PoseModel};
 use tacpalm_record::PlaybackPlugin;
 use tacpalm_sensor::SensorPlugin;
-use tacpalm_sim::SimPlugin;
+use tacpalm_sim::{SimActuation, SimPlugin};
 use tacpalm_strategy::StrategyPlugin;
 
 use crate::runner::RunPlugin;
@@ -112,7 +113,10 @@ fn build(scene: &Scene, origin: &str, world: World) -> Result<App, SceneError> {
                     } else {
                         frames.without_arm()
                     };
-                    app.add_plugins((frames, arm));
+                    // The robot's commands go out after the world has stepped the hand (and,
+                    // in a dry run, the stand-in arm).
+                    app.add_plugins((frames, arm))
+                        .configure_sets(Update, SimActuation.before(RobotActuation));
                 }
                 FrameSource::Camera(camera) => {
                     add_camera(&mut app, camera).map_err(invalid)?;

@@ -19,6 +19,7 @@ use tacpalm::commands::model_cost::{ModelCostArgs, model_cost};
 use tacpalm::commands::placement::{PlacementArgs, placement};
 use tacpalm::commands::pose_adjustment::{PoseAdjustmentArgs, pose_adjustment};
 use tacpalm::commands::replay::{ReplayArgs, replay};
+use tacpalm::commands::robustness::{RobustnessArgs, robustness};
 use tacpalm::commands::run::{RunArgs, run_scene};
 use tacpalm::commands::tools::{RenderArgs, SsimArgs, render_frame, ssim_of_files};
 use tacpalm::commands::train::{TrainArgs, train_model_set};
@@ -102,6 +103,10 @@ enum Experiment {
     /// release; placed when the peg fits the object's 8 mm slot. Random grasp vs the full
     /// strategy.
     Placement(PlacementArgs),
+    /// Robustness: the full strategy under each fault the synthetic world can inject (frame
+    /// drops, camera outage, frozen camera, noise burst, lighting drift, worn pins, slippery
+    /// object, arm error); grasp success and safe stops per fault.
+    Robustness(RobustnessArgs),
 }
 
 fn main() -> ExitCode {
@@ -245,6 +250,24 @@ fn execute(command: Command) -> Result<()> {
                     100.0 * s.rate,
                     s.max_indentation_mm
                         .map_or("—".into(), |d| format!("{d:.2} mm"))
+                );
+            }
+            println!("  wrote {}", args.out.display());
+        }
+        Command::Experiment(Experiment::Robustness(args)) => {
+            let (_, summaries) = robustness(&args)?;
+            for s in &summaries {
+                println!(
+                    "  {:<15} success {:>3}/{:<3} = {:5.1} %   dropped {:>2}   safe stops {:>3}/{:<3}   unsafe {}   (deepest indentation {:.2} mm)",
+                    s.fault.name(),
+                    s.successes,
+                    s.trials,
+                    100.0 * s.success_rate,
+                    s.dropped,
+                    s.safe_stops,
+                    s.stops,
+                    s.unsafe_endings,
+                    s.max_indentation_mm
                 );
             }
             println!("  wrote {}", args.out.display());

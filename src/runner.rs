@@ -224,7 +224,7 @@ fn record_touches(
     });
 }
 
-/// Records where the strategy left the palm, or why it gave up.
+/// Records where the strategy left the palm (a failure arrives as a fault).
 fn record_grasp(
     mut report: ResMut<RunReport>,
     phase: Option<Res<GraspPhase>>,
@@ -239,21 +239,17 @@ fn record_grasp(
     if !phase.is_changed() {
         return;
     }
-    match &*phase {
-        GraspPhase::AtGraspPose { pose, width_mm } => {
-            report.grasp = Some(GraspRecord {
-                time_s: clock.now_s,
-                pose: *pose,
-                kind: log.kind,
-                width_mm: *width_mm,
-                touches: log.touches,
-                moves: log.moves,
-                true_feature: truth.and_then(|t| t.relative_pose),
-                ssim: similarity.and_then(|s| s.ssim),
-            });
-        }
-        GraspPhase::Failed(reason) => report.faults.push(format!("strategy: {reason}")),
-        _ => {}
+    if let GraspPhase::AtGraspPose { pose, width_mm } = &*phase {
+        report.grasp = Some(GraspRecord {
+            time_s: clock.now_s,
+            pose: *pose,
+            kind: log.kind,
+            width_mm: *width_mm,
+            touches: log.touches,
+            moves: log.moves,
+            true_feature: truth.and_then(|t| t.relative_pose),
+            ssim: similarity.and_then(|s| s.ssim),
+        });
     }
 }
 
@@ -333,6 +329,7 @@ fn finish_when_done(
     limit: Res<TimeLimit>,
     mut lingered: Local<u32>,
     mut exit: MessageWriter<AppExit>,
+    mut faults: MessageWriter<Fault>,
 ) {
     report.frames = clock.frame + 1;
     report.duration_s = clock.now_s;
@@ -358,6 +355,15 @@ fn finish_when_done(
         Progress::Going => None,
     };
     if let Some(outcome) = outcome {
+        if outcome == Outcome::TimedOut && report.outcome != Outcome::TimedOut {
+            // Running out of time is a stop like any other: the arm holds from the next frame.
+            let reason = format!("the scene's time limit ({} s) passed", limit.0);
+            report.faults.push(format!("run: {reason}"));
+            faults.write(Fault {
+                source: "run",
+                reason,
+            });
+        }
         report.outcome = outcome;
         exit.write(
             if matches!(

@@ -5,6 +5,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use anyhow::Result;
+use bevy_app::App;
 use image::GrayImage;
 use tacpalm_core::Pose;
 use tacpalm_sensor::preprocess::{PreprocessError, Preprocessing, Preprocessor};
@@ -88,6 +89,20 @@ pub fn run_placed(
     seed: u64,
     gap_mm: f64,
 ) -> Result<(RunReport, PlacedObject)> {
+    let (app, placed) = build_placed(scene, origin, spec, mass_g, feature, seed, gap_mm)?;
+    Ok((run_headless(app), placed))
+}
+
+/// The app [`run_placed`] runs, not yet run.
+pub fn build_placed(
+    scene: &Scene,
+    origin: &str,
+    spec: ObjectSpec,
+    mass_g: Option<f64>,
+    feature: Pose2,
+    seed: u64,
+    gap_mm: f64,
+) -> Result<(App, PlacedObject)> {
     let mut scene = scene.clone();
     let sim = scene
         .world
@@ -105,7 +120,7 @@ pub fn run_placed(
         ..palm
     };
     sim.seed = seed;
-    Ok((run_headless(build_app(&scene, origin)?), placed))
+    Ok((build_app(&scene, origin)?, placed))
 }
 
 /// SSIM of synthetic frames to a free-palm reference frame, through a scene's preprocessing:

@@ -94,3 +94,42 @@ fn a_cut_off_recording_replays_to_the_cut_and_says_so() {
         "every intact frame compared"
     );
 }
+
+#[test]
+fn a_run_with_injected_faults_replays_identically() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut scene = Scene::load(&std::path::absolute("scenes/grasp_egg.ron").unwrap()).unwrap();
+    scene.world.sim_mut().unwrap().faults = vec![
+        tacpalm_sim::faults::InjectedFault::FrameDrops {
+            from_s: 0.0,
+            until_s: 30.0,
+            rate: 0.3,
+        },
+        tacpalm_sim::faults::InjectedFault::NoiseBurst {
+            from_s: 4.0,
+            until_s: 5.0,
+            sigma: 25.0,
+        },
+        tacpalm_sim::faults::InjectedFault::ArmError { at_s: 20.0 },
+    ];
+    let faulty = dir.path().join("faulty.ron");
+    std::fs::write(&faulty, ron::to_string(&scene).unwrap()).unwrap();
+    let file = dir.path().join("faulty.tprec");
+    let err = run_scene(&RunArgs {
+        scene: faulty,
+        seed: None,
+        dry_run: false,
+        record: Some(file.clone()),
+    })
+    .expect_err("the faults fail the run");
+    let (replayed, check) = replay_recording(&ReplayArgs { file, scene: None }).expect("runs");
+    assert!(check.identical(), "{check:?}");
+    assert_eq!(replayed.outcome, Outcome::Failed);
+    // The same faults, in the same words, as the recorded run ended with.
+    let said = format!("{err:#}");
+    assert!(
+        said.ends_with(&replayed.faults.join("; ")),
+        "{said} vs {:?}",
+        replayed.faults
+    );
+}

@@ -14,6 +14,7 @@ pub mod objects;
 pub mod placement;
 pub mod pose_adjustment;
 pub mod replay;
+pub mod robustness;
 pub mod run;
 pub mod tools;
 pub mod train;

@@ -112,7 +112,7 @@ impl Plugin for ContactPlugin {
                     .chain()
                     .in_set(TacPalmSet::Detect),
             )
-            .add_systems(Update, descend_until_contact.in_set(TacPalmSet::Decide))
+            .add_systems(Update, descend_until_contact.in_set(TacPalmSet::Descend))
             .add_systems(Update, limit_indentation.in_set(TacPalmSet::Guard));
     }
 }

@@ -1,7 +1,7 @@
 //! The shared vocabulary of TacPalm: the components, resources, messages and ordered system
-//! sets that every plugin speaks. No logic lives here beyond the clock tick and angle and
-//! pose arithmetic; plugins meet only through these types, never through each other's
-//! internals.
+//! sets that every plugin speaks. Plugins meet only through these types, never through each
+//! other's internals. The only logic here is the clock tick, angle and pose arithmetic, and
+//! the safe stop ([`SafeStop`]): after any fault the arm stops and the pump holds.
 //!
 //! Units throughout: millimetres (mm), degrees (°), seconds (s), kilopascals (kPa).
 //! Frames: the *robot base frame* has z up and its origin at the arm's base; the *palm frame*
@@ -16,6 +16,7 @@ pub mod clock;
 pub mod contact;
 pub mod gripper;
 pub mod messages;
+pub mod safety;
 pub mod sensor;
 pub mod sets;
 
@@ -28,6 +29,7 @@ pub use messages::{
     ContactDetected, ContactLost, ContactRegained, ContactSettled, Fault, FrameCaptured,
     MotionDone, PoseEstimated, TouchRequested,
 };
+pub use safety::SafeStop;
 pub use sensor::{Palm, ProcessedFrame, ReferenceFrame, SensorFrame};
 pub use sets::TacPalmSet;
 
@@ -60,13 +62,17 @@ impl Plugin for CorePlugin {
                     TacPalmSet::Measure,
                     TacPalmSet::Detect,
                     TacPalmSet::Perceive,
+                    TacPalmSet::Descend,
                     TacPalmSet::Decide,
                     TacPalmSet::Guard,
+                    TacPalmSet::Halt,
                     TacPalmSet::Actuate,
                     TacPalmSet::Record,
                 )
                     .chain(),
             )
-            .add_systems(First, clock::tick_clock);
+            .init_resource::<SafeStop>()
+            .add_systems(First, clock::tick_clock)
+            .add_systems(Update, safety::stop_on_fault.in_set(TacPalmSet::Halt));
     }
 }

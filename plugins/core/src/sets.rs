@@ -15,10 +15,15 @@ pub enum TacPalmSet {
     Detect,
     /// Shape and pose are estimated from the frame at contact.
     Perceive,
+    /// The descent: the palm is lowered until contact (or pressed on to its working depth).
+    Descend,
     /// The strategy chooses the next arm and pump commands.
     Decide,
     /// Safety rules clamp or veto commands before they leave.
     Guard,
+    /// After any fault: the arm's command is cleared and the pump's valves closed, every frame
+    /// from then on ([`crate::SafeStop`]).
+    Halt,
     /// Commands go to the arm and pump (simulator or hardware).
     Actuate,
     /// Logging, recording and reports.

@@ -6,7 +6,7 @@ use bevy_app::{App, Plugin, Startup, Update};
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
 use tacpalm_core::{
-    Clock, FingerLayout, FingerState, GripCommand, Gripper, PumpCommand, TacPalmSet,
+    Clock, FingerLayout, FingerState, GripCommand, Gripper, PumpCommand, SafeStop, TacPalmSet,
 };
 
 use crate::{CLOSING_AXIS_DEG, GripperError, Morphology, Pneumatics};
@@ -158,11 +158,17 @@ fn apply_grip_commands(
 fn drive_valves(
     settings: Res<Settings>,
     clock: Res<Clock>,
+    stop: Res<SafeStop>,
     gripper: Single<(&mut FingerState, &mut PumpCommand), With<Gripper>>,
 ) {
     let (mut state, mut valves) = gripper.into_inner();
     let config = &settings.0;
-    *valves = valves_for(state.pressure_kpa, state.target_kpa, config.tolerance_kpa);
+    // After a fault the valves stay closed (the safe stop holds what the fingers have).
+    *valves = if stop.is_stopped() {
+        PumpCommand::Hold
+    } else {
+        valves_for(state.pressure_kpa, state.target_kpa, config.tolerance_kpa)
+    };
     state.pressure_kpa = config
         .pneumatics
         .next_pressure(state.pressure_kpa, *valves, clock.step_s);

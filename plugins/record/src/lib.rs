@@ -13,7 +13,7 @@
 //! - [`recorder`], [`playback`]: the two plugins.
 //!
 //! When the two snapshots are taken: the world's input right after `TacPalmSet::Capture`
-//! (what every decision of the frame sees), the decisions right after `TacPalmSet::Guard`
+//! (what every decision of the frame sees), the decisions right after `TacPalmSet::Halt` (what leaves for the arm and pump)
 //! (before `Actuate` hands them to the arm and pump).
 
 #![warn(missing_docs)]

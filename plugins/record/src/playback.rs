@@ -93,7 +93,7 @@ impl Plugin for PlaybackPlugin {
             Update,
             (compare_decisions, stop_at_divergence)
                 .chain()
-                .after(TacPalmSet::Guard)
+                .after(TacPalmSet::Halt)
                 .before(TacPalmSet::Actuate),
         );
     }

@@ -66,7 +66,7 @@ impl Plugin for RecorderPlugin {
                     .after(TacPalmSet::Capture)
                     .before(TacPalmSet::Preprocess),
                 write_frame_record
-                    .after(TacPalmSet::Guard)
+                    .after(TacPalmSet::Halt)
                     .before(TacPalmSet::Actuate),
             ),
         );

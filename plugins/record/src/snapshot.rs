@@ -56,7 +56,7 @@ pub struct RecordedFault {
     pub reason: String,
 }
 
-/// What the pipeline decided in one app frame, as it stood right after `TacPalmSet::Guard`.
+/// What the pipeline decided in one app frame, as it stood right after `TacPalmSet::Halt` (what leaves for the arm and pump).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Decisions {
     /// The arm command after the guard (robot base frame, mm/s).
@@ -187,7 +187,7 @@ impl WorldSide<'_, '_> {
     }
 }
 
-/// Reads the pipeline's decisions (run right after `TacPalmSet::Guard`).
+/// Reads the pipeline's decisions (run right after `TacPalmSet::Halt` (what leaves for the arm and pump)).
 #[derive(SystemParam)]
 pub(crate) struct DecisionSide<'w, 's> {
     arm: Query<'w, 's, &'static ArmCommand, With<Arm>>,

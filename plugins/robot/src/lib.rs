@@ -15,4 +15,4 @@ mod plugin;
 mod worker;
 
 pub use config::{Mg400Config, Mg400ConfigError, PumpWiring};
-pub use plugin::Mg400Plugin;
+pub use plugin::{Mg400Plugin, RobotActuation};

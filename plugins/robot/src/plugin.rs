@@ -77,6 +77,11 @@ struct Link {
     watchdog_tripped: bool,
 }
 
+/// The robot plugin's commands going out (in `TacPalmSet::Actuate`); an app with another
+/// plugin acting in the same set (the synthetic world's hand) orders the two through it.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct RobotActuation;
+
 impl Plugin for Mg400Plugin {
     fn build(&self, app: &mut App) {
         app.insert_resource(Link {
@@ -96,7 +101,10 @@ impl Plugin for Mg400Plugin {
         })
         .add_systems(
             Update,
-            (send_motion, send_pump_outputs).in_set(TacPalmSet::Actuate),
+            (send_motion, send_pump_outputs)
+                .chain()
+                .in_set(TacPalmSet::Actuate)
+                .in_set(RobotActuation),
         );
         if self.spawns_arm {
             app.add_systems(Startup, spawn_arm);

@@ -1,10 +1,11 @@
 //! TacTip frame processing: Bristol-style preprocessing of raw camera frames and SSIM
 //! (Wang et al. 2004, equal to scikit-image's Gaussian SSIM) against the reference frame.
-//! The math is plain functions in [`preprocess`] and [`ssim`]; [`SensorPlugin`] runs them on
-//! the palm entity every frame.
+//! The math is plain functions in [`preprocess`], [`ssim`] and [`health`] (is the camera
+//! stalled or frozen?); [`SensorPlugin`] runs them on the palm entity every frame.
 
 #![warn(missing_docs)]
 
+pub mod health;
 pub mod preprocess;
 pub mod ssim;
 

@@ -4,8 +4,10 @@ use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
 use tacpalm_core::{
-    Fault, Palm, ProcessedFrame, ReferenceFrame, SensorFrame, Similarity, TacPalmSet,
+    Clock, Fault, Palm, ProcessedFrame, ReferenceFrame, SensorFrame, Similarity, TacPalmSet,
 };
+
+use crate::health::{CameraHealth, HealthLimits, check_skin};
 
 use crate::preprocess::{PreprocessError, Preprocessing, Preprocessor};
 use crate::ssim::SsimScratch;
@@ -16,12 +18,16 @@ use crate::ssim::SsimScratch;
 pub struct SensorConfig {
     /// Crop, resize and threshold steps applied to every raw frame.
     pub preprocessing: Preprocessing,
+    /// When the camera counts as stalled or frozen, or the skin as worn (each a fault: the run
+    /// stops safely).
+    pub health: HealthLimits,
 }
 
 /// Preprocesses palm frames and measures SSIM against the reference frame.
 #[derive(Debug, Clone)]
 pub struct SensorPlugin {
     preprocessor: Preprocessor,
+    health: HealthLimits,
 }
 
 impl SensorPlugin {
@@ -29,6 +35,7 @@ impl SensorPlugin {
     pub fn new(config: SensorConfig) -> Result<Self, PreprocessError> {
         Ok(Self {
             preprocessor: Preprocessor::new(config.preprocessing)?,
+            health: config.health,
         })
     }
 }
@@ -47,8 +54,58 @@ impl Plugin for SensorPlugin {
             ssim: SsimScratch::new(),
             reported: false,
         })
-        .add_systems(Update, preprocess_frames.in_set(TacPalmSet::Preprocess))
+        .insert_resource(Health {
+            camera: CameraHealth::new(self.health),
+            limits: self.health,
+            skin_checked: false,
+        })
+        .add_systems(
+            Update,
+            (watch_camera, preprocess_frames, check_skin_once)
+                .chain()
+                .in_set(TacPalmSet::Preprocess),
+        )
         .add_systems(Update, measure_similarity.in_set(TacPalmSet::Measure));
+    }
+}
+
+#[derive(Resource)]
+struct Health {
+    camera: CameraHealth,
+    limits: HealthLimits,
+    skin_checked: bool,
+}
+
+/// A stalled or frozen camera is a fault.
+fn watch_camera(
+    mut health: ResMut<Health>,
+    palm: Single<&SensorFrame, With<Palm>>,
+    clock: Res<Clock>,
+    mut faults: MessageWriter<Fault>,
+) {
+    if let Some(fault) = health.camera.check(palm.sequence, &palm.image, clock.now_s) {
+        faults.write(Fault {
+            source: "sensor",
+            reason: fault.to_string(),
+        });
+    }
+}
+
+/// Counts the pins of the first processed frame; too few is a fault (a worn skin).
+fn check_skin_once(
+    mut health: ResMut<Health>,
+    palm: Single<&ProcessedFrame, With<Palm>>,
+    mut faults: MessageWriter<Fault>,
+) {
+    if health.skin_checked || palm.sequence == 0 {
+        return;
+    }
+    health.skin_checked = true;
+    if let Some(fault) = check_skin(&health.limits, &palm.image) {
+        faults.write(Fault {
+            source: "sensor",
+            reason: fault.to_string(),
+        });
     }
 }
 

@@ -119,6 +119,11 @@ impl Hand {
         }
     }
 
+    /// Multiplies the fingertips' friction on the object by `factor` (of the scene's value).
+    pub fn set_friction_factor(&mut self, factor: f64, base: &HandModel) {
+        self.model.fingers.friction = base.fingers.friction * factor;
+    }
+
     /// Each finger's true chamber pressure, kPa.
     pub fn pressures_kpa(&self) -> &[f64] {
         &self.pressures

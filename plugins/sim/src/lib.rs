@@ -12,10 +12,13 @@
 //! - [`render`]: the camera image of the pins.
 //! - [`arm`]: kinematic arm with workspace and speed limits.
 //! - [`world`]: all of the above as plain functions; [`SimPlugin`] wraps it.
+//! - [`faults`]: faults the world injects when the scene asks (frame drops, a frozen camera,
+//!   noise bursts, lighting drift, worn pins, a slippery object, an arm error).
 
 #![warn(missing_docs)]
 
 pub mod arm;
+pub mod faults;
 pub mod grasp;
 pub mod hand;
 pub mod objects;
@@ -26,5 +29,5 @@ pub mod world;
 
 mod plugin;
 
-pub use plugin::{SimConfig, SimPlugin, SimTruth};
+pub use plugin::{SimActuation, SimConfig, SimError, SimPlugin, SimTruth};
 pub use world::{Contact, PlacedObject, World};

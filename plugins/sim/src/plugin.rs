@@ -9,9 +9,11 @@ use tacpalm_core::{
 };
 
 use crate::arm::{ArmLimits, step_towards};
+use crate::faults::{self, FrameFate, InjectedFault};
 use crate::hand::{Grip, Hand, HandModel};
 use crate::objects::Pose2;
 use crate::render::{CameraModel, RenderError};
+use crate::rng::SimRng;
 use crate::skin::SkinModel;
 use crate::world::{PlacedObject, World};
 
@@ -35,6 +37,8 @@ pub struct SimConfig {
     pub camera: CameraModel,
     /// The fingers' and the object's mechanics (used when the scene has a gripper).
     pub hand: HandModel,
+    /// Faults to inject (none by default); the pipeline is not told.
+    pub faults: Vec<InjectedFault>,
 }
 
 impl Default for SimConfig {
@@ -48,6 +52,7 @@ impl Default for SimConfig {
             skin: SkinModel::default(),
             camera: CameraModel::default(),
             hand: HandModel::default(),
+            faults: Vec::new(),
         }
     }
 }
@@ -89,7 +94,26 @@ struct SimState {
     hand_model: HandModel,
     hand: Option<Hand>,
     world_seed: u64,
+    faults: Vec<InjectedFault>,
+    fault_rng: SimRng,
+    arm_failed: bool,
 }
+
+/// Why the synthetic world cannot start.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// The camera model is unusable.
+    #[error(transparent)]
+    Render(#[from] RenderError),
+    /// An injected fault's numbers are out of range.
+    #[error("faults: {0}")]
+    Fault(String),
+}
+
+/// The synthetic world's arm and hand stepping (in `TacPalmSet::Actuate`); an app with
+/// another plugin acting in the same set (a robot) orders the two through it.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct SimActuation;
 
 /// Adds the synthetic world: spawns the palm and arm and simulates both.
 #[derive(Debug, Clone)]
@@ -100,15 +124,23 @@ pub struct SimPlugin {
 }
 
 impl SimPlugin {
-    /// A plugin for this configuration; fails if the camera model is unusable.
-    pub fn new(config: SimConfig) -> Result<Self, RenderError> {
-        let world = World::new(
+    /// A plugin for this configuration; fails if the camera model is unusable or a fault's
+    /// numbers are out of range.
+    pub fn new(config: SimConfig) -> Result<Self, SimError> {
+        for fault in &config.faults {
+            fault.validate().map_err(SimError::Fault)?;
+        }
+        let mut world = World::new(
             config.table_z_mm,
             config.object,
             config.skin,
             config.camera,
             config.seed,
         )?;
+        let worn = faults::pins_lost(&config.faults);
+        if worn > 0.0 {
+            world.lose_pins(worn, config.seed);
+        }
         Ok(Self {
             world,
             config,
@@ -135,6 +167,9 @@ impl Plugin for SimPlugin {
             hand_model: self.config.hand,
             hand: None,
             world_seed: self.config.seed,
+            faults: self.config.faults.clone(),
+            fault_rng: SimRng::new(self.config.seed ^ 0x2545_f491_4f6c_dd1d),
+            arm_failed: false,
         })
         .insert_resource(SimTruth {
             max_indentation_mm: f64::NEG_INFINITY,
@@ -147,10 +182,16 @@ impl Plugin for SimPlugin {
                 Update,
                 (drive_arm, simulate_hand)
                     .chain()
-                    .in_set(TacPalmSet::Actuate),
+                    .in_set(TacPalmSet::Actuate)
+                    .in_set(SimActuation),
             );
         } else {
-            app.add_systems(Update, simulate_hand.in_set(TacPalmSet::Actuate));
+            app.add_systems(
+                Update,
+                simulate_hand
+                    .in_set(TacPalmSet::Actuate)
+                    .in_set(SimActuation),
+            );
         }
     }
 }
@@ -172,19 +213,31 @@ fn render_palm_frame(
 ) {
     let palm = arm.0;
     let state = &mut *state;
-    let contact = state.world.render(&palm, clock.now_s, &mut frame.image);
-    state.sequence += 1;
-    frame.sequence = state.sequence;
-    frame.timestamp_s = clock.now_s;
-    captured.write(FrameCaptured {
-        sequence: state.sequence,
-    });
+    let fate = faults::frame_fate(&state.faults, clock.now_s, &mut state.fault_rng);
+    let contact = match fate {
+        FrameFate::Fresh { gain, noise_sigma } => {
+            let contact = state.world.render(&palm, clock.now_s, &mut frame.image);
+            faults::degrade(&mut frame.image, gain, noise_sigma, &mut state.fault_rng);
+            contact
+        }
+        // The world is still there when the camera fails; only the image is lost.
+        FrameFate::Dropped | FrameFate::Repeated => state.world.contact(&palm),
+    };
     truth.max_indentation_mm = truth.max_indentation_mm.max(contact.indentation_mm);
     truth.indentation_mm = contact.indentation_mm;
     truth.relative_pose = contact.relative_pose;
     truth.palm = palm;
     truth.object = state.world.object();
     truth.object_lift_mm = state.world.lift_mm();
+    if fate == FrameFate::Dropped {
+        return;
+    }
+    state.sequence += 1;
+    frame.sequence = state.sequence;
+    frame.timestamp_s = clock.now_s;
+    captured.write(FrameCaptured {
+        sequence: state.sequence,
+    });
 }
 
 /// The fingers act on the object: their true pressures follow the valves, and the object is
@@ -204,6 +257,7 @@ fn simulate_hand(
     let hand = state
         .hand
         .get_or_insert_with(|| Hand::new(model, layout.slots_deg.clone(), seed));
+    hand.set_friction_factor(faults::friction_factor(&state.faults, clock.now_s), &model);
     hand.step(&mut state.world, &arm.0, *valves, clock.step_s, clock.now_s);
     truth.grip = hand.grip;
     truth.finger_pressures_kpa.clear();
@@ -224,6 +278,19 @@ fn drive_arm(
     mut faults: MessageWriter<Fault>,
 ) {
     let (mut pose, mut command) = arm.into_inner();
+    if !state.arm_failed && faults::arm_error_at(&state.faults).is_some_and(|at| clock.now_s >= at)
+    {
+        state.arm_failed = true;
+        faults.write(Fault {
+            source: "sim-arm",
+            reason: "the arm's controller went into error mode (injected): it stopped and refuses motion until the error is cleared".into(),
+        });
+    }
+    if state.arm_failed {
+        *command = ArmCommand::stop();
+        state.target = None;
+        return;
+    }
     let Some(target) = command.target else {
         state.target = None;
         return;

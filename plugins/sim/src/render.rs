@@ -137,6 +137,18 @@ impl Renderer {
         self.drift_phase = self.rng.uniform(0.0, std::f64::consts::TAU);
     }
 
+    /// Wears the skin: `fraction` of the pins (0–1, which ones drawn from `seed`) lose their
+    /// white tips and no longer show in the image.
+    pub fn lose_pins(&mut self, fraction: f64, seed: u64) {
+        let mut rng = SimRng::new(seed ^ 0x9e37_79b9_7f4a_7c15);
+        self.pins.retain(|_| rng.unit() >= fraction);
+    }
+
+    /// Pins that show in the image.
+    pub fn visible_pins(&self) -> usize {
+        self.pins.len()
+    }
+
     /// The camera model in use.
     pub fn camera(&self) -> &CameraModel {
         &self.camera

@@ -153,6 +153,11 @@ impl World {
         self.renderer.reseed(seed);
     }
 
+    /// Wears the skin: `fraction` of its pins (drawn from `seed`) stop showing.
+    pub fn lose_pins(&mut self, fraction: f64, seed: u64) {
+        self.renderer.lose_pins(fraction, seed);
+    }
+
     /// The renderer (camera model, disc size).
     pub fn renderer(&self) -> &Renderer {
         &self.renderer

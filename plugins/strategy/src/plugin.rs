@@ -9,8 +9,8 @@ use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
 use tacpalm_core::{
-    Arm, ArmCommand, ArmPose, ContactSettled, Palm, Pose, PoseEstimate, PoseEstimated, TacPalmSet,
-    TouchRequested, wrap_deg,
+    Arm, ArmCommand, ArmPose, ContactSettled, Fault, Palm, Pose, PoseEstimate, PoseEstimated,
+    TacPalmSet, TouchRequested, wrap_deg,
 };
 
 use crate::grasp::GraspConfig;
@@ -215,6 +215,7 @@ impl Plugin for StrategyPlugin {
                     note_settled,
                     plan_next_move,
                     follow_waypoints,
+                    announce_failure,
                 )
                     .chain()
                     .in_set(TacPalmSet::Decide),
@@ -313,6 +314,18 @@ fn plan_next_move(
             GraspPhase::Failed(reason)
         }
     };
+}
+
+/// A failed trial is a fault: the reason goes out as one, and the safe stop holds the arm.
+fn announce_failure(phase: Res<GraspPhase>, mut faults: MessageWriter<Fault>) {
+    if let GraspPhase::Failed(reason) = &*phase
+        && phase.is_changed()
+    {
+        faults.write(Fault {
+            source: "strategy",
+            reason: reason.clone(),
+        });
+    }
 }
 
 /// What one estimate decided.
