@@ -8,6 +8,7 @@
 //! - [`runner`]: the headless runner and its [`runner::RunReport`].
 //! - [`commands`]: `run`, `calibrate`, `collect`, `train`, `eval`, `experiment`, `ssim`, `render`.
 //! - [`paper`]: the paper's published numbers, for side-by-side tables.
+//! - [`frame_path`]: the per-frame path as plain calls (benchmarked, allocation-tested).
 //! - [`trials`], [`plot`], [`progress`], [`output`]: shared helpers.
 
 #![warn(missing_docs)]
@@ -15,6 +16,7 @@
 pub mod assemble;
 pub mod calibration;
 pub mod commands;
+pub mod frame_path;
 pub mod interrupt;
 pub mod output;
 pub mod paper;

@@ -5,6 +5,7 @@ use std::process::ExitCode;
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 use tacpalm::commands::bench::{CnnBenchArgs, bench_cnn};
+use tacpalm::commands::bench_frame::{FrameBenchArgs, bench_frame};
 use tacpalm::commands::bench_grasp::{GraspBenchArgs, bench_grasp_stability};
 use tacpalm::commands::calibrate::{
     ContactCalibrationArgs, LossCalibrationArgs, calibrate_contact, calibrate_loss_of_contact,
@@ -19,6 +20,7 @@ use tacpalm::commands::model_cost::{ModelCostArgs, model_cost};
 use tacpalm::commands::placement::{PlacementArgs, placement};
 use tacpalm::commands::pose_adjustment::{PoseAdjustmentArgs, pose_adjustment};
 use tacpalm::commands::replay::{ReplayArgs, replay};
+use tacpalm::commands::report::{ReportArgs, report};
 use tacpalm::commands::robustness::{RobustnessArgs, robustness};
 use tacpalm::commands::run::{RunArgs, run_scene};
 use tacpalm::commands::tools::{RenderArgs, SsimArgs, render_frame, ssim_of_files};
@@ -63,6 +65,9 @@ enum Command {
     FakeMg400(FakeMg400Args),
     /// Check what a robot run needs (the MG400's ports, the camera) and say what is wrong.
     Doctor(DoctorArgs),
+    /// Assemble results/REPORT.md from the latest experiment outputs, the paper's numbers
+    /// beside ours.
+    Report(ReportArgs),
     /// Measure speed (JSON out); see BENCHMARKS.md.
     #[command(subcommand)]
     Bench(Bench),
@@ -74,6 +79,9 @@ enum Bench {
     Cnn(CnnBenchArgs),
     /// Wall time of the whole grasp-stability experiment (aim: ≤ 60 s on 2 cores).
     GraspStability(GraspBenchArgs),
+    /// The per-frame path at the camera's resolution (1920×1080): preprocess, SSIM, contact
+    /// decision, CNN, command, each stage timed (run it under `taskset -c 0`).
+    Frame(FrameBenchArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -175,6 +183,13 @@ fn execute(command: Command) -> Result<()> {
             run_scene(&args)?;
         }
         Command::Replay(args) => println!("{}", replay(&args)?),
+        Command::Report(args) => {
+            let missing = report(&args)?;
+            println!("wrote {}", args.out.display());
+            if !missing.is_empty() {
+                println!("  not run yet: {}", missing.join(", "));
+            }
+        }
         Command::Calibrate(Calibrate::Contact(args)) => {
             let line = std::env::args().collect::<Vec<_>>().join(" ");
             let cal = calibrate_contact(&args, line)?;
@@ -384,6 +399,30 @@ fn execute(command: Command) -> Result<()> {
         Command::Render(args) => {
             render_frame(&args)?;
             println!("wrote {}", args.output.display());
+        }
+        Command::Bench(Bench::Frame(args)) => {
+            let b = bench_frame(&args)?;
+            println!(
+                "per-frame path, {}×{} → crop {}×{} → {}×{} (CNN at {}²), {} core(s):",
+                b.frame.0,
+                b.frame.1,
+                b.crop.2,
+                b.crop.3,
+                b.processed.0,
+                b.processed.1,
+                b.cnn_input_px,
+                b.cores
+            );
+            for s in &b.stages {
+                println!(
+                    "  {:<11} median {:7.3} ms   p90 {:7.3} ms",
+                    s.stage, s.median_ms, s.p90_ms
+                );
+            }
+            println!(
+                "  frame (preprocess + SSIM + decision) {:.3} ms; touching frame (+ CNN + command) {:.3} ms",
+                b.frame_ms, b.touching_frame_ms
+            );
         }
         Command::Bench(Bench::GraspStability(args)) => {
             let b = bench_grasp_stability(&args)?;

@@ -68,6 +68,17 @@ pub fn table2(object: &str, model_set: &str) -> Option<&'static Table2Row> {
         .find(|r| r.object == object && r.model_set == model_set)
 }
 
+/// Grasp success of the ablation's groups on the real robot (paper Fig. 13), %.
+pub const GRASP_SUCCESS_PCT: [(&str, f64); 4] = [
+    ("random", 45.0),
+    ("contact", 59.0),
+    ("adjust", 90.0),
+    ("full", 97.0),
+];
+
+/// Placement success (of the grasps that held) on the real robot (paper Fig. 14), %.
+pub const PLACEMENT_PCT: [(&str, f64); 2] = [("random", 11.0), ("full", 86.0)];
+
 #[cfg(test)]
 mod tests {
     #[test]

@@ -22,15 +22,34 @@ fn register_font() {
 /// Width and height of figures, pixels.
 const SIZE: (u32, u32) = (900, 560);
 
-/// Renders a figure with `draw` into an RGB buffer and writes it as PNG, atomically.
-fn save_png(
-    path: &Path,
-    draw: impl FnOnce(&DrawingArea<BitMapBackend, plotters::coord::Shift>) -> Result<()>,
-) -> Result<()> {
-    save_png_sized(path, SIZE, draw)
+/// Draws one figure twice, with the same code: as PNG at `path` and as SVG beside it
+/// (`path` with the extension `svg`). The body is expanded once per backend.
+macro_rules! figure {
+    ($path:expr, $size:expr, |$root:ident| $body:block) => {{
+        let (path, size): (&Path, (u32, u32)) = ($path, $size);
+        save_png_sized(path, size, |$root| $body)?;
+        save_svg_sized(&path.with_extension("svg"), size, |$root| $body)
+    }};
 }
 
-/// [`save_png`] at `size` (width, height) pixels.
+/// Renders a figure with `draw` into an SVG document and writes it, atomically.
+fn save_svg_sized(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<SVGBackend, plotters::coord::Shift>) -> Result<()>,
+) -> Result<()> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| anyhow!("drawing: {e}"))?;
+        draw(&root)?;
+        root.present().map_err(|e| anyhow!("drawing: {e}"))?;
+    }
+    write_atomic(path, svg.as_bytes()).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Renders a figure with `draw` into an RGB buffer at `size` (width, height) pixels and writes
+/// it as PNG, atomically.
 fn save_png_sized(
     path: &Path,
     size: (u32, u32),
@@ -70,7 +89,7 @@ pub fn depth_histogram(
         counts[i] += 1;
     }
     let y_max = counts.iter().copied().max().unwrap_or(1).max(1) as f64 * 1.15;
-    save_png(path, |root| {
+    figure!(path, SIZE, |root| {
         let e = |e: DrawingAreaErrorKind<_>| anyhow!("drawing: {e}");
         let mut chart = ChartBuilder::on(root)
             .caption(
@@ -152,7 +171,7 @@ pub struct Panel {
 /// synthetic counterpart of the paper's Fig. 10.
 pub fn predicted_vs_true(path: &Path, caption: &str, panels: &[Panel]) -> Result<()> {
     let width = 420 * panels.len().max(1) as u32;
-    save_png_sized(path, (width, 460), |root| {
+    figure!(path, (width, 460), |root| {
         let e = |e: DrawingAreaErrorKind<_>| anyhow!("drawing: {e}");
         let root = root.titled(caption, ("sans-serif", 20)).map_err(e)?;
         for (area, panel) in root
@@ -238,7 +257,7 @@ pub fn adjustment_errors(
     runs: &[ErrorSeries],
     edges: &[(String, Vec<(f64, f64)>)],
 ) -> Result<()> {
-    save_png_sized(path, (1300, 460), |root| {
+    figure!(path, (1300, 460), |root| {
         let e = |e: DrawingAreaErrorKind<_>| anyhow!("drawing: {e}");
         let areas = root.split_evenly((1, 3));
         let touches = runs
@@ -361,7 +380,7 @@ impl BarGroup {
 /// Fig. 13.
 pub fn grouped_bars(path: &Path, caption: &str, y_desc: &str, groups: &[BarGroup]) -> Result<()> {
     let width = (140 + 130 * groups.len() as u32).max(600);
-    save_png_sized(path, (width, 520), |root| {
+    figure!(path, (width, 520), |root| {
         let e = |e: DrawingAreaErrorKind<_>| anyhow!("drawing: {e}");
         let top = groups
             .iter()

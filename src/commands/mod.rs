@@ -1,6 +1,7 @@
 //! The subcommands, one module each, and the helpers they share.
 
 pub mod bench;
+pub mod bench_frame;
 pub mod bench_grasp;
 pub mod calibrate;
 pub mod collect;
@@ -14,6 +15,7 @@ pub mod objects;
 pub mod placement;
 pub mod pose_adjustment;
 pub mod replay;
+pub mod report;
 pub mod robustness;
 pub mod run;
 pub mod tools;

@@ -1,0 +1,121 @@
+//! The per-frame path as plain calls, the way the plugins make them each frame: a raw camera
+//! frame → preprocessing (crop, area resize, adaptive threshold) → SSIM against the reference
+//! → the contact decision and the indentation rule → (when touching) the CNN → the arm
+//! command. `tacpalm bench frame` times each stage; `tests/frame_allocations.rs` checks that
+//! the path allocates nothing once warm.
+
+use image::GrayImage;
+use tacpalm_contact::detect::{Threshold, is_contact, lowest_safe_z};
+use tacpalm_core::{ArmCommand, Pose};
+use tacpalm_perception::{PoseGuess, PoseModel};
+use tacpalm_sensor::preprocess::{PreprocessError, Preprocessing, Preprocessor};
+use tacpalm_sensor::ssim::{SsimError, SsimScratch};
+use tacpalm_strategy::{CurvedEstimate, ServoConfig, ServoStep, servo_step};
+
+/// Everything the path keeps between frames (buffers sized by the first frame).
+pub struct FramePath {
+    preprocessor: Preprocessor,
+    ssim: SsimScratch,
+    reference: GrayImage,
+    processed: GrayImage,
+    threshold: Threshold,
+    servo: ServoConfig,
+}
+
+/// What one frame decided.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameDecision {
+    /// SSIM of the frame to the reference.
+    pub ssim: f64,
+    /// The palm touches something.
+    pub contact: bool,
+    /// The command that leaves for the arm (robot base frame).
+    pub command: ArmCommand,
+}
+
+/// Why the path cannot run on a frame.
+#[derive(Debug, thiserror::Error)]
+pub enum FramePathError {
+    /// The preprocessing does not fit the frame.
+    #[error("preprocessing: {0}")]
+    Preprocess(#[from] PreprocessError),
+    /// SSIM cannot compare the frame with the reference.
+    #[error("ssim: {0}")]
+    Ssim(#[from] SsimError),
+}
+
+impl FramePath {
+    /// A path with `preprocessing`, the reference taken from `reference_raw` (a free-palm
+    /// frame), the contact `threshold` and the servo's settings.
+    pub fn new(
+        preprocessing: Preprocessing,
+        reference_raw: &GrayImage,
+        threshold: Threshold,
+        servo: ServoConfig,
+    ) -> Result<Self, FramePathError> {
+        let mut preprocessor = Preprocessor::new(preprocessing)?;
+        let mut reference = GrayImage::new(0, 0);
+        preprocessor.process(reference_raw, &mut reference)?;
+        Ok(Self {
+            preprocessor,
+            ssim: SsimScratch::new(),
+            reference,
+            processed: GrayImage::new(0, 0),
+            threshold,
+            servo,
+        })
+    }
+
+    /// Stage 1: the raw frame → the processed frame.
+    pub fn preprocess(&mut self, raw: &GrayImage) -> Result<(), FramePathError> {
+        Ok(self.preprocessor.process(raw, &mut self.processed)?)
+    }
+
+    /// Stage 2: SSIM of the processed frame to the reference.
+    pub fn measure(&mut self) -> Result<f64, FramePathError> {
+        Ok(self.ssim.ssim(&self.processed, &self.reference)?)
+    }
+
+    /// Stage 3: the contact decision and the descent's next command under the indentation
+    /// rule (palm at `palm`, descending at `speed_mm_s`; contact declared at `declared_z`).
+    pub fn decide_contact(
+        &self,
+        ssim: f64,
+        palm: &Pose,
+        declared_z: Option<f64>,
+        speed_mm_s: f64,
+    ) -> FrameDecision {
+        let contact = is_contact(ssim, self.threshold);
+        let command = if contact {
+            ArmCommand::stop()
+        } else {
+            let floor = lowest_safe_z(-95.0, declared_z, 4.0);
+            ArmCommand::move_to(Pose { z: floor, ..*palm }, speed_mm_s)
+        };
+        FrameDecision {
+            ssim,
+            contact,
+            command,
+        }
+    }
+
+    /// Stage 4 (touching frames): the CNN's estimate of the processed frame.
+    pub fn perceive(&self, model: &mut PoseModel) -> candle_core::Result<PoseGuess> {
+        model.estimate(&self.processed)
+    }
+
+    /// Stage 5 (touching frames): the servo's command for an estimate made at `palm`.
+    pub fn command(&self, palm: &Pose, estimate: &CurvedEstimate) -> ArmCommand {
+        match servo_step(palm, estimate, 0, &self.servo) {
+            Ok(ServoStep::Adjust([lift, _]) | ServoStep::Last([lift, _])) => {
+                ArmCommand::move_to(lift, 20.0)
+            }
+            Ok(ServoStep::Converged) | Err(_) => ArmCommand::stop(),
+        }
+    }
+
+    /// The processed frame of the last [`Self::preprocess`].
+    pub fn processed(&self) -> &GrayImage {
+        &self.processed
+    }
+}
