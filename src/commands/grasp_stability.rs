@@ -107,6 +107,11 @@ impl Group {
         // The blind group neither lowers onto the object nor declares contacts.
         scene.contact.descend = self != Group::Random;
         scene.contact.detect = self != Group::Random;
+        // Its palm starts pressed into the object, so its first frame cannot show the free
+        // skin that the worn-skin check counts pins on.
+        if self == Group::Random {
+            scene.sensor.health.min_pins = None;
+        }
         scene
     }
 }

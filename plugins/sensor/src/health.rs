@@ -17,8 +17,9 @@ pub struct HealthLimits {
     /// unchecked.
     pub frozen_frames: Option<u32>,
     /// Fewer pins than this in the first processed frame is a fault (the paper's skin has 127;
-    /// the default allows ~10 % lost); absent: unchecked. Set it for a sensor with another
-    /// pin count or a crop that cuts pins off.
+    /// the default allows ~10 % lost); absent: unchecked. The first frame must show the free
+    /// skin (a palm pressed into something merges pins): turn it off for a run that starts
+    /// pressed in. Set it for a sensor with another pin count or a crop that cuts pins off.
     pub min_pins: Option<u32>,
 }
 
