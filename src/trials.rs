@@ -62,6 +62,29 @@ pub fn random_starts(specs: &[ObjectSpec], runs: usize, seed: u64) -> Vec<TrialS
     starts
 }
 
+/// Every start of `starts` under every variant of `variants` (an ablation group, a fault
+/// kind), variant by variant: the trials of an experiment that compares variants on the same
+/// starts.
+pub fn crossed<'a, V: Copy>(variants: &[V], starts: &'a [TrialStart]) -> Vec<(V, &'a TrialStart)> {
+    variants
+        .iter()
+        .flat_map(|&v| starts.iter().map(move |s| (v, s)))
+        .collect()
+}
+
+/// The variants named on the command line (`names`, each parsed by `parse`), or `all` when
+/// none is named.
+pub fn named_or_all<V: Copy>(
+    names: &[String],
+    all: &[V],
+    parse: impl Fn(&str) -> Result<V>,
+) -> Result<Vec<V>> {
+    if names.is_empty() {
+        return Ok(all.to_vec());
+    }
+    names.iter().map(|n| parse(n)).collect()
+}
+
 /// A world holding `spec` with its feature at `feature` as seen from `palm`, using the
 /// skin, camera and table of `base`, and its noise seeded by `seed`.
 pub fn trial_world(

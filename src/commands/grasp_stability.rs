@@ -26,7 +26,7 @@ use crate::plot::{BarGroup, grouped_bars};
 use crate::runner::{Outcome, RunReport};
 use crate::scene::Scene;
 use crate::stats::{max_of, median};
-use crate::trials::{TrialStart, random_starts, run_placed};
+use crate::trials::{TrialStart, crossed, named_or_all, random_starts, run_placed};
 
 /// Options of `experiment grasp-stability`.
 #[derive(Debug, Clone, clap::Args)]
@@ -173,20 +173,10 @@ pub fn grasp_stability(args: &GraspStabilityArgs) -> Result<(Vec<GraspRow>, Vec<
     }
     let scene = crate::commands::load_grasp_scene(&args.scene)?;
     let objects = pick_objects(&args.objects)?;
-    let groups: Vec<Group> = if args.groups.is_empty() {
-        Group::ALL.to_vec()
-    } else {
-        args.groups
-            .iter()
-            .map(|g| Group::from_name(g))
-            .collect::<Result<_>>()?
-    };
+    let groups = named_or_all(&args.groups, &Group::ALL, Group::from_name)?;
     let specs: Vec<ObjectSpec> = objects.iter().map(|o| o.spec).collect();
     let starts = random_starts(&specs, args.runs, args.seed);
-    let trials: Vec<(Group, &TrialStart)> = groups
-        .iter()
-        .flat_map(|&g| starts.iter().map(move |s| (g, s)))
-        .collect();
+    let trials = crossed(&groups, &starts);
     let origin = args.scene.display().to_string();
     let rows = crate::trials::run_parallel(&trials, "grasp stability", |&(group, start)| {
         grasp_once(

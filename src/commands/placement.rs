@@ -22,7 +22,7 @@ use crate::plot::{BarGroup, grouped_bars};
 use crate::runner::Outcome;
 use crate::scene::Scene;
 use crate::stats::max_of;
-use crate::trials::{TrialStart, random_starts, run_parallel, run_placed};
+use crate::trials::{TrialStart, crossed, random_starts, run_parallel, run_placed};
 
 /// Side of the fixture's square peg, mm (paper: 7).
 pub const PEG_MM: f64 = 7.0;
@@ -125,10 +125,7 @@ pub fn placement(args: &PlacementArgs) -> Result<(Vec<PlacementRow>, Vec<Placeme
     let specs: Vec<_> = objects.iter().map(|o| o.spec).collect();
     let starts = random_starts(&specs, args.runs, args.seed);
     let groups = [Group::Random, Group::Full];
-    let trials: Vec<(Group, &TrialStart)> = groups
-        .iter()
-        .flat_map(|&g| starts.iter().map(move |s| (g, s)))
-        .collect();
+    let trials = crossed(&groups, &starts);
     let origin = args.scene.display().to_string();
     let rows = run_parallel(&trials, "placement", |&(group, start)| {
         let object = &objects[start.object];

@@ -27,7 +27,7 @@ use crate::output::write_runs_and_summary;
 use crate::plot::{BarGroup, grouped_bars};
 use crate::runner::{Outcome, RunReport, run_to_end};
 use crate::scene::Scene;
-use crate::trials::{TrialStart, build_placed, random_starts};
+use crate::trials::{TrialStart, build_placed, crossed, named_or_all, random_starts};
 
 /// Frames stepped after a run has ended, to see that the stop holds (1 s at 30 Hz).
 const AFTER_FRAMES: u32 = 30;
@@ -244,20 +244,10 @@ pub fn robustness(args: &RobustnessArgs) -> Result<(Vec<RobustnessRow>, Vec<Faul
     }
     let scene = Group::Full.configure(&crate::commands::load_grasp_scene(&args.scene)?);
     let objects = pick_objects(&args.objects)?;
-    let kinds: Vec<FaultKind> = if args.faults.is_empty() {
-        FaultKind::ALL.to_vec()
-    } else {
-        args.faults
-            .iter()
-            .map(|k| FaultKind::from_name(k))
-            .collect::<Result<_>>()?
-    };
+    let kinds = named_or_all(&args.faults, &FaultKind::ALL, FaultKind::from_name)?;
     let specs: Vec<ObjectSpec> = objects.iter().map(|o| o.spec).collect();
     let starts = random_starts(&specs, args.runs, args.seed);
-    let trials: Vec<(FaultKind, &TrialStart)> = kinds
-        .iter()
-        .flat_map(|&k| starts.iter().map(move |s| (k, s)))
-        .collect();
+    let trials = crossed(&kinds, &starts);
     let origin = args.scene.display().to_string();
     let rows = crate::trials::run_parallel(&trials, "robustness", |&(kind, start)| {
         trial(&scene, &origin, kind, &objects[start.object], start)
