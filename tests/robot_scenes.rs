@@ -9,8 +9,9 @@ use std::path::Path;
 use mg400::fake::{FakeConfig, FakeServer, Faults};
 use mg400::{Command, CommandClient, ToolPose};
 use tacpalm::assemble::build_app;
-use tacpalm::runner::{Outcome, run_headless};
+use tacpalm::runner::{Outcome, RunReport, run_headless, run_to_end};
 use tacpalm::scene::{FrameSource, RobotWorld, Scene, WorldConfig};
+use tacpalm_core::SafeStop;
 use tacpalm_mg400::Mg400Config;
 use tacpalm_sim::hand::Grip;
 use tacpalm_strategy::Approach;
@@ -99,6 +100,85 @@ fn an_error_mid_motion_ends_the_run_with_the_reason() {
         "{:?}",
         report.faults
     );
+}
+
+/// Runs `scene`, then a second more (wall clock, the robot's own pace): the report, the
+/// safe stop, and where the fake controller's arm was after the run and a second later.
+fn run_then_watch(scene: &Scene, fake: &FakeServer) -> (RunReport, SafeStop, [f64; 2]) {
+    let mut app = build_app(scene, "robot").expect("the app builds");
+    let report = run_to_end(&mut app);
+    let stop = app.world().resource::<SafeStop>().clone();
+    drop(app);
+    let z = || {
+        let mut dash = CommandClient::connect(fake.dashboard, std::time::Duration::from_secs(1))
+            .expect("the dashboard");
+        dash.send(&Command::GetPose)
+            .expect("a pose")
+            .numbers()
+            .expect("numbers")[2]
+    };
+    let before = z();
+    std::thread::sleep(std::time::Duration::from_millis(1000));
+    (report, stop, [before, z()])
+}
+
+#[test]
+fn a_dropped_command_connection_ends_the_run_safely_with_the_reason() {
+    let fake = fake_at_start(
+        start_pose(),
+        Faults {
+            drop_after_commands: Some(4),
+            ..Faults::default()
+        },
+    );
+    let (report, stop, z) = run_then_watch(&robot_scene(&fake), &fake);
+    assert_eq!(report.outcome, Outcome::Failed, "{report:?}");
+    let reason = stop.reason.expect("the safe stop latched");
+    assert!(reason.starts_with("mg400: "), "{reason}");
+    assert!(reason.contains("closed the connection"), "{reason}");
+    assert!((z[0] - z[1]).abs() < 1e-6, "the arm kept moving: {z:?}");
+}
+
+#[test]
+fn stalled_feedback_ends_the_run_safely_with_the_reason() {
+    let fake = fake_at_start(
+        start_pose(),
+        Faults {
+            stall_feedback_after: Some(20),
+            ..Faults::default()
+        },
+    );
+    let (report, stop, z) = run_then_watch(&robot_scene(&fake), &fake);
+    assert_eq!(report.outcome, Outcome::Failed, "{report:?}");
+    let reason = stop.reason.expect("the safe stop latched");
+    assert!(reason.contains("no answer from the MG400"), "{reason}");
+    assert!((z[0] - z[1]).abs() < 1e-6, "the arm kept moving: {z:?}");
+}
+
+#[test]
+fn the_z_floor_holds_on_the_robot_path() {
+    // No object under the palm: the descent goes on until the guard's floor, 3 mm down.
+    let start = start_pose();
+    let fake = fake_at_start(start, Faults::default());
+    let mut scene = robot_scene(&fake);
+    if let WorldConfig::Mg400(RobotWorld {
+        frames: FrameSource::Sim(sim),
+        ..
+    }) = &mut scene.world
+    {
+        sim.object = None;
+    }
+    scene.contact.z_floor_mm = start.z - 3.0;
+    let (report, stop, z) = run_then_watch(&scene, &fake);
+    assert_eq!(report.outcome, Outcome::Failed, "{report:?}");
+    let reason = stop.reason.expect("the safe stop latched");
+    assert!(reason.contains("z floor"), "{reason}");
+    assert!(
+        z[1] >= start.z - 3.0 - 1e-6 && z[1] < start.z - 2.0,
+        "the arm went to {z:?}, the floor is {}",
+        start.z - 3.0
+    );
+    assert!((z[0] - z[1]).abs() < 1e-6, "the arm kept moving: {z:?}");
 }
 
 #[test]

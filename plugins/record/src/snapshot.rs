@@ -265,12 +265,14 @@ mod tests {
 
     #[test]
     fn nan_equals_nan_when_compared_as_text() {
-        let mut recorded = Decisions::default();
-        recorded.fingers = Some(FingerState {
-            count: 2,
-            pressure_kpa: f64::NAN,
-            target_kpa: 0.0,
-        });
+        let recorded = Decisions {
+            fingers: Some(FingerState {
+                count: 2,
+                pressure_kpa: f64::NAN,
+                target_kpa: 0.0,
+            }),
+            ..Decisions::default()
+        };
         assert_eq!(first_difference(&recorded, &recorded.clone()), None);
     }
 }
