@@ -1,7 +1,9 @@
 //! System tests of the robot path: the grasp strategy drives the MG400 plugin against the
 //! fake controller on 127.0.0.1 (free ports), palm frames from the synthetic world at the pose
-//! the controller reports; and a fault mid-run ends it safely with the reason. Nothing but
-//! 127.0.0.1 is touched. These run in real time (a few seconds each).
+//! the controller reports; and each fault the fake injects (error mode mid-motion, a dropped
+//! connection, stalled feedback, a move refused as out of range), like the z floor, ends the
+//! run in the safe stop with the reason. Nothing but 127.0.0.1 is touched. These run in real
+//! time (a few seconds each).
 
 use std::net::{IpAddr, Ipv4Addr};
 use std::path::Path;
@@ -178,6 +180,34 @@ fn the_z_floor_holds_on_the_robot_path() {
         "the arm went to {z:?}, the floor is {}",
         start.z - 3.0
     );
+    assert!((z[0] - z[1]).abs() < 1e-6, "the arm kept moving: {z:?}");
+}
+
+#[test]
+fn a_move_the_controller_refuses_as_out_of_range_ends_the_run_safely() {
+    // The plugin's own workspace is wider than the controller's, which stops 2 mm below the
+    // start: the descent's move goes out and comes back refused (parameter out of range).
+    let start = start_pose();
+    let fake = FakeServer::start(FakeConfig {
+        home: ToolPose {
+            x: start.x,
+            y: start.y,
+            z: start.z,
+            r: start.yaw,
+        },
+        workspace: mg400::Workspace {
+            z_min_mm: start.z - 2.0,
+            ..mg400::Workspace::default()
+        },
+        ..FakeConfig::loopback_any_port()
+    })
+    .expect("the fake controller starts");
+    let scene = robot_scene(&fake);
+    let (report, stop, z) = run_then_watch(&scene, &fake);
+    assert_eq!(report.outcome, Outcome::Failed, "{report:?}");
+    let reason = stop.reason.expect("the safe stop latched");
+    assert!(reason.starts_with("mg400: `MovL("), "{reason}");
+    assert!(z[1] >= start.z - 2.0 - 1e-6, "{z:?}");
     assert!((z[0] - z[1]).abs() < 1e-6, "the arm kept moving: {z:?}");
 }
 
