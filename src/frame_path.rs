@@ -5,12 +5,13 @@
 //! the path allocates nothing once warm.
 
 use image::GrayImage;
-use tacpalm_contact::detect::{Threshold, is_contact, lowest_safe_z};
+use tacpalm_contact::ContactConfig;
+use tacpalm_contact::detect::{is_contact, lowest_safe_z};
 use tacpalm_core::{ArmCommand, Pose};
 use tacpalm_perception::{PoseGuess, PoseModel};
 use tacpalm_sensor::preprocess::{PreprocessError, Preprocessing, Preprocessor};
 use tacpalm_sensor::ssim::{SsimError, SsimScratch};
-use tacpalm_strategy::{CurvedEstimate, ServoConfig, ServoStep, servo_step};
+use tacpalm_strategy::{CurvedEstimate, ServoStep, StrategyConfig, servo_step};
 
 /// Everything the path keeps between frames (buffers sized by the first frame).
 pub struct FramePath {
@@ -18,8 +19,8 @@ pub struct FramePath {
     ssim: SsimScratch,
     reference: GrayImage,
     processed: GrayImage,
-    threshold: Threshold,
-    servo: ServoConfig,
+    contact: ContactConfig,
+    strategy: StrategyConfig,
 }
 
 /// What one frame decided.
@@ -46,12 +47,13 @@ pub enum FramePathError {
 
 impl FramePath {
     /// A path with `preprocessing`, the reference taken from `reference_raw` (a free-palm
-    /// frame), the contact `threshold` and the servo's settings.
+    /// frame), the scene's contact settings (threshold, z floor, indentation limit) and its
+    /// strategy (servo, move speed).
     pub fn new(
         preprocessing: Preprocessing,
         reference_raw: &GrayImage,
-        threshold: Threshold,
-        servo: ServoConfig,
+        contact: ContactConfig,
+        strategy: StrategyConfig,
     ) -> Result<Self, FramePathError> {
         let mut preprocessor = Preprocessor::new(preprocessing)?;
         let mut reference = GrayImage::new(0, 0);
@@ -61,8 +63,8 @@ impl FramePath {
             ssim: SsimScratch::new(),
             reference,
             processed: GrayImage::new(0, 0),
-            threshold,
-            servo,
+            contact,
+            strategy,
         })
     }
 
@@ -85,11 +87,15 @@ impl FramePath {
         declared_z: Option<f64>,
         speed_mm_s: f64,
     ) -> FrameDecision {
-        let contact = is_contact(ssim, self.threshold);
+        let contact = is_contact(ssim, self.contact.threshold);
         let command = if contact {
             ArmCommand::stop()
         } else {
-            let floor = lowest_safe_z(-95.0, declared_z, 4.0);
+            let floor = lowest_safe_z(
+                self.contact.z_floor_mm,
+                declared_z,
+                self.contact.max_indentation_mm,
+            );
             ArmCommand::move_to(Pose { z: floor, ..*palm }, speed_mm_s)
         };
         FrameDecision {
@@ -106,9 +112,9 @@ impl FramePath {
 
     /// Stage 5 (touching frames): the servo's command for an estimate made at `palm`.
     pub fn command(&self, palm: &Pose, estimate: &CurvedEstimate) -> ArmCommand {
-        match servo_step(palm, estimate, 0, &self.servo) {
+        match servo_step(palm, estimate, 0, &self.strategy.servo) {
             Ok(ServoStep::Adjust([lift, _]) | ServoStep::Last([lift, _])) => {
-                ArmCommand::move_to(lift, 20.0)
+                ArmCommand::move_to(lift, self.strategy.move_speed_mm_s)
             }
             Ok(ServoStep::Converged) | Err(_) => ArmCommand::stop(),
         }

@@ -32,6 +32,16 @@ macro_rules! figure {
     }};
 }
 
+/// A white page, the figure drawn on it by `draw`, and the page finished, on any backend.
+fn paint<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    draw: impl FnOnce(&DrawingArea<DB, plotters::coord::Shift>) -> Result<()>,
+) -> Result<()> {
+    root.fill(&WHITE).map_err(|e| anyhow!("drawing: {e}"))?;
+    draw(&root)?;
+    root.present().map_err(|e| anyhow!("drawing: {e}"))
+}
+
 /// Renders a figure with `draw` into an SVG document and writes it, atomically.
 fn save_svg_sized(
     path: &Path,
@@ -39,12 +49,10 @@ fn save_svg_sized(
     draw: impl FnOnce(&DrawingArea<SVGBackend, plotters::coord::Shift>) -> Result<()>,
 ) -> Result<()> {
     let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| anyhow!("drawing: {e}"))?;
-        draw(&root)?;
-        root.present().map_err(|e| anyhow!("drawing: {e}"))?;
-    }
+    paint(
+        SVGBackend::with_string(&mut svg, size).into_drawing_area(),
+        draw,
+    )?;
     write_atomic(path, svg.as_bytes()).with_context(|| format!("writing {}", path.display()))
 }
 
@@ -57,12 +65,10 @@ fn save_png_sized(
 ) -> Result<()> {
     register_font();
     let mut buf = vec![0u8; (size.0 * size.1 * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| anyhow!("drawing: {e}"))?;
-        draw(&root)?;
-        root.present().map_err(|e| anyhow!("drawing: {e}"))?;
-    }
+    paint(
+        BitMapBackend::with_buffer(&mut buf, size).into_drawing_area(),
+        draw,
+    )?;
     let mut png = Vec::new();
     image::codecs::png::PngEncoder::new(&mut png)
         .write_image(&buf, size.0, size.1, image::ExtendedColorType::Rgb8)

@@ -14,7 +14,7 @@ use tacpalm_core::Pose;
 use tacpalm_sim::World;
 use tacpalm_sim::objects::{Family, ObjectSpec, Pose2};
 use tacpalm_sim::render::CameraModel;
-use tacpalm_strategy::{CurvedEstimate, ServoConfig};
+use tacpalm_strategy::CurvedEstimate;
 
 struct Counting;
 
@@ -103,9 +103,10 @@ fn the_warm_per_frame_path_allocates_nothing() {
     let frames: Vec<_> = (0..6)
         .map(|i| render(&mut world, 3.0 - i as f64, 0.1 * i as f64))
         .collect();
-    let threshold = tacpalm_contact::Threshold::new(0.9).unwrap();
-    let mut path =
-        FramePath::new(preprocessing, &reference, threshold, ServoConfig::default()).unwrap();
+    let mut contact = scene.contact_config("grasp_egg").unwrap();
+    contact.threshold = tacpalm_contact::Threshold::new(0.9).unwrap();
+    let strategy = scene.strategy.expect("a strategy");
+    let mut path = FramePath::new(preprocessing, &reference, contact, strategy).unwrap();
     let estimate = CurvedEstimate {
         x_mm: Some(1.2),
         y_mm: Some(-0.4),

@@ -20,7 +20,7 @@ use tacpalm_sensor::preprocess::{Crop, Preprocessing};
 use tacpalm_sim::World;
 use tacpalm_sim::objects::{Family, ObjectSpec, Pose2};
 use tacpalm_sim::render::CameraModel;
-use tacpalm_strategy::{CurvedEstimate, ServoConfig};
+use tacpalm_strategy::CurvedEstimate;
 
 use crate::frame_path::FramePath;
 use crate::output::write_atomic;
@@ -100,18 +100,17 @@ pub fn bench_frame(args: &FrameBenchArgs) -> Result<FrameBench> {
     let base = scene.world.sim().map(|s| s.camera).unwrap_or_default();
     let preprocessing = scaled_preprocessing(&scene.sensor.preprocessing, &base, &camera);
     let (reference, contacts) = frames(camera)?;
-    let threshold = scene.contact_config(&origin)?.threshold;
+    let contact = scene.contact_config(&origin)?;
+    let threshold = contact.threshold;
+    let strategy = scene
+        .strategy
+        .with_context(|| format!("{origin} has no strategy section to take the servo from"))?;
     let models = scene
         .perception
         .as_ref()
         .with_context(|| format!("{origin} has no perception section to take the models from"))?;
     let mut model = PoseModel::load(&models.models)?;
-    let mut path = FramePath::new(
-        preprocessing.clone(),
-        &reference,
-        threshold,
-        ServoConfig::default(),
-    )?;
+    let mut path = FramePath::new(preprocessing.clone(), &reference, contact, strategy)?;
     if let Some(dir) = &args.frames_out {
         write_frames(dir, &reference, &contacts, &preprocessing, threshold)?;
     }

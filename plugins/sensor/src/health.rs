@@ -39,12 +39,13 @@ impl Default for HealthLimits {
 pub fn count_pins(processed: &GrayImage) -> u32 {
     let (w, h) = (processed.width() as usize, processed.height() as usize);
     let max_px = (w * h / 100).max(2);
-    let white: Vec<bool> = processed.as_raw().iter().map(|&v| v >= 128).collect();
+    let pixels = processed.as_raw();
+    let white = |i: usize| pixels[i] >= 128;
     let mut seen = vec![false; w * h];
     let mut stack = Vec::new();
     let mut pins = 0;
     for start in 0..w * h {
-        if !white[start] || seen[start] {
+        if !white(start) || seen[start] {
             continue;
         }
         seen[start] = true;
@@ -60,7 +61,7 @@ pub fn count_pins(processed: &GrayImage) -> u32 {
                 (y + 1 < h).then(|| i + w),
             ];
             for n in neighbours.into_iter().flatten() {
-                if white[n] && !seen[n] {
+                if white(n) && !seen[n] {
                     seen[n] = true;
                     stack.push(n);
                 }

@@ -144,11 +144,6 @@ impl Renderer {
         self.pins.retain(|_| rng.unit() >= fraction);
     }
 
-    /// Pins that show in the image.
-    pub fn visible_pins(&self) -> usize {
-        self.pins.len()
-    }
-
     /// The camera model in use.
     pub fn camera(&self) -> &CameraModel {
         &self.camera
