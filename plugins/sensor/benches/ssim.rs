@@ -52,7 +52,25 @@ fn bench_ssim(c: &mut Criterion) {
             |bch, (a, b)| bch.iter(|| scratch.ssim(black_box(a), black_box(b))),
         );
     }
+    // thresholded frames (0/255, what the contact detector compares): the look-up kernel
+    let mut scratch = SsimScratch::new();
+    let (a, b) = (binary(&blobs(128, 128, 0.0)), binary(&blobs(128, 128, 1.5)));
+    group.throughput(Throughput::Elements(128 * 128));
+    group.bench_with_input(
+        BenchmarkId::new("thresholded", "128x128"),
+        &(a, b),
+        |bch, (a, b)| bch.iter(|| scratch.ssim(black_box(a), black_box(b))),
+    );
     group.finish();
+}
+
+/// `img` thresholded at mid-grey to 0/255.
+fn binary(img: &GrayImage) -> GrayImage {
+    let mut out = img.clone();
+    for v in out.iter_mut() {
+        *v = if *v > 127 { 255 } else { 0 };
+    }
+    out
 }
 
 fn bench_preprocess(c: &mut Criterion) {
@@ -69,6 +87,21 @@ fn bench_preprocess(c: &mut Criterion) {
     };
     let mut out = GrayImage::new(128, 128);
     c.bench_function("preprocess/bristol_640x480", |bch| {
+        bch.iter(|| pre.process(black_box(&raw), &mut out))
+    });
+    // the synthetic world's frame and the grasp scenes' preprocessing
+    let raw = blobs(320, 240, 0.0);
+    let crop = Crop {
+        x: 49,
+        y: 9,
+        width: 222,
+        height: 222,
+    };
+    let mut pre = match Preprocessor::new(Preprocessing::bristol(Some(crop))) {
+        Ok(p) => p,
+        Err(e) => panic!("Bristol preset is valid: {e}"),
+    };
+    c.bench_function("preprocess/bristol_320x240", |bch| {
         bch.iter(|| pre.process(black_box(&raw), &mut out))
     });
 }

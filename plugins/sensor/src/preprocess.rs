@@ -19,6 +19,10 @@
 use image::{GrayImage, RgbImage};
 use serde::{Deserialize, Serialize};
 
+mod threshold;
+
+use threshold::{ThresholdScratch, adaptive_threshold};
+
 /// Which preprocessing steps to run, in the fixed order crop → resize → threshold.
 ///
 /// `Preprocessing::default()` runs no step (the output is a copy of the input).
@@ -268,6 +272,50 @@ impl Preprocessor {
         if out.dimensions() != (out_w, out_h) {
             *out = GrayImage::new(out_w, out_h);
         }
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            if has!("avx512f") && has!("avx512bw") && has!("avx512dq") && has!("avx512vl") {
+                // SAFETY: the CPU has these features, checked just above.
+                unsafe { self.run_avx512(raw, out) };
+                return Ok(());
+            }
+            if has!("avx2") {
+                // SAFETY: the CPU has AVX2, checked just above.
+                unsafe { self.run_avx2(raw, out) };
+                return Ok(());
+            }
+        }
+        self.run(raw, out);
+        Ok(())
+    }
+
+    /// [`Preprocessor::run`] compiled for AVX-512.
+    ///
+    /// # Safety
+    /// The CPU must support AVX-512 F, BW, DQ and VL.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512bw,avx512dq,avx512vl")]
+    unsafe fn run_avx512(&mut self, raw: &GrayImage, out: &mut GrayImage) {
+        self.run(raw, out);
+    }
+
+    /// [`Preprocessor::run`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2(&mut self, raw: &GrayImage, out: &mut GrayImage) {
+        self.run(raw, out);
+    }
+
+    /// The steps of [`Preprocessor::process`] on a checked frame and a sized `out`; inlined
+    /// into each of its vector-unit variants (integer and unfused f32 arithmetic only, so
+    /// every variant gives the same bytes).
+    #[inline(always)]
+    fn run(&mut self, raw: &GrayImage, out: &mut GrayImage) {
+        let (out_w, out_h) = out.dimensions();
         // (an image's container may be longer than its pixels)
         let dst = &mut out.as_mut()[..out_w as usize * out_h as usize];
         let (mut w, mut h) = (raw.width() as usize, raw.height() as usize);
@@ -291,7 +339,6 @@ impl Preprocessor {
             Some(t) => adaptive_threshold(src, w, h, dst, t, &mut self.thr),
             None => dst.copy_from_slice(src),
         }
-        Ok(())
     }
 }
 
@@ -354,6 +401,7 @@ impl RowTaps {
     }
 
     /// `out[d] = Σ_k line[start[d] + k] · weight[d][k]`, summed left to right in f32.
+    #[inline(always)]
     fn apply(&self, line: &[f32], out: &mut [f32]) {
         match self.k {
             1 => self.apply_k::<1>(line, out),
@@ -367,6 +415,7 @@ impl RowTaps {
     }
 
     /// [`RowTaps::apply`] for `K` taps, fully unrolled; `K = 0` means `self.k`.
+    #[inline(always)]
     fn apply_k<const K: usize>(&self, line: &[f32], out: &mut [f32]) {
         let k = if K == 0 { self.k } else { K };
         let rows = out
@@ -430,6 +479,7 @@ fn area_taps(ssize: usize, dsize: usize, tab: &mut Vec<Tap>) {
 /// Area resize of a `sw × sh` grey image into `dst` (`dw × dh`), as OpenCV
 /// `INTER_AREA`: integer factors average exactly, other factors use OpenCV's
 /// f32 coverage weights, horizontal pass first, in OpenCV's summation order.
+#[inline(always)]
 fn resize_area(
     src: &[u8],
     sw: usize,
@@ -482,18 +532,25 @@ fn resize_area(
 
 /// Rounds an accumulated row to grey levels (OpenCV `saturate_cast<uchar>`:
 /// nearest, ties to even).
+#[inline(always)]
 fn store_row(acc: &[f32], out: &mut [u8]) {
     // adding and removing 2^23 rounds a value in [0, 2^22) to an integer, ties
     // to even, in the default rounding mode (no SSE4.1 `roundss` needed)
     const MAGIC: f32 = 8_388_608.0;
     for (o, &v) in out.iter_mut().zip(acc) {
-        *o = ((v.clamp(0.0, 255.0) + MAGIC) - MAGIC) as u8;
+        // not `clamp`, which keeps NaN: `max` makes it 0
+        #[allow(clippy::manual_clamp)]
+        let level = (v.max(0.0).min(255.0) + MAGIC) - MAGIC;
+        // SAFETY: `max` turns NaN into 0, so `level` is a whole number in 0–255, which fits
+        // an i32 (an unchecked conversion vectorises; a saturating `as` is done lane by lane).
+        *o = unsafe { level.to_int_unchecked::<i32>() } as u8;
     }
 }
 
 /// Area resize by integer factors `fx × fy`: mean of each block, rounded like
 /// OpenCV's `resizeAreaFast` (half up for 2×2, its SIMD path; otherwise
 /// `sum · (1/area)` in f32, rounded half to even).
+#[inline(always)]
 fn resize_area_int(
     src: &[u8],
     sw: usize,
@@ -521,79 +578,6 @@ fn resize_area_int(
             };
         }
     }
-}
-
-/// Adaptive mean threshold of a `w × h` image into `dst`, O(1) per pixel:
-/// running column sums over `block` rows, then per row a prefix sum over the
-/// edge-replicated column sums gives every `block`-wide box sum by one subtraction.
-fn adaptive_threshold(
-    src: &[u8],
-    w: usize,
-    h: usize,
-    dst: &mut [u8],
-    t: AdaptiveThreshold,
-    sc: &mut ThresholdScratch,
-) {
-    let r = (t.block / 2) as usize;
-    let n = i64::from(t.block) * i64::from(t.block);
-    // src − round(sum/n) > −idelta  ⇔  round(sum/n) < s + idelta  ⇔  sum/n < s + idelta − ½
-    // (n is odd: no ties)  ⇔  2·sum < (2·(s + idelta) − 1)·n, all in integers
-    let idelta = i64::from(f64::from(t.offset).ceil().clamp(-1024.0, 1024.0) as i32);
-    let clamp = |i: isize, len: usize| i.clamp(0, len as isize - 1) as usize;
-    // bound[s] = (2·(s + idelta) − 1)·n: white where 2·sum < bound[src]
-    sc.bound.resize(256, 0);
-    for (s, b) in sc.bound.iter_mut().enumerate() {
-        *b = (2 * (s as i64 + idelta) - 1) * n;
-    }
-    let col = &mut sc.col;
-    col.clear();
-    col.resize(w, 0);
-    for dy in -(r as isize)..=(r as isize) {
-        let line = &src[clamp(dy, h) * w..][..w];
-        for (c, &v) in col.iter_mut().zip(line) {
-            *c += u32::from(v);
-        }
-    }
-    let prefix = &mut sc.prefix;
-    prefix.clear();
-    prefix.resize(w + 2 * r + 1, 0);
-    for y in 0..h {
-        if y > 0 {
-            let add = &src[clamp(y as isize + r as isize, h) * w..][..w];
-            let sub = &src[clamp(y as isize - r as isize - 1, h) * w..][..w];
-            for ((c, &a), &s) in col.iter_mut().zip(add).zip(sub) {
-                *c = *c + u32::from(a) - u32::from(s);
-            }
-        }
-        // prefix[i] = Σ col[clamp(j − r)] for j < i
-        let mut acc = 0u64;
-        for (i, p) in prefix.iter_mut().enumerate().skip(1) {
-            acc += u64::from(col[clamp(i as isize - 1 - r as isize, w)]);
-            *p = acc;
-        }
-        let line = &src[y * w..][..w];
-        let out = &mut dst[y * w..][..w];
-        let (lo, hi) = (&prefix[..w], &prefix[2 * r + 1..2 * r + 1 + w]);
-        for x in 0..w {
-            let sum = (hi[x] - lo[x]) as i64;
-            out[x] = if 2 * sum < sc.bound[usize::from(line[x])] {
-                255
-            } else {
-                0
-            };
-        }
-    }
-}
-
-/// Buffers of [`adaptive_threshold`].
-#[derive(Debug, Clone, Default)]
-struct ThresholdScratch {
-    /// Column sums over the current `block` rows.
-    col: Vec<u32>,
-    /// Prefix sums of the edge-replicated column sums of one row.
-    prefix: Vec<u64>,
-    /// Per grey level `s`: twice-sum bound below which the pixel is white (256 entries).
-    bound: Vec<i64>,
 }
 
 #[cfg(test)]

@@ -1,4 +1,5 @@
-//! Renderer throughput: frames per second on one core, free palm and in contact.
+//! Renderer throughput: frames per second on one core, free palm, in still contact and with
+//! the palm moving in contact.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use image::GrayImage;
@@ -48,8 +49,18 @@ fn bench_render(c: &mut Criterion) {
             z: touch - 3.0,
             ..palm
         };
+        // a still palm: the world keeps the field and the renderer its pins
         group.bench_function(format!("contact 3mm {w}x{h}"), |b| {
             b.iter(|| world.render(&pressed, 0.0, &mut frame))
+        });
+        // a palm moving 0.1 mm a frame: field and pins anew every frame
+        let deeper = Pose {
+            z: pressed.z - 0.1,
+            ..pressed
+        };
+        let mut at = [pressed, deeper].into_iter().cycle();
+        group.bench_function(format!("contact 3mm moving {w}x{h}"), |b| {
+            b.iter(|| world.render(&at.next().unwrap_or(pressed), 0.0, &mut frame))
         });
     }
     group.finish();

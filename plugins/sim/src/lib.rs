@@ -9,7 +9,7 @@
 //!
 //! - [`objects`]: shapes, sizes, Table 1 pose ranges, object-set files.
 //! - [`skin`]: dome geometry, pin layout, indentation field.
-//! - [`render`]: the camera image of the pins.
+//! - [`render`]: the camera image of the pins (its noise and quantisation in `noise`).
 //! - [`arm`]: kinematic arm with workspace and speed limits.
 //! - [`world`]: all of the above as plain functions; [`SimPlugin`] wraps it.
 //! - [`faults`]: faults the world injects when the scene asks (frame drops, a frozen camera,
@@ -27,6 +27,7 @@ pub mod rng;
 pub mod skin;
 pub mod world;
 
+mod noise;
 mod plugin;
 
 pub use plugin::{SimActuation, SimConfig, SimError, SimPlugin, SimTruth};

@@ -13,6 +13,7 @@
 use image::GrayImage;
 use serde::{Deserialize, Serialize};
 
+use crate::noise::quantise;
 use crate::rng::SimRng;
 use crate::skin::{IndentationField, SkinModel};
 
@@ -94,6 +95,8 @@ pub struct Renderer {
     pins: Vec<[f64; 2]>,
     base: Vec<f32>,
     canvas: Vec<f32>,
+    /// The [`IndentationField::version`] whose pins `canvas` holds, if any.
+    canvas_for: Option<u64>,
     rng: SimRng,
     drift_phase: f64,
     disc_radius_px: f64,
@@ -121,6 +124,7 @@ impl Renderer {
             pins: skin.pin_layout(),
             base: Vec::new(),
             canvas: vec![0.0; (camera.width * camera.height) as usize],
+            canvas_for: None,
             rng,
             drift_phase,
             disc_radius_px: 0.0,
@@ -142,6 +146,7 @@ impl Renderer {
     pub fn lose_pins(&mut self, fraction: f64, seed: u64) {
         let mut rng = SimRng::new(seed ^ 0x9e37_79b9_7f4a_7c15);
         self.pins.retain(|_| rng.unit() >= fraction);
+        self.canvas_for = None;
     }
 
     /// The camera model in use.
@@ -161,18 +166,29 @@ impl Renderer {
         if out.dimensions() != (w, h) {
             *out = GrayImage::new(w, h);
         }
-        self.canvas.copy_from_slice(&self.base);
-        for p in 0..self.pins.len() {
-            let [x, y] = self.pins[p];
-            let (defl, gx, gy) = field.sample(x, y);
-            self.splat_pin(x, y, defl, gx, gy);
+        // The pins only move when the field does; noise and drift are new every frame.
+        if self.canvas_for != Some(field.version()) {
+            self.canvas.copy_from_slice(&self.base);
+            for p in 0..self.pins.len() {
+                let [x, y] = self.pins[p];
+                let (defl, gx, gy) = field.sample(x, y);
+                self.splat_pin(x, y, defl, gx, gy);
+            }
+            self.canvas_for = Some(field.version());
         }
         let gain = 1.0
             + self.camera.drift_amplitude
                 * (std::f64::consts::TAU * time_s / self.camera.drift_period_s.max(1e-3)
                     + self.drift_phase)
                     .sin();
-        self.quantise(gain as f32, out);
+        let pixels = (w * h) as usize;
+        quantise(
+            &self.canvas,
+            gain as f32,
+            self.camera.noise_sigma as f32,
+            &mut self.rng,
+            &mut out.as_mut()[..pixels],
+        );
     }
 
     /// View angle from the lens axis to a point `rho` mm off-axis at `rise` mm above the apex
@@ -252,22 +268,6 @@ impl Renderer {
             let dst = &mut self.canvas[start + cols_lo..start + cols_hi];
             for (d, &gx) in dst.iter_mut().zip(&wx[cols_lo..cols_hi]) {
                 *d += gy * gx;
-            }
-        }
-    }
-
-    fn quantise(&mut self, gain: f32, out: &mut GrayImage) {
-        // Triangular noise from two uniform bytes: variance 2·(256² − 1)/12 ≈ 104.5².
-        let scale = (self.camera.noise_sigma / 104.5) as f32;
-        let pixels: &mut [u8] = out;
-        for (chunk_out, chunk_in) in pixels.chunks_mut(4).zip(self.canvas.chunks(4)) {
-            let bits = self.rng.next_u64();
-            for (k, (o, &v)) in chunk_out.iter_mut().zip(chunk_in).enumerate() {
-                let a = ((bits >> (16 * k)) & 0xFF) as f32;
-                let b = ((bits >> (16 * k + 8)) & 0xFF) as f32;
-                let noisy = v * gain + (a + b - 255.0) * scale;
-                // Round half up; `f32::round` is a library call on baseline x86-64.
-                *o = (noisy.clamp(0.0, 255.0) + 0.5) as u8;
             }
         }
     }

@@ -116,7 +116,13 @@ pub struct IndentationField {
     bulge: Vec<f64>,
     peak_mm: f64,
     bulge_gain: f64,
+    /// Changes whenever what [`IndentationField::sample`] returns may have changed; unique
+    /// across all fields (see [`IndentationField::version`]).
+    version: u64,
 }
+
+/// Source of [`IndentationField::version`] numbers; 0 is left for fields never computed.
+static NEXT_VERSION: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
 
 impl IndentationField {
     /// Fills the field from `object_height(x, y)`: the object's top height in the palm frame at
@@ -129,6 +135,7 @@ impl IndentationField {
         object_height: impl Fn(f64, f64) -> Option<f64>,
     ) -> f64 {
         self.resize(skin);
+        self.touch();
         self.bulge_gain = skin.gel_incompressibility;
         let (n, cell, half) = (self.n, self.cell_mm, self.half_mm);
         let mut deepest = f64::NEG_INFINITY;
@@ -194,7 +201,20 @@ impl IndentationField {
 
     /// Sets the field to "nothing touches".
     pub fn clear(&mut self) {
+        if self.peak_mm > 0.0 {
+            self.touch();
+        }
         self.peak_mm = 0.0;
+    }
+
+    /// A number that stays the same as long as the field's samples do, and that no other
+    /// field with other samples has: a renderer keeps the pins it drew for it.
+    pub fn version(&self) -> u64 {
+        self.version
+    }
+
+    fn touch(&mut self) {
+        self.version = NEXT_VERSION.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     }
 
     /// Largest skin deflection, mm (0 when nothing touches).

@@ -95,6 +95,10 @@ pub struct World {
     /// Palm x, y, yaw and the highest point of object-minus-skin there, relative to the top:
     /// it does not change as the palm moves straight up or down.
     reach_cache: Option<([f64; 3], f64)>,
+    /// What `field` was last computed for — palm x, y, yaw, the object's top in the palm
+    /// frame and the object's x, y, yaw — and the indentation it gave: a palm holding the
+    /// object still sees the same field frame after frame.
+    field_cache: Option<([f64; 7], f64)>,
 }
 
 /// What one frame of the world looked like from the inside: sim-only truth.
@@ -123,6 +127,7 @@ impl World {
             renderer: Renderer::new(camera, skin, seed)?,
             field: IndentationField::default(),
             reach_cache: None,
+            field_cache: None,
         })
     }
 
@@ -166,6 +171,7 @@ impl World {
     /// Computes the contact for a palm at `palm` (robot base frame) without rendering.
     pub fn contact(&mut self, palm: &Pose) -> Contact {
         let Some(obj) = self.object else {
+            self.field_cache = None;
             self.field.compute(&self.skin, |_, _| None);
             return Contact {
                 indentation_mm: f64::NEG_INFINITY,
@@ -186,14 +192,26 @@ impl World {
         // Indentation is `top + reach`, where `reach` depends only on x, y and yaw; while the
         // palm is clear of the object there is no field to compute.
         let key = [palm.x, palm.y, palm.yaw];
-        let indentation_mm = match self.reach_cache {
-            Some((k, reach)) if k == key && top + reach <= 0.0 => {
+        let full_key = [
+            palm.x,
+            palm.y,
+            palm.yaw,
+            top,
+            obj.x_mm,
+            obj.y_mm,
+            obj.yaw_deg,
+        ];
+        let indentation_mm = match (self.reach_cache, self.field_cache) {
+            (Some((k, reach)), _) if k == key && top + reach <= 0.0 => {
                 self.field.clear();
+                self.field_cache = None;
                 top + reach
             }
+            (_, Some((k, deepest))) if k == full_key => deepest,
             _ => {
                 let deepest = self.field.compute(&self.skin, height);
                 self.reach_cache = Some((key, deepest - top));
+                self.field_cache = Some((full_key, deepest));
                 deepest
             }
         };
@@ -272,5 +290,50 @@ mod tests {
         let got = w.contact(&palm).relative_pose.unwrap();
         assert!((got.x - want.x).abs() < 1e-9, "{got:?}");
         assert!((got.yaw_deg - want.yaw_deg).abs() < 1e-9, "{got:?}");
+    }
+
+    /// Renders `poses` in turn (object moved to `objects[k]` before frame k) and returns the
+    /// last frame.
+    fn last_frame(poses: &[Pose], objects: &[PlacedObject]) -> GrayImage {
+        let mut w = world(Some(objects[0]));
+        let mut frame = GrayImage::new(1, 1);
+        for (k, palm) in poses.iter().enumerate() {
+            w.hold_at(Some(objects[k]), 0.0);
+            w.render(palm, k as f64 / 30.0, &mut frame);
+        }
+        frame
+    }
+
+    #[test]
+    fn kept_fields_and_pins_give_the_frames_a_fresh_computation_gives() {
+        let spec = ObjectSpec::new(Family::Ellipsoid, 70.0).unwrap();
+        let palm = Pose::new(300.0, 0.0, 0.0, 10.0);
+        let feature = Pose2 {
+            x: 3.0,
+            y: -2.0,
+            yaw_deg: 30.0,
+        };
+        let obj = PlacedObject::with_feature_at(spec, &palm, feature);
+        let z = world(Some(obj)).palm_z_for_depth(&palm, 2.0).unwrap();
+        let (pressed, deeper, clear) = (
+            Pose { z, ..palm },
+            Pose { z: z - 1.0, ..palm },
+            Pose { z: z + 5.0, ..palm },
+        );
+        let moved = PlacedObject {
+            x_mm: obj.x_mm + 2.0,
+            ..obj
+        };
+        // the same palm and object twice (kept) against another pose before (computed anew)
+        let kept = last_frame(&[pressed, pressed], &[obj, obj]);
+        assert_eq!(kept, last_frame(&[deeper, pressed], &[obj, obj]));
+        assert_eq!(kept, last_frame(&[clear, pressed], &[obj, obj]));
+        // the object moving under a still palm changes the frame
+        let slipped = last_frame(&[pressed, pressed], &[obj, moved]);
+        assert_eq!(slipped, last_frame(&[deeper, pressed], &[obj, moved]));
+        assert_ne!(slipped, kept);
+        // clear of the object after a contact: the free skin again
+        let free = last_frame(&[clear, clear], &[obj, obj]);
+        assert_eq!(free, last_frame(&[pressed, clear], &[obj, obj]));
     }
 }

@@ -1,0 +1,286 @@
+//! SSIM of two 0/255 images — thresholded frames, the usual case — by table look-up.
+//!
+//! With pixel values `255·α`, `α ∈ {0, 1}`, every local moment follows from three filtered
+//! maps in units of 255: `A = G∗α`, `B = G∗β`, `P = G∗(α∧β)` (since `α² = α`): μx = 255·A,
+//! σx² = 255²·A(1 − A), σxy = 255²·(P − A·B), and the 255s cancel out of the SSIM formula.
+//! The vertical pass of each map is one look-up per pixel in a table of the 11-tap Gaussian
+//! over every 11-pixel bit pattern (each column's last 11 pixels slide through a 16-bit
+//! word); the horizontal pass and the formula are as in the general kernel. The values stay within [0, 1], so there is no cancellation to guard
+//! against: the result agrees with the general kernel to ~1e-15.
+
+use super::{Fused, LANES, MulAdd, RADIUS, TAPS, filter11, gaussian_half_kernel};
+
+/// Bit patterns of an 11-pixel window.
+const PATTERNS: usize = 1 << TAPS;
+
+/// Tables and buffers of the binary kernel; sized on first use, then reused.
+#[derive(Debug, Clone, Default)]
+pub(super) struct BinaryScratch {
+    /// `table[m]`: the normalised 11-tap Gaussian summed over the set bits of `m`.
+    table: Vec<f64>,
+    /// Per column of each image, its last 11 pixels as bits: `[image][column]`.
+    windows: Vec<u16>,
+    /// Vertically filtered `A`, `B`, `P` of one row: `[map][column]`.
+    vertical: Vec<f64>,
+    /// Then horizontally filtered: `[map][output column]`.
+    horizontal: Vec<f64>,
+}
+
+/// Whether every pixel of both images is 0 or 255.
+pub(super) fn is_binary(a: &[u8], b: &[u8]) -> bool {
+    let binary = |img: &[u8]| img.iter().fold(true, |ok, &v| ok & (v == 0 || v == 255));
+    binary(a) && binary(b)
+}
+
+/// Sum of the SSIM map of two 0/255 images of `width × height` pixels (at least 11 each).
+pub(super) fn ssim_sum(
+    a: &[u8],
+    b: &[u8],
+    width: usize,
+    height: usize,
+    s: &mut BinaryScratch,
+) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::is_x86_feature_detected as has;
+        if has!("avx512f") && has!("avx512vl") && has!("fma") {
+            // SAFETY: the CPU supports AVX-512 F and VL and FMA, checked just above.
+            return unsafe { ssim_sum_avx512(a, b, width, height, s) };
+        }
+        if has!("avx2") && has!("fma") {
+            // SAFETY: the CPU supports AVX2 and FMA, checked just above.
+            return unsafe { ssim_sum_avx2_fma(a, b, width, height, s) };
+        }
+    }
+    ssim_sum_with::<super::Unfused>(a, b, width, height, s)
+}
+
+/// [`ssim_sum`] compiled for AVX-512 (the same fused arithmetic as AVX2 + FMA, wider).
+///
+/// # Safety
+/// The CPU must support AVX-512 F and VL and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+unsafe fn ssim_sum_avx512(
+    a: &[u8],
+    b: &[u8],
+    width: usize,
+    height: usize,
+    s: &mut BinaryScratch,
+) -> f64 {
+    ssim_sum_with::<Fused>(a, b, width, height, s)
+}
+
+/// [`ssim_sum`] compiled for AVX2 + FMA.
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn ssim_sum_avx2_fma(
+    a: &[u8],
+    b: &[u8],
+    width: usize,
+    height: usize,
+    s: &mut BinaryScratch,
+) -> f64 {
+    ssim_sum_with::<Fused>(a, b, width, height, s)
+}
+
+#[inline(always)]
+fn ssim_sum_with<M: MulAdd>(
+    a: &[u8],
+    b: &[u8],
+    width: usize,
+    height: usize,
+    s: &mut BinaryScratch,
+) -> f64 {
+    let half = gaussian_half_kernel();
+    if s.table.len() != PATTERNS {
+        s.table = pattern_table(&half);
+    }
+    let out_w = width - 2 * RADIUS;
+    s.windows.clear();
+    s.windows.resize(2 * width, 0);
+    s.vertical.resize(3 * width, 0.0);
+    s.horizontal.resize(3 * out_w, 0.0);
+    let (c1, c2) = (super::K1 * super::K1, super::K2 * super::K2);
+    let mut total = 0.0;
+    let rows = a
+        .chunks_exact(width)
+        .zip(b.chunks_exact(width))
+        .take(height);
+    for (r, (row_a, row_b)) in rows.enumerate() {
+        let (wa, wb) = s.windows.split_at_mut(width);
+        slide_windows(wa, row_a);
+        slide_windows(wb, row_b);
+        if r < 2 * RADIUS {
+            continue;
+        }
+        // vertical pass: one look-up a column and map
+        let (va, rest) = s.vertical.split_at_mut(width);
+        let (vb, vp) = rest.split_at_mut(width);
+        for j in 0..width {
+            let (ma, mb) = (usize::from(wa[j]), usize::from(wb[j]));
+            va[j] = s.table[ma];
+            vb[j] = s.table[mb];
+            vp[j] = s.table[ma & mb];
+        }
+        // horizontal pass and the formula
+        for m in 0..3 {
+            let line = &s.vertical[m * width..(m + 1) * width];
+            let taps: [&[f64]; TAPS] = std::array::from_fn(|k| &line[k..k + out_w]);
+            filter11::<M>(&taps, &mut s.horizontal[m * out_w..(m + 1) * out_w], &half);
+        }
+        let (ha, rest) = s.horizontal.split_at_mut(out_w);
+        let (hb, hp) = rest.split_at(out_w);
+        total += formula_sum::<M>(ha, hb, hp, c1, c2);
+    }
+    total
+}
+
+/// Adds image row `row` to the column windows: each window keeps its column's last 11
+/// pixels as bits, the newest in bit 0, set when white.
+#[inline(always)]
+fn slide_windows(windows: &mut [u16], row: &[u8]) {
+    let mask = (PATTERNS - 1) as u16;
+    for (w, &v) in windows.iter_mut().zip(row) {
+        *w = (*w << 1 | u16::from(v >> 7)) & mask;
+    }
+}
+
+/// Sum of the SSIM of one output row from its `A`, `B`, `P`; overwrites `a` with the values.
+#[inline(always)]
+fn formula_sum<M: MulAdd>(a: &mut [f64], b: &[f64], p: &[f64], c1: f64, c2: f64) -> f64 {
+    // a plain map first (vectorises, the division included) ...
+    for ((a, &b), &p) in a.iter_mut().zip(b).zip(p) {
+        *a = ssim_pixel::<M>(*a, b, p, c1, c2);
+    }
+    // ... then a reduction over LANES independent partial sums
+    let mut lanes = [0.0f64; LANES];
+    let mut chunks = a.chunks_exact(LANES);
+    for chunk in &mut chunks {
+        for (lane, &v) in lanes.iter_mut().zip(chunk) {
+            *lane += v;
+        }
+    }
+    let tail: f64 = chunks.remainder().iter().sum();
+    lanes.iter().sum::<f64>() + tail
+}
+
+/// `table[m]` = Σ over the set bits `k` of `m` of the Gaussian weight at distance |k − 5|.
+fn pattern_table(half: &[f64; RADIUS + 1]) -> Vec<f64> {
+    (0..PATTERNS)
+        .map(|m| {
+            (0..TAPS)
+                .filter(|k| m >> k & 1 == 1)
+                .map(|k| half[k.abs_diff(RADIUS)])
+                .sum()
+        })
+        .collect()
+}
+
+/// SSIM of one pixel from its local fractions of white `a`, `b` and of white in both `p`;
+/// `c1`, `c2` are the stabilisers in units of the data range.
+#[inline(always)]
+fn ssim_pixel<M: MulAdd>(a: f64, b: f64, p: f64, c1: f64, c2: f64) -> f64 {
+    let ab = a * b;
+    let luminance = (M::madd(2.0, ab, c1), M::madd(a, a, M::madd(b, b, c1)));
+    let contrast = (
+        M::madd(2.0, p - ab, c2),
+        M::madd(a, 1.0 - a, b * (1.0 - b)) + c2,
+    );
+    (luminance.0 * contrast.0) / (luminance.1 * contrast.1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Deterministic 0/255 image with about `white` of its pixels white.
+    fn binary_noise(w: usize, h: usize, seed: u64, white: f64) -> Vec<u8> {
+        let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        (0..w * h)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                if ((s >> 11) as f64 / (1u64 << 53) as f64) < white {
+                    255
+                } else {
+                    0
+                }
+            })
+            .collect()
+    }
+
+    fn general(a: &[u8], b: &[u8], w: usize, h: usize) -> f64 {
+        let img = |v: &[u8]| {
+            image::GrayImage::from_raw(w as u32, h as u32, v.to_vec()).expect("size matches")
+        };
+        let (a, b) = (img(a), img(b));
+        let mut s = super::super::SsimScratch::new();
+        let job = s.job(&a, &b);
+        super::super::run_kernel(&job, &mut s.buf)
+    }
+
+    #[test]
+    fn agrees_with_the_general_kernel() {
+        let mut s = BinaryScratch::default();
+        for (w, h, white) in [
+            (11, 11, 0.5),
+            (128, 128, 0.3),
+            (97, 33, 0.9),
+            (40, 60, 0.02),
+        ] {
+            let (a, b) = (binary_noise(w, h, 1, white), binary_noise(w, h, 2, white));
+            let count = ((w - 10) * (h - 10)) as f64;
+            for (x, y) in [(&a, &b), (&a, &a), (&b, &a)] {
+                let fast = ssim_sum(x, y, w, h, &mut s) / count;
+                let slow = general(x, y, w, h) / count;
+                assert!((fast - slow).abs() < 1e-12, "{w}×{h}: {fast} vs {slow}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_portable_build_agrees() {
+        let (a, b) = (binary_noise(70, 50, 3, 0.4), binary_noise(70, 50, 4, 0.4));
+        let mut s = BinaryScratch::default();
+        let dispatched = ssim_sum(&a, &b, 70, 50, &mut s);
+        let portable = ssim_sum_with::<super::super::Unfused>(&a, &b, 70, 50, &mut s);
+        assert!((dispatched - portable).abs() < 1e-10);
+    }
+
+    #[test]
+    fn the_vector_units_agree_exactly() {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            let (a, b) = (
+                binary_noise(128, 128, 5, 0.3),
+                binary_noise(128, 128, 6, 0.3),
+            );
+            let mut s = BinaryScratch::default();
+            let dispatched = ssim_sum(&a, &b, 128, 128, &mut s);
+            // SAFETY: the CPU supports AVX2 and FMA, checked just above.
+            let avx2 = unsafe { ssim_sum_avx2_fma(&a, &b, 128, 128, &mut s) };
+            assert_eq!(dispatched.to_bits(), avx2.to_bits());
+        }
+    }
+
+    #[test]
+    fn recognises_binary_images() {
+        assert!(is_binary(&[0, 255, 255], &[255, 0, 0]));
+        assert!(!is_binary(&[0, 255, 254], &[255, 0, 0]));
+        assert!(!is_binary(&[0, 255], &[1, 0]));
+    }
+
+    #[test]
+    fn table_sums_the_window() {
+        let table = pattern_table(&gaussian_half_kernel());
+        assert_eq!(table[0], 0.0);
+        assert!((table[PATTERNS - 1] - 1.0).abs() < 1e-15);
+        assert!((table[1 << RADIUS] - gaussian_half_kernel()[0]).abs() < 1e-18);
+    }
+}

@@ -1,0 +1,139 @@
+//! Sensor noise and 8-bit quantisation of a rendered palm frame.
+//!
+//! Each pixel gets triangular noise made of two uniform random bytes (variance
+//! 2·(256² − 1)/12 ≈ 104.5², scaled to the camera's σ), is clamped to 0–255 and rounded half
+//! up. Pixel `k` of each group of four takes bytes `2k` and `2k + 1` (little-endian) of one
+//! 64-bit draw, so the frame's noise is fixed by the generator's stream alone. The draws are
+//! made a block at a time so that the per-pixel arithmetic vectorises, and on x86-64 the
+//! loop runs on the widest vector unit the CPU has (chosen at run time; every variant gives
+//! the same bytes).
+
+use crate::rng::SimRng;
+
+/// Pixels quantised per batch of noise draws (a multiple of 4).
+const BLOCK: usize = 256;
+
+/// Writes `canvas · gain` plus noise of standard deviation `sigma` (grey levels), clamped and
+/// rounded, into `out` (as long as `canvas`); one draw of `rng` per four pixels.
+pub(crate) fn quantise(canvas: &[f32], gain: f32, sigma: f32, rng: &mut SimRng, out: &mut [u8]) {
+    let scale = sigma / 104.5;
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::is_x86_feature_detected as has;
+        if has!("avx512f") && has!("avx512dq") && has!("avx512bw") && has!("avx512vl") {
+            // SAFETY: the CPU has these features, checked just above.
+            return unsafe { quantise_avx512(canvas, gain, scale, rng, out) };
+        }
+        if has!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { quantise_avx2(canvas, gain, scale, rng, out) };
+        }
+    }
+    quantise_with(canvas, gain, scale, rng, out);
+}
+
+/// [`quantise_with`] compiled for AVX-512 (which multiplies 64-bit lanes natively).
+///
+/// # Safety
+/// The CPU must support AVX-512 F, DQ, BW and VL.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512bw,avx512vl")]
+unsafe fn quantise_avx512(canvas: &[f32], gain: f32, scale: f32, rng: &mut SimRng, out: &mut [u8]) {
+    quantise_with(canvas, gain, scale, rng, out);
+}
+
+/// [`quantise_with`] compiled for AVX2.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn quantise_avx2(canvas: &[f32], gain: f32, scale: f32, rng: &mut SimRng, out: &mut [u8]) {
+    quantise_with(canvas, gain, scale, rng, out);
+}
+
+/// The quantisation loop; `scale` converts a byte-pair sum's spread to grey levels.
+#[inline(always)]
+fn quantise_with(canvas: &[f32], gain: f32, scale: f32, rng: &mut SimRng, out: &mut [u8]) {
+    let mut noise = [0u16; BLOCK];
+    for (block_out, block_in) in out.chunks_mut(BLOCK).zip(canvas.chunks(BLOCK)) {
+        let draws = block_out.len().div_ceil(4);
+        for sums in noise.chunks_exact_mut(4).take(draws) {
+            let pairs = byte_pair_sums(rng.next_u64());
+            for (k, n) in sums.iter_mut().enumerate() {
+                *n = (pairs >> (16 * k)) as u16;
+            }
+        }
+        for ((o, &v), &n) in block_out.iter_mut().zip(block_in).zip(&noise) {
+            *o = grey_half_up(v * gain + (f32::from(n) - 255.0) * scale);
+        }
+    }
+}
+
+/// `v` clamped to 0–255 and rounded half up to a grey level (NaN gives 0). Written so that it
+/// vectorises: `f32::round` is a library call on baseline x86-64, and a saturating `as` cast
+/// is done lane by lane.
+#[inline(always)]
+fn grey_half_up(v: f32) -> u8 {
+    // not `clamp`, which keeps NaN: `max` makes it 0
+    #[allow(clippy::manual_clamp)]
+    let y = v.max(0.0).min(255.0) + 0.5;
+    // SAFETY: `max` turns NaN into 0, so `y` is finite and in [0.5, 255.5]: its integer part
+    // fits an i32.
+    unsafe { y.to_int_unchecked::<i32>() as u8 }
+}
+
+/// The sums of the byte pairs (0, 1), (2, 3), (4, 5), (6, 7) of `bits` as four 16-bit lanes
+/// (each at most 510).
+#[inline(always)]
+fn byte_pair_sums(bits: u64) -> u64 {
+    const LOW_BYTES: u64 = 0x00FF_00FF_00FF_00FF;
+    (bits & LOW_BYTES) + ((bits >> 8) & LOW_BYTES)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The definition, one pixel at a time.
+    fn reference(canvas: &[f32], gain: f32, sigma: f32, rng: &mut SimRng) -> Vec<u8> {
+        let scale = sigma / 104.5;
+        let mut out = Vec::new();
+        for chunk in canvas.chunks(4) {
+            let bits = rng.next_u64();
+            for (k, &v) in chunk.iter().enumerate() {
+                let a = ((bits >> (16 * k)) & 0xFF) as f32;
+                let b = ((bits >> (16 * k + 8)) & 0xFF) as f32;
+                let noisy = v * gain + (a + b - 255.0) * scale;
+                out.push((noisy.clamp(0.0, 255.0) + 0.5) as u8);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn every_variant_gives_the_definitions_bytes() {
+        // odd length (a partial last group), values beyond both ends and a NaN
+        let mut canvas: Vec<f32> = (0..1003).map(|i| (i % 300) as f32 - 20.0).collect();
+        canvas[7] = f32::NAN;
+        let expected = reference(&canvas, 1.02, 3.0, &mut SimRng::new(9));
+        let mut out = vec![0u8; canvas.len()];
+        quantise(&canvas, 1.02, 3.0, &mut SimRng::new(9), &mut out);
+        assert_eq!(out, expected);
+        let mut portable = vec![0u8; canvas.len()];
+        quantise_with(
+            &canvas,
+            1.02,
+            3.0 / 104.5,
+            &mut SimRng::new(9),
+            &mut portable,
+        );
+        assert_eq!(portable, expected);
+    }
+
+    #[test]
+    fn byte_pairs_are_summed_per_lane() {
+        let bits = u64::from_le_bytes([1, 2, 255, 255, 0, 7, 100, 0]);
+        assert_eq!(byte_pair_sums(bits), 3 | 510 << 16 | 7 << 32 | 100 << 48);
+    }
+}
