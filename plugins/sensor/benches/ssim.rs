@@ -73,37 +73,32 @@ fn binary(img: &GrayImage) -> GrayImage {
     out
 }
 
+/// The Bristol preset (crop, 128² area resize, 61/5 threshold) with this crop.
+fn bristol(x: u32, y: u32, side: u32) -> Preprocessor {
+    let crop = Crop {
+        x,
+        y,
+        width: side,
+        height: side,
+    };
+    match Preprocessor::new(Preprocessing::bristol(Some(crop))) {
+        Ok(p) => p,
+        Err(e) => panic!("Bristol preset is valid: {e}"),
+    }
+}
+
 fn bench_preprocess(c: &mut Criterion) {
-    let raw = blobs(640, 480, 0.0);
-    let crop = Crop {
-        x: 80,
-        y: 0,
-        width: 480,
-        height: 480,
-    };
-    let mut pre = match Preprocessor::new(Preprocessing::bristol(Some(crop))) {
-        Ok(p) => p,
-        Err(e) => panic!("Bristol preset is valid: {e}"),
-    };
     let mut out = GrayImage::new(128, 128);
-    c.bench_function("preprocess/bristol_640x480", |bch| {
-        bch.iter(|| pre.process(black_box(&raw), &mut out))
-    });
-    // the synthetic world's frame and the grasp scenes' preprocessing
-    let raw = blobs(320, 240, 0.0);
-    let crop = Crop {
-        x: 49,
-        y: 9,
-        width: 222,
-        height: 222,
-    };
-    let mut pre = match Preprocessor::new(Preprocessing::bristol(Some(crop))) {
-        Ok(p) => p,
-        Err(e) => panic!("Bristol preset is valid: {e}"),
-    };
-    c.bench_function("preprocess/bristol_320x240", |bch| {
-        bch.iter(|| pre.process(black_box(&raw), &mut out))
-    });
+    // a 640×480 camera frame, and the synthetic world's 320×240 one with the grasp scenes' crop
+    for (w, h, pre) in [
+        (640, 480, bristol(80, 0, 480)),
+        (320, 240, bristol(49, 9, 222)),
+    ] {
+        let (raw, mut pre) = (blobs(w, h, 0.0), pre);
+        c.bench_function(&format!("preprocess/bristol_{w}x{h}"), |bch| {
+            bch.iter(|| pre.process(black_box(&raw), &mut out))
+        });
+    }
 }
 
 criterion_group!(benches, bench_ssim, bench_preprocess);

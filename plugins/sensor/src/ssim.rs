@@ -514,9 +514,15 @@ fn formula_sum<M: MulAdd>(
     for j in 0..n {
         mx[j] = ssim_pixel::<M>(mx[j], my[j], ms[j], mp[j], shift, c1, c2);
     }
-    // ... then a reduction over LANES independent partial sums
+    // ... then a reduction
+    lane_sum(mx)
+}
+
+/// Sum of `values` over [`LANES`] independent partial sums (so that it vectorises).
+#[inline(always)]
+fn lane_sum(values: &[f64]) -> f64 {
     let mut acc = [0.0f64; LANES];
-    let mut chunks = mx.chunks_exact(LANES);
+    let mut chunks = values.chunks_exact(LANES);
     for c in &mut chunks {
         for (a, &v) in acc.iter_mut().zip(c) {
             *a += v;

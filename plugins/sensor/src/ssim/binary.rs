@@ -8,7 +8,7 @@
 //! word); the horizontal pass and the formula are as in the general kernel. The values stay within [0, 1], so there is no cancellation to guard
 //! against: the result agrees with the general kernel to ~1e-15.
 
-use super::{Fused, LANES, MulAdd, RADIUS, TAPS, filter11, gaussian_half_kernel};
+use super::{Fused, MulAdd, RADIUS, TAPS, filter11, gaussian_half_kernel, lane_sum};
 
 /// Bit patterns of an 11-pixel window.
 const PATTERNS: usize = 1 << TAPS;
@@ -156,16 +156,8 @@ fn formula_sum<M: MulAdd>(a: &mut [f64], b: &[f64], p: &[f64], c1: f64, c2: f64)
     for ((a, &b), &p) in a.iter_mut().zip(b).zip(p) {
         *a = ssim_pixel::<M>(*a, b, p, c1, c2);
     }
-    // ... then a reduction over LANES independent partial sums
-    let mut lanes = [0.0f64; LANES];
-    let mut chunks = a.chunks_exact(LANES);
-    for chunk in &mut chunks {
-        for (lane, &v) in lanes.iter_mut().zip(chunk) {
-            *lane += v;
-        }
-    }
-    let tail: f64 = chunks.remainder().iter().sum();
-    lanes.iter().sum::<f64>() + tail
+    // ... then a reduction
+    lane_sum(a)
 }
 
 /// `table[m]` = Σ over the set bits `k` of `m` of the Gaussian weight at distance |k − 5|.
