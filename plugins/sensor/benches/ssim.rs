@@ -90,11 +90,11 @@ fn bristol(x: u32, y: u32, side: u32) -> Preprocessor {
 fn bench_preprocess(c: &mut Criterion) {
     let mut out = GrayImage::new(128, 128);
     // a 640×480 camera frame, and the synthetic world's 320×240 one with the grasp scenes' crop
-    for (w, h, pre) in [
+    for (w, h, mut pre) in [
         (640, 480, bristol(80, 0, 480)),
         (320, 240, bristol(49, 9, 222)),
     ] {
-        let (raw, mut pre) = (blobs(w, h, 0.0), pre);
+        let raw = blobs(w, h, 0.0);
         c.bench_function(&format!("preprocess/bristol_{w}x{h}"), |bch| {
             bch.iter(|| pre.process(black_box(&raw), &mut out))
         });
