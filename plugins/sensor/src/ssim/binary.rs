@@ -24,6 +24,11 @@ pub(super) struct BinaryScratch {
     vertical: Vec<f64>,
     /// Then horizontally filtered: `[map][output column]`.
     horizontal: Vec<f64>,
+    /// The second image of the last call, its size, and its filtered map `B`
+    /// (`[output row][output column]`).
+    second: Vec<u8>,
+    second_size: (usize, usize),
+    second_filtered: Vec<f64>,
 }
 
 /// Whether every pixel of both images is 0 or 255.
@@ -104,6 +109,11 @@ fn ssim_sum_with<M: MulAdd>(
     s.windows.resize(2 * width, 0);
     s.vertical.resize(3 * width, 0.0);
     s.horizontal.resize(3 * out_w, 0.0);
+    // The second image is the reference frame, the same call after call: its filtered map is
+    // kept and reused while its pixels are unchanged.
+    let pixels = width * height;
+    let kept = s.second_size == (width, height) && s.second[..] == b[..pixels];
+    s.second_filtered.resize((height - 2 * RADIUS) * out_w, 0.0);
     let (c1, c2) = (super::K1 * super::K1, super::K2 * super::K2);
     let mut total = 0.0;
     let rows = a
@@ -114,27 +124,43 @@ fn ssim_sum_with<M: MulAdd>(
         let (wa, wb) = s.windows.split_at_mut(width);
         slide_windows(wa, row_a);
         slide_windows(wb, row_b);
-        if r < 2 * RADIUS {
+        let Some(o) = r.checked_sub(2 * RADIUS) else {
             continue;
-        }
+        };
         // vertical pass: one look-up a column and map
         let (va, rest) = s.vertical.split_at_mut(width);
         let (vb, vp) = rest.split_at_mut(width);
         for j in 0..width {
             let (ma, mb) = (usize::from(wa[j]), usize::from(wb[j]));
             va[j] = s.table[ma];
-            vb[j] = s.table[mb];
             vp[j] = s.table[ma & mb];
+        }
+        if !kept {
+            for (v, &mb) in vb.iter_mut().zip(wb.iter()) {
+                *v = s.table[usize::from(mb)];
+            }
         }
         // horizontal pass and the formula
         for m in 0..3 {
+            if m == 1 && kept {
+                continue;
+            }
             let line = &s.vertical[m * width..(m + 1) * width];
             let taps: [&[f64]; TAPS] = std::array::from_fn(|k| &line[k..k + out_w]);
             filter11::<M>(&taps, &mut s.horizontal[m * out_w..(m + 1) * out_w], &half);
         }
         let (ha, rest) = s.horizontal.split_at_mut(out_w);
         let (hb, hp) = rest.split_at(out_w);
-        total += formula_sum::<M>(ha, hb, hp, c1, c2);
+        let second = &mut s.second_filtered[o * out_w..(o + 1) * out_w];
+        if !kept {
+            second.copy_from_slice(hb);
+        }
+        total += formula_sum::<M>(ha, second, hp, c1, c2);
+    }
+    if !kept {
+        s.second.clear();
+        s.second.extend_from_slice(&b[..pixels]);
+        s.second_size = (width, height);
     }
     total
 }
@@ -258,6 +284,21 @@ mod tests {
             // SAFETY: the CPU supports AVX2 and FMA, checked just above.
             let avx2 = unsafe { ssim_sum_avx2_fma(&a, &b, 128, 128, &mut s) };
             assert_eq!(dispatched.to_bits(), avx2.to_bits());
+        }
+    }
+
+    #[test]
+    fn a_kept_reference_gives_the_same_sums() {
+        let (a, b, c) = (
+            binary_noise(60, 40, 7, 0.4),
+            binary_noise(60, 40, 8, 0.4),
+            binary_noise(60, 40, 9, 0.4),
+        );
+        let fresh = |x: &[u8], y: &[u8]| ssim_sum(x, y, 60, 40, &mut BinaryScratch::default());
+        let mut s = BinaryScratch::default();
+        for (x, y) in [(&a, &b), (&c, &b), (&a, &b), (&a, &c), (&b, &c), (&c, &a)] {
+            let kept = ssim_sum(x, y, 60, 40, &mut s);
+            assert_eq!(kept.to_bits(), fresh(x, y).to_bits());
         }
     }
 
