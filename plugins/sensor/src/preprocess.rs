@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 mod area;
 mod threshold;
 
-use area::{AreaScratch, Rows, resize_area};
+use area::{AreaScratch, resize_area};
 use threshold::{ThresholdScratch, adaptive_threshold};
 
 /// Which preprocessing steps to run, in the fixed order crop → resize → threshold.
@@ -174,8 +174,6 @@ pub enum PreprocessError {
 #[derive(Debug, Clone)]
 pub struct Preprocessor {
     cfg: Preprocessing,
-    /// Cropped frame.
-    crop_buf: Vec<u8>,
     /// Resized frame.
     resize_buf: Vec<u8>,
     /// Area-resize state.
@@ -211,7 +209,6 @@ impl Preprocessor {
         }
         Ok(Self {
             cfg,
-            crop_buf: Vec::new(),
             resize_buf: Vec::new(),
             area: AreaScratch::default(),
             thr: ThresholdScratch::default(),
@@ -320,45 +317,64 @@ impl Preprocessor {
         let (out_w, out_h) = out.dimensions();
         // (an image's container may be longer than its pixels)
         let dst = &mut out.as_mut()[..out_w as usize * out_h as usize];
-        let (mut w, mut h) = (raw.width() as usize, raw.height() as usize);
-        let mut src = &raw.as_raw()[..w * h];
-        // rows `stride` apart: a crop followed by a resize reads the frame in place
-        let mut stride = w;
+        let (w, h) = (raw.width() as usize, raw.height() as usize);
+        let mut src = Rows {
+            data: &raw.as_raw()[..w * h],
+            width: w,
+            height: h,
+            stride: w,
+        };
         if let Some(c) = self.cfg.crop {
+            // read in place: the crop's rows stay a frame's width apart
             let (x, y, cw, ch) = (
                 c.x as usize,
                 c.y as usize,
                 c.width as usize,
                 c.height as usize,
             );
-            if self.cfg.resize.is_some() {
-                src = &src[y * w + x..(y + ch - 1) * w + x + cw];
-            } else {
-                self.crop_buf.resize(cw * ch, 0);
-                for (row, line) in self.crop_buf.chunks_exact_mut(cw).enumerate() {
-                    let at = (y + row) * w + x;
-                    line.copy_from_slice(&src[at..at + cw]);
-                }
-                (src, stride) = (&self.crop_buf, cw);
-            }
-            (w, h) = (cw, ch);
+            src = Rows {
+                data: &src.data[y * w + x..(y + ch - 1) * w + x + cw],
+                width: cw,
+                height: ch,
+                stride: w,
+            };
         }
         if let Some(r) = self.cfg.resize {
             let (rw, rh) = (r.width as usize, r.height as usize);
             self.resize_buf.resize(rw * rh, 0);
-            let from = Rows {
-                data: src,
-                width: w,
-                height: h,
-                stride,
+            resize_area(src, &mut self.resize_buf, rw, rh, &mut self.area);
+            src = Rows {
+                data: &self.resize_buf,
+                width: rw,
+                height: rh,
+                stride: rw,
             };
-            resize_area(from, &mut self.resize_buf, rw, rh, &mut self.area);
-            (src, w, h) = (&self.resize_buf, rw, rh);
         }
         match self.cfg.threshold {
-            Some(t) => adaptive_threshold(src, w, h, dst, t, &mut self.thr),
-            None => dst.copy_from_slice(src),
+            Some(t) => adaptive_threshold(src, dst, t, &mut self.thr),
+            None => {
+                for (r, line) in dst.chunks_exact_mut(src.width).enumerate() {
+                    line.copy_from_slice(src.row(r));
+                }
+            }
         }
+    }
+}
+
+/// A grey image's pixels whose rows lie `stride` bytes apart (a crop of a frame, in place).
+#[derive(Debug, Clone, Copy)]
+struct Rows<'a> {
+    data: &'a [u8],
+    width: usize,
+    height: usize,
+    stride: usize,
+}
+
+impl<'a> Rows<'a> {
+    /// Row `r` (`width` pixels).
+    #[inline(always)]
+    fn row(&self, r: usize) -> &'a [u8] {
+        &self.data[r * self.stride..r * self.stride + self.width]
     }
 }
 

@@ -403,6 +403,15 @@ fn steps_run_in_order_crop_resize_threshold() {
         }),
     };
     assert_eq!(run(all, &raw), thresholded);
+    // a crop read in place by the threshold alone, no resize between
+    let crop_then_threshold = Preprocessing {
+        crop: Some(crop),
+        ..threshold_only(15, 2.0)
+    };
+    assert_eq!(
+        run(crop_then_threshold, &raw),
+        run(threshold_only(15, 2.0), &cropped)
+    );
 }
 
 #[test]

@@ -1,6 +1,8 @@
 //! The area resize of the Bristol preprocessing, bit-identical to OpenCV's `INTER_AREA`
 //! (coverage weights in f32, horizontal pass first, OpenCV's summation order).
 
+use super::Rows;
+
 /// One source contribution of an area resize along one axis.
 #[derive(Debug, Clone, Copy, Default)]
 struct Tap {
@@ -75,23 +77,6 @@ impl RowTaps {
             }
             *o = acc;
         }
-    }
-}
-
-/// A grey image's pixels whose rows lie `stride` bytes apart (a crop of a frame, in place).
-#[derive(Debug, Clone, Copy)]
-pub(super) struct Rows<'a> {
-    pub data: &'a [u8],
-    pub width: usize,
-    pub height: usize,
-    pub stride: usize,
-}
-
-impl<'a> Rows<'a> {
-    /// Row `r` (`width` pixels).
-    #[inline(always)]
-    fn row(&self, r: usize) -> &'a [u8] {
-        &self.data[r * self.stride..r * self.stride + self.width]
     }
 }
 

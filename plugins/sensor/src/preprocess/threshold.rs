@@ -1,20 +1,19 @@
 //! The adaptive mean threshold of the Bristol preprocessing (OpenCV
 //! `adaptiveThreshold(ADAPTIVE_THRESH_MEAN_C, THRESH_BINARY)`), in exact integer arithmetic.
 
-use super::AdaptiveThreshold;
+use super::{AdaptiveThreshold, Rows};
 
-/// Adaptive mean threshold of a `w × h` image into `dst`, O(1) per pixel:
+/// Adaptive mean threshold of `src` into `dst` (`width × height`, packed), O(1) per pixel:
 /// running column sums over `block` rows, then per row a prefix sum over the
 /// edge-replicated column sums gives every `block`-wide box sum by one subtraction.
 #[inline(always)]
 pub(super) fn adaptive_threshold(
-    src: &[u8],
-    w: usize,
-    h: usize,
+    src: Rows<'_>,
     dst: &mut [u8],
     t: AdaptiveThreshold,
     sc: &mut ThresholdScratch,
 ) {
+    let (w, h) = (src.width, src.height);
     let r = (t.block / 2) as usize;
     let n = i64::from(t.block) * i64::from(t.block);
     // src − round(sum/n) > −idelta  ⇔  round(sum/n) < s + idelta  ⇔  sum/n < s + idelta − ½
@@ -28,7 +27,7 @@ pub(super) fn adaptive_threshold(
     col.clear();
     col.resize(w, 0);
     for dy in -(r as isize)..=(r as isize) {
-        let line = &src[clamp(dy, h) * w..][..w];
+        let line = src.row(clamp(dy, h));
         for (c, &v) in col.iter_mut().zip(line) {
             *c += u32::from(v);
         }
@@ -38,8 +37,8 @@ pub(super) fn adaptive_threshold(
     prefix.resize(w + 2 * r + 1, 0);
     for y in 0..h {
         if y > 0 {
-            let add = &src[clamp(y as isize + r as isize, h) * w..][..w];
-            let sub = &src[clamp(y as isize - r as isize - 1, h) * w..][..w];
+            let add = src.row(clamp(y as isize + r as isize, h));
+            let sub = src.row(clamp(y as isize - r as isize - 1, h));
             for ((c, &a), &s) in col.iter_mut().zip(add).zip(sub) {
                 *c = *c + u32::from(a) - u32::from(s);
             }
@@ -61,7 +60,7 @@ pub(super) fn adaptive_threshold(
             acc += u64::from(col[w - 1]);
             *p = acc;
         }
-        let line = &src[y * w..][..w];
+        let line = src.row(y);
         let out = &mut dst[y * w..][..w];
         let (lo, hi) = (&prefix[..w], &prefix[2 * r + 1..2 * r + 1 + w]);
         for x in 0..w {

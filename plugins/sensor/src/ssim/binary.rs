@@ -5,8 +5,10 @@
 //! σx² = 255²·A(1 − A), σxy = 255²·(P − A·B), and the 255s cancel out of the SSIM formula.
 //! The vertical pass of each map is one look-up per pixel in a table of the 11-tap Gaussian
 //! over every 11-pixel bit pattern (each column's last 11 pixels slide through a 16-bit
-//! word); the horizontal pass and the formula are as in the general kernel. The values stay within [0, 1], so there is no cancellation to guard
-//! against: the result agrees with the general kernel to ~1e-15.
+//! word); the horizontal pass and the formula are as in the general kernel. The values stay
+//! within [0, 1], so there is no cancellation to guard against: the result agrees with the
+//! general kernel to ~1e-15. The second image is the reference frame, the same call after
+//! call: its filtered map is kept and reused while its pixels are unchanged.
 
 use super::{Fused, MulAdd, RADIUS, TAPS, filter11, gaussian_half_kernel, lane_sum};
 
@@ -22,7 +24,7 @@ pub(super) struct BinaryScratch {
     windows: Vec<u16>,
     /// Vertically filtered `A`, `B`, `P` of one row: `[map][column]`.
     vertical: Vec<f64>,
-    /// Then horizontally filtered: `[map][output column]`.
+    /// `A` and `P` then horizontally filtered: `[map][output column]`.
     horizontal: Vec<f64>,
     /// The second image of the last call, its size, and its filtered map `B`
     /// (`[output row][output column]`).
@@ -108,9 +110,7 @@ fn ssim_sum_with<M: MulAdd>(
     s.windows.clear();
     s.windows.resize(2 * width, 0);
     s.vertical.resize(3 * width, 0.0);
-    s.horizontal.resize(3 * out_w, 0.0);
-    // The second image is the reference frame, the same call after call: its filtered map is
-    // kept and reused while its pixels are unchanged.
+    s.horizontal.resize(2 * out_w, 0.0);
     let pixels = width * height;
     let kept = s.second_size == (width, height) && s.second[..] == b[..pixels];
     s.second_filtered.resize((height - 2 * RADIUS) * out_w, 0.0);
@@ -127,7 +127,7 @@ fn ssim_sum_with<M: MulAdd>(
         let Some(o) = r.checked_sub(2 * RADIUS) else {
             continue;
         };
-        // vertical pass: one look-up a column and map
+        // vertical pass: one look-up a column and map (`B` only when not kept)
         let (va, rest) = s.vertical.split_at_mut(width);
         let (vb, vp) = rest.split_at_mut(width);
         for j in 0..width {
@@ -135,26 +135,17 @@ fn ssim_sum_with<M: MulAdd>(
             va[j] = s.table[ma];
             vp[j] = s.table[ma & mb];
         }
+        let second = &mut s.second_filtered[o * out_w..(o + 1) * out_w];
         if !kept {
             for (v, &mb) in vb.iter_mut().zip(wb.iter()) {
                 *v = s.table[usize::from(mb)];
             }
+            filter_row::<M>(vb, second, &half);
         }
-        // horizontal pass and the formula
-        for m in 0..3 {
-            if m == 1 && kept {
-                continue;
-            }
-            let line = &s.vertical[m * width..(m + 1) * width];
-            let taps: [&[f64]; TAPS] = std::array::from_fn(|k| &line[k..k + out_w]);
-            filter11::<M>(&taps, &mut s.horizontal[m * out_w..(m + 1) * out_w], &half);
-        }
-        let (ha, rest) = s.horizontal.split_at_mut(out_w);
-        let (hb, hp) = rest.split_at(out_w);
-        let second = &mut s.second_filtered[o * out_w..(o + 1) * out_w];
-        if !kept {
-            second.copy_from_slice(hb);
-        }
+        // horizontal pass of `A` and `P`, and the formula
+        let (ha, hp) = s.horizontal.split_at_mut(out_w);
+        filter_row::<M>(va, ha, &half);
+        filter_row::<M>(vp, hp, &half);
         total += formula_sum::<M>(ha, second, hp, c1, c2);
     }
     if !kept {
@@ -163,6 +154,13 @@ fn ssim_sum_with<M: MulAdd>(
         s.second_size = (width, height);
     }
     total
+}
+
+/// The 11-tap Gaussian along `line` into `out` (`line.len() − 10` values).
+#[inline(always)]
+fn filter_row<M: MulAdd>(line: &[f64], out: &mut [f64], half: &[f64; RADIUS + 1]) {
+    let taps: [&[f64]; TAPS] = std::array::from_fn(|k| &line[k..k + out.len()]);
+    filter11::<M>(&taps, out, half);
 }
 
 /// Adds image row `row` to the column windows: each window keeps its column's last 11
