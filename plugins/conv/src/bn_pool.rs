@@ -79,21 +79,13 @@ pub(crate) fn channel_stats(d: Dims, x: &[f32]) -> (Vec<f32>, Vec<f32>) {
         .par_chunks_exact(d.c * plane)
         .fold(zero, |mut acc, image| {
             for (a, p) in acc.iter_mut().zip(image.chunks_exact(plane)) {
-                for &v in p {
-                    let v = f64::from(v);
-                    a[0] += v;
-                    a[1] += v * v;
-                }
+                let [s, ss] = sum_and_squares(p);
+                a[0] += s;
+                a[1] += ss;
             }
             acc
         })
-        .reduce(zero, |mut a, b| {
-            for (x, y) in a.iter_mut().zip(b) {
-                x[0] += y[0];
-                x[1] += y[1];
-            }
-            a
-        });
+        .reduce(zero, add_sums);
     let m = (d.n * plane) as f64;
     sums.iter()
         .map(|[s, ss]| {
@@ -101,6 +93,59 @@ pub(crate) fn channel_stats(d: Dims, x: &[f32]) -> (Vec<f32>, Vec<f32>) {
             (mean as f32, (ss / m - mean * mean).max(0.0) as f32)
         })
         .unzip()
+}
+
+/// Partial sums of the f64 reductions: this many interleaved accumulators, so that the adds
+/// do not wait on each other and the compiler can vectorise them.
+const LANES: usize = 8;
+
+/// `[Σ v, Σ v²]` over `p`, in f64 (each `v²` of an `f32` is exact in f64).
+fn sum_and_squares(p: &[f32]) -> [f64; 2] {
+    let (mut s, mut ss) = ([0f64; LANES], [0f64; LANES]);
+    let chunks = p.chunks_exact(LANES);
+    let rest = chunks.remainder();
+    for chunk in chunks {
+        for ((s, ss), &v) in s.iter_mut().zip(&mut ss).zip(chunk) {
+            let v = f64::from(v);
+            *s += v;
+            *ss += v * v;
+        }
+    }
+    let mut total = [s.iter().sum::<f64>(), ss.iter().sum::<f64>()];
+    for &v in rest {
+        let v = f64::from(v);
+        total[0] += v;
+        total[1] += v * v;
+    }
+    total
+}
+
+/// `[Σ a, Σ b]` over two equally long slices, in f64.
+fn sum_pair(a: &[f32], b: &[f32]) -> [f64; 2] {
+    let (mut sa, mut sb) = ([0f64; LANES], [0f64; LANES]);
+    let (ca, cb) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for l in 0..LANES {
+            sa[l] += f64::from(x[l]);
+            sb[l] += f64::from(y[l]);
+        }
+    }
+    let mut total = [sa.iter().sum::<f64>(), sb.iter().sum::<f64>()];
+    for (&x, &y) in ra.iter().zip(rb) {
+        total[0] += f64::from(x);
+        total[1] += f64::from(y);
+    }
+    total
+}
+
+/// Adds per-channel `[f64; 2]` sums of two parts of the batch.
+fn add_sums(mut a: Vec<[f64; 2]>, b: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
+    for (x, y) in a.iter_mut().zip(b) {
+        x[0] += y[0];
+        x[1] += y[1];
+    }
+    a
 }
 
 /// `y = maxpool2(act(x · scale[c] + shift[c]))`, an odd last row or column dropped.
@@ -188,6 +233,8 @@ pub(crate) fn backward(
         .zip(dy.par_chunks_exact(d.c * ph * pw))
         .zip(y.par_chunks_exact(d.c * ph * pw))
         .fold(zero, |mut acc, (((dxi, xi), dyi), yi)| {
+            // dz and dz·x̂ at each pooled pixel of one channel, summed after the plane.
+            let (mut dzs, mut dzx) = (vec![0f32; ph * pw], vec![0f32; ph * pw]);
             for (c, (((dxc, xc), dyc), yc)) in dxi
                 .chunks_exact_mut(plane)
                 .zip(xi.chunks_exact(plane))
@@ -197,37 +244,36 @@ pub(crate) fn backward(
             {
                 let (s, b, mu, is) = (a.scale[c], a.shift[c], a.mean[c], a.invstd[c]);
                 for r in 0..ph {
-                    for q in 0..pw {
-                        let corners = [
-                            2 * r * d.w + 2 * q,
-                            2 * r * d.w + 2 * q + 1,
-                            (2 * r + 1) * d.w + 2 * q,
-                            (2 * r + 1) * d.w + 2 * q + 1,
-                        ];
-                        let mut best = corners[0];
-                        for &i in &corners[1..] {
-                            if xc[i] * s + b > xc[best] * s + b {
-                                best = i;
-                            }
-                        }
-                        let xhat = (xc[best] - mu) * is;
-                        let o = r * pw + q;
-                        let dz = dyc[o] * act.slope_at_output(yc[o]);
-                        dxc[best] = dz;
-                        acc[c][0] += f64::from(dz);
-                        acc[c][1] += f64::from(dz * xhat);
+                    let (upper, lower) = dxc[2 * r * d.w..(2 * r + 2) * d.w].split_at_mut(d.w);
+                    let top = &xc[2 * r * d.w..][..2 * pw];
+                    let bottom = &xc[(2 * r + 1) * d.w..][..2 * pw];
+                    let o = r * pw..(r + 1) * pw;
+                    for (q, ((dz_out, dzx_out), (&g, &out))) in dzs[o.clone()]
+                        .iter_mut()
+                        .zip(&mut dzx[o.clone()])
+                        .zip(dyc[o.clone()].iter().zip(&yc[o]))
+                        .enumerate()
+                    {
+                        let window = [top[2 * q], top[2 * q + 1], bottom[2 * q], bottom[2 * q + 1]];
+                        let pick = first_max(window.map(|v| v * s + b));
+                        let xhat = (window[pick] - mu) * is;
+                        let dz = g * act.slope_at_output(out);
+                        let at = |k: usize| if k == pick { dz } else { 0.0 };
+                        upper[2 * q] = at(0);
+                        upper[2 * q + 1] = at(1);
+                        lower[2 * q] = at(2);
+                        lower[2 * q + 1] = at(3);
+                        *dz_out = dz;
+                        *dzx_out = dz * xhat;
                     }
                 }
+                let [sdz, sdzx] = sum_pair(&dzs, &dzx);
+                acc[c][0] += sdz;
+                acc[c][1] += sdzx;
             }
             acc
         })
-        .reduce(zero, |mut a, b| {
-            for (x, y) in a.iter_mut().zip(b) {
-                x[0] += y[0];
-                x[1] += y[1];
-            }
-            a
-        });
+        .reduce(zero, add_sums);
     let m = (d.n * plane) as f64;
     let (dgamma, dbeta) = dparams.split_at_mut(d.c);
     for (c, [sdz, sdzx]) in sums.iter().enumerate() {
@@ -253,6 +299,16 @@ pub(crate) fn backward(
             }
         });
     out
+}
+
+/// The index of the first largest of a 2×2 window's values (row-major), without branches:
+/// the pixel whose input the max-pool passed on. (The first of equal maxima, as a running
+/// "strictly greater" search would pick.)
+#[inline]
+fn first_max(z: [f32; 4]) -> usize {
+    let m = z[0].max(z[1]).max(z[2]).max(z[3]);
+    let (e0, e1, e2) = (z[0] == m, z[1] == m, z[2] == m);
+    usize::from(!e0) + usize::from(!e0 && !e1) + usize::from(!e0 && !e1 && !e2)
 }
 
 /// What one training forward call keeps: its affine constants, the biased batch variance and

@@ -15,7 +15,8 @@ use crate::im2col::{col2im_add, im2col};
 enum Plan {
     /// Images in parallel on rayon's global pool, one single-threaded GEMM per image.
     Batch,
-    /// Images one after the other, each GEMM split over this many rayon threads.
+    /// Images one after the other, each GEMM split over this many rayon threads (only when
+    /// forced with `TACPALM_CONV_THREADING=gemm`; see [`plan`]).
     Gemm(usize),
     /// Everything on the calling thread.
     Serial,
@@ -43,12 +44,14 @@ fn plan(n: usize) -> Plan {
         Some("gemm") if threads > 1 => return Plan::Gemm(threads),
         _ => {}
     }
-    if threads <= 1 {
-        Plan::Serial
-    } else if n >= threads {
+    if threads > 1 && n >= threads {
         Plan::Batch
     } else {
-        Plan::Gemm(threads)
+        // Fewer images than threads (a single frame at inference): splitting each GEMM
+        // over the pool cost more in hand-overs than it saved at these sizes (one 64×64
+        // frame through the shipped network: 0.53–0.63 ms serial, 1.15–1.36 ms split;
+        // BENCHMARKS.md), so such a batch runs on the calling thread.
+        Plan::Serial
     }
 }
 
@@ -390,7 +393,10 @@ mod tests {
     }
 
     /// Every threading plan gives the same numbers, for batches below and above the pool
-    /// size and for the pointwise (no im2col) path.
+    /// size and for the pointwise (no im2col) path: the forward pass and the input gradient
+    /// bit for bit (each output element is one GEMM dot product in one order, whoever
+    /// computes it), the kernel gradient bit for bit where the images are summed one after
+    /// the other (Batch sums per-thread partial sums).
     #[test]
     fn all_plans_agree() {
         let plans = [Plan::Serial, Plan::Batch, Plan::Gemm(2), Plan::Gemm(3)];
@@ -399,6 +405,7 @@ mod tests {
             (5, 3, 4, 9, 3, 1, 1),
             (3, 2, 5, 7, 3, 0, 2),
             (4, 3, 2, 6, 1, 0, 1),
+            (1, 16, 32, 32, 3, 1, 1),
         ] {
             let g = ConvGeom::new((n, ci, hw, hw), (co, ci, k, k), pad, s).expect("geometry");
             let x = data(n * g.in_len(), 0.31);
@@ -416,14 +423,16 @@ mod tests {
             let dx0 = grad_input_with(Plan::Serial, &g, &w, &dy);
             let dw0 = grad_kernel_with(Plan::Serial, &g, &x, &dy);
             for p in plans {
-                assert!(
-                    close(&forward_with(p, &g, &x, &w, None), &y0),
-                    "{p:?} forward"
-                );
+                assert_eq!(forward_with(p, &g, &x, &w, None), y0, "{p:?} forward");
                 let yb = forward_with(p, &g, &x, &w, Some(&b));
-                assert!(close(&yb, &yb0), "{p:?} forward with bias");
-                assert!(close(&grad_input_with(p, &g, &w, &dy), &dx0), "{p:?} dx");
-                assert!(close(&grad_kernel_with(p, &g, &x, &dy), &dw0), "{p:?} dw");
+                assert_eq!(yb, yb0, "{p:?} forward with bias");
+                assert_eq!(grad_input_with(p, &g, &w, &dy), dx0, "{p:?} dx");
+                let dw = grad_kernel_with(p, &g, &x, &dy);
+                if p == Plan::Batch {
+                    assert!(close(&dw, &dw0), "{p:?} dw");
+                } else {
+                    assert_eq!(dw, dw0, "{p:?} dw");
+                }
             }
         }
     }

@@ -179,3 +179,116 @@ fn rejects_inputs_it_cannot_pool() {
     let f64_input = Tensor::zeros((1, 2, 4, 4), DType::F64, &Device::Cpu).unwrap();
     assert!(ours.forward_t(&f64_input, false).is_err());
 }
+
+/// The first, plain version of the kernels' reductions and gradient (one running sum per
+/// channel, a branching argmax), kept to check the faster ones against.
+mod plain {
+    use super::super::{Activation, Affine, Dims};
+
+    pub fn channel_stats(d: Dims, x: &[f32]) -> (Vec<f32>, Vec<f32>) {
+        let plane = d.plane();
+        let mut sums = vec![[0f64; 2]; d.c];
+        for image in x.chunks_exact(d.c * plane) {
+            for (a, p) in sums.iter_mut().zip(image.chunks_exact(plane)) {
+                for &v in p {
+                    a[0] += f64::from(v);
+                    a[1] += f64::from(v) * f64::from(v);
+                }
+            }
+        }
+        let m = (d.n * plane) as f64;
+        sums.iter()
+            .map(|[s, ss]| {
+                let mean = s / m;
+                (mean as f32, (ss / m - mean * mean).max(0.0) as f32)
+            })
+            .unzip()
+    }
+
+    pub fn backward(
+        d: Dims,
+        x: &[f32],
+        y: &[f32],
+        dy: &[f32],
+        a: &Affine,
+        act: Activation,
+    ) -> Vec<f32> {
+        let (ph, pw) = d.pooled();
+        let plane = d.plane();
+        let mut dx = vec![0f32; d.n * d.c * plane];
+        let mut sums = vec![[0f64; 2]; d.c];
+        for i in 0..d.n {
+            for c in 0..d.c {
+                let base = (i * d.c + c) * plane;
+                let pooled = (i * d.c + c) * ph * pw;
+                let (s, b, mu, is) = (a.scale[c], a.shift[c], a.mean[c], a.invstd[c]);
+                for r in 0..ph {
+                    for q in 0..pw {
+                        let corners = [
+                            2 * r * d.w + 2 * q,
+                            2 * r * d.w + 2 * q + 1,
+                            (2 * r + 1) * d.w + 2 * q,
+                            (2 * r + 1) * d.w + 2 * q + 1,
+                        ];
+                        let mut best = corners[0];
+                        for &k in &corners[1..] {
+                            if x[base + k] * s + b > x[base + best] * s + b {
+                                best = k;
+                            }
+                        }
+                        let xhat = (x[base + best] - mu) * is;
+                        let o = pooled + r * pw + q;
+                        let dz = dy[o] * act.slope_at_output(y[o]);
+                        dx[base + best] = dz;
+                        sums[c][0] += f64::from(dz);
+                        sums[c][1] += f64::from(dz * xhat);
+                    }
+                }
+            }
+        }
+        let m = (d.n * plane) as f64;
+        for i in 0..d.n {
+            for c in 0..d.c {
+                let (k, mu, is) = (a.scale[c], a.mean[c], a.invstd[c]);
+                let (mdz, mdzx) = ((sums[c][0] / m) as f32, (sums[c][1] / m) as f32);
+                let base = (i * d.c + c) * plane;
+                for j in base..base + plane {
+                    let xhat = (x[j] - mu) * is;
+                    dx[j] = k * (dx[j] - mdz - xhat * mdzx);
+                }
+            }
+        }
+        dx.extend(sums.iter().map(|s| s[1] as f32));
+        dx.extend(sums.iter().map(|s| s[0] as f32));
+        dx
+    }
+}
+
+/// Every element of `f32` output equal, bit for bit: the fast kernels do the same `f32`
+/// arithmetic per element as the plain ones and only sum the `f64` reductions in another
+/// order, which here (as almost always) rounds to the same `f32`.
+#[test]
+fn fast_reductions_and_gradient_equal_the_plain_ones() {
+    use super::{Affine, Dims, backward, channel_stats, forward};
+    // Values on a coarse grid, so that many pooling windows hold equal maxima.
+    let pseudo = |k: usize, modulus: usize| ((k * 7919 + 13) % modulus) as f32;
+    for act in [Activation::Elu, Activation::Relu] {
+        for (n, c, h, w) in [(3, 4, 10, 9), (2, 3, 16, 16), (1, 2, 3, 5)] {
+            let d = Dims { n, c, h, w };
+            let x: Vec<f32> = (0..n * c * h * w)
+                .map(|k| pseudo(k, 23) * 0.25 - 2.5)
+                .collect();
+            let (mean, var) = channel_stats(d, &x);
+            assert_eq!((mean.clone(), var.clone()), plain::channel_stats(d, &x));
+            let gamma: Vec<f32> = (0..c).map(|k| 0.5 + k as f32 * 0.3).collect();
+            let beta: Vec<f32> = (0..c).map(|k| k as f32 * 0.2 - 0.3).collect();
+            let affine = Affine::new(mean, &var, &gamma, &beta, 1e-5);
+            let y = forward(d, &x, &affine.scale, &affine.shift, act);
+            let dy: Vec<f32> = (0..y.len()).map(|k| pseudo(k, 17) / 8.0 - 1.0).collect();
+            let fast = backward(d, &x, &y, &dy, &affine, act);
+            let plain = plain::backward(d, &x, &y, &dy, &affine, act);
+            let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&fast), bits(&plain), "{act:?} {n}×{c}×{h}×{w}");
+        }
+    }
+}
