@@ -181,7 +181,9 @@ fn rejects_inputs_it_cannot_pool() {
 }
 
 /// The first, plain version of the kernels' reductions and gradient (one running sum per
-/// channel, a branching argmax), kept to check the faster ones against.
+/// channel, a branching argmax), kept to check the faster ones against; indexed loops on
+/// purpose, to read like the formulas.
+#[allow(clippy::needless_range_loop)]
 mod plain {
     use super::super::{Activation, Affine, Dims};
 
