@@ -34,11 +34,11 @@ impl Activation {
     /// ELU's derivative below zero is `exp(z) = a + 1`), so no exponential is recomputed.
     #[inline]
     fn slope_at_output(self, a: f32) -> f32 {
-        match (self, a > 0.0) {
-            (_, true) => 1.0,
-            (Activation::Elu, false) => a + 1.0,
-            (Activation::Relu, false) => 0.0,
-        }
+        let below = match self {
+            Activation::Elu => a + 1.0,
+            Activation::Relu => 0.0,
+        };
+        if a > 0.0 { 1.0 } else { below }
     }
 }
 
@@ -213,6 +213,11 @@ impl Affine {
 /// Gradients of the training-mode block from its input `x`, output `y` and the output's
 /// gradient `dy`: `(dx, dgamma, dbeta)` packed as one vector `[dx (n·c·h·w), dgamma (c),
 /// dbeta (c)]`.
+///
+/// Two passes over `x`, one plane at a time so that the plane stays in cache: the first
+/// sums dz and dz·x̂ per channel (dz lives at each window's maximum only), the second writes
+/// dx = γ·σ⁻¹·(dz − mean(dz) − x̂·mean(dz·x̂)) everywhere — first with dz = 0, then again at
+/// each window's maximum. dx is written once and never read back.
 pub(crate) fn backward(
     d: Dims,
     x: &[f32],
@@ -221,94 +226,123 @@ pub(crate) fn backward(
     a: &Affine,
     act: Activation,
 ) -> Vec<f32> {
-    let (ph, pw) = d.pooled();
-    let plane = d.plane();
-    let mut out = vec![0f32; d.n * d.c * plane + 2 * d.c];
-    let (dx, dparams) = out.split_at_mut(d.n * d.c * plane);
+    let (plane, pooled) = (d.plane(), d.pooled_len() / (d.n * d.c).max(1));
     let zero = || vec![[0f64; 2]; d.c];
-    // Pass 1: dz at each pooled maximum (zero elsewhere), with Σ dz and Σ dz·x̂ per channel.
-    let sums = dx
-        .par_chunks_exact_mut(d.c * plane)
-        .zip(x.par_chunks_exact(d.c * plane))
-        .zip(dy.par_chunks_exact(d.c * ph * pw))
-        .zip(y.par_chunks_exact(d.c * ph * pw))
-        .fold(zero, |mut acc, (((dxi, xi), dyi), yi)| {
-            // dz and dz·x̂ at each pooled pixel of one channel, summed after the plane.
-            let (mut dzs, mut dzx) = (vec![0f32; ph * pw], vec![0f32; ph * pw]);
-            for (c, (((dxc, xc), dyc), yc)) in dxi
-                .chunks_exact_mut(plane)
-                .zip(xi.chunks_exact(plane))
-                .zip(dyi.chunks_exact(ph * pw))
-                .zip(yi.chunks_exact(ph * pw))
+    // Pass 1: Σ dz and Σ dz·x̂ per channel.
+    let sums = x
+        .par_chunks_exact(d.c * plane)
+        .zip(dy.par_chunks_exact(d.c * pooled))
+        .zip(y.par_chunks_exact(d.c * pooled))
+        .fold(zero, |mut acc, ((xi, dyi), yi)| {
+            let (mut dz, mut dzx) = (vec![0f32; pooled], vec![0f32; pooled]);
+            for (c, ((xc, dyc), yc)) in xi
+                .chunks_exact(plane)
+                .zip(dyi.chunks_exact(pooled))
+                .zip(yi.chunks_exact(pooled))
                 .enumerate()
             {
-                let (s, b, mu, is) = (a.scale[c], a.shift[c], a.mean[c], a.invstd[c]);
-                for r in 0..ph {
-                    let (upper, lower) = dxc[2 * r * d.w..(2 * r + 2) * d.w].split_at_mut(d.w);
-                    let top = &xc[2 * r * d.w..][..2 * pw];
-                    let bottom = &xc[(2 * r + 1) * d.w..][..2 * pw];
-                    let o = r * pw..(r + 1) * pw;
-                    for (q, ((dz_out, dzx_out), (&g, &out))) in dzs[o.clone()]
-                        .iter_mut()
-                        .zip(&mut dzx[o.clone()])
-                        .zip(dyc[o.clone()].iter().zip(&yc[o]))
-                        .enumerate()
-                    {
-                        let window = [top[2 * q], top[2 * q + 1], bottom[2 * q], bottom[2 * q + 1]];
-                        let pick = first_max(window.map(|v| v * s + b));
-                        let xhat = (window[pick] - mu) * is;
-                        let dz = g * act.slope_at_output(out);
-                        let at = |k: usize| if k == pick { dz } else { 0.0 };
-                        upper[2 * q] = at(0);
-                        upper[2 * q + 1] = at(1);
-                        lower[2 * q] = at(2);
-                        lower[2 * q + 1] = at(3);
-                        *dz_out = dz;
-                        *dzx_out = dz * xhat;
-                    }
-                }
-                let [sdz, sdzx] = sum_pair(&dzs, &dzx);
+                pooled_dz(act, dyc, yc, &mut dz);
+                for_each_window(d, xc, a.scale[c], a.shift[c], |o, _, at_max| {
+                    dzx[o] = dz[o] * ((at_max - a.mean[c]) * a.invstd[c]);
+                });
+                let [sdz, sdzx] = sum_pair(&dz, &dzx);
                 acc[c][0] += sdz;
                 acc[c][1] += sdzx;
             }
             acc
         })
         .reduce(zero, add_sums);
+    // Pass 2: dx everywhere, then at the maxima.
     let m = (d.n * plane) as f64;
-    let (dgamma, dbeta) = dparams.split_at_mut(d.c);
-    for (c, [sdz, sdzx]) in sums.iter().enumerate() {
-        dgamma[c] = *sdzx as f32;
-        dbeta[c] = *sdz as f32;
-    }
-    // Pass 2: dx = γ·σ⁻¹·(dz − mean(dz) − x̂·mean(dz·x̂)) everywhere.
-    dx.par_chunks_exact_mut(d.c * plane)
+    let mut out = Vec::with_capacity(d.n * d.c * plane + 2 * d.c);
+    out.spare_capacity_mut()[..d.n * d.c * plane]
+        .par_chunks_exact_mut(d.c * plane)
         .zip(x.par_chunks_exact(d.c * plane))
-        .for_each(|(dxi, xi)| {
-            for (c, (dxc, xc)) in dxi
+        .zip(dy.par_chunks_exact(d.c * pooled))
+        .zip(y.par_chunks_exact(d.c * pooled))
+        .for_each(|(((dxi, xi), dyi), yi)| {
+            let mut dz = vec![0f32; pooled];
+            for (c, (((dxc, xc), dyc), yc)) in dxi
                 .chunks_exact_mut(plane)
                 .zip(xi.chunks_exact(plane))
+                .zip(dyi.chunks_exact(pooled))
+                .zip(yi.chunks_exact(pooled))
                 .enumerate()
             {
                 let (k, mu, is) = (a.scale[c], a.mean[c], a.invstd[c]);
                 let mdz = (sums[c][0] / m) as f32;
                 let mdzx = (sums[c][1] / m) as f32;
-                for (g, &v) in dxc.iter_mut().zip(xc) {
-                    let xhat = (v - mu) * is;
-                    *g = k * (*g - mdz - xhat * mdzx);
+                let grad = |g: f32, v: f32| k * (g - mdz - (v - mu) * is * mdzx);
+                for (out, &v) in dxc.iter_mut().zip(xc) {
+                    out.write(grad(0.0, v));
                 }
+                pooled_dz(act, dyc, yc, &mut dz);
+                for_each_window(d, xc, a.scale[c], a.shift[c], |o, at, at_max| {
+                    dxc[at].write(grad(dz[o], at_max));
+                });
             }
         });
+    // SAFETY: pass 2 wrote every one of the first n·c·h·w elements (each plane in full).
+    unsafe { out.set_len(d.n * d.c * plane) };
+    out.extend(sums.iter().map(|[_, sdzx]| *sdzx as f32));
+    out.extend(sums.iter().map(|[sdz, _]| *sdz as f32));
     out
 }
 
-/// The index of the first largest of a 2×2 window's values (row-major), without branches:
-/// the pixel whose input the max-pool passed on. (The first of equal maxima, as a running
-/// "strictly greater" search would pick.)
+/// dz at each pooled pixel: the output's gradient times the activation's slope there.
+fn pooled_dz(act: Activation, dy: &[f32], y: &[f32], dz: &mut [f32]) {
+    for ((dz, &g), &out) in dz.iter_mut().zip(dy).zip(y) {
+        *dz = g * act.slope_at_output(out);
+    }
+}
+
+/// Calls `f(o, i, v)` for each 2×2 window of one plane `xc` (`o`: the window's pooled index,
+/// `i`: the plane index of its maximum of `x · scale + shift`, `v`: the input there).
 #[inline]
-fn first_max(z: [f32; 4]) -> usize {
-    let m = z[0].max(z[1]).max(z[2]).max(z[3]);
-    let (e0, e1, e2) = (z[0] == m, z[1] == m, z[2] == m);
-    usize::from(!e0) + usize::from(!e0 && !e1) + usize::from(!e0 && !e1 && !e2)
+fn for_each_window(
+    d: Dims,
+    xc: &[f32],
+    scale: f32,
+    shift: f32,
+    mut f: impl FnMut(usize, usize, f32),
+) {
+    let (ph, pw) = d.pooled();
+    for r in 0..ph {
+        let (top, bottom) = (2 * r * d.w, (2 * r + 1) * d.w);
+        for q in 0..pw {
+            let corners = [
+                top + 2 * q,
+                top + 2 * q + 1,
+                bottom + 2 * q,
+                bottom + 2 * q + 1,
+            ];
+            let (pick, at_max) = first_max(corners.map(|i| xc[i]), scale, shift);
+            f(r * pw + q, corners[pick as usize], at_max);
+        }
+    }
+}
+
+/// Which pixel of a 2×2 window (row-major) the max-pool passed on, and its input: the first
+/// with the largest `x · scale + shift`, found as a running "strictly greater" search. The
+/// comparisons are data-dependent and unpredictable, so the choices are bit masks, not
+/// branches (the compiler turned plain `if`s into jumps here).
+#[inline]
+fn first_max(window: [f32; 4], scale: f32, shift: f32) -> (u32, f32) {
+    let (mut pick, mut best, mut at) = (0u32, window[0] * scale + shift, window[0].to_bits());
+    for (k, &v) in (1u32..).zip(&window[1..]) {
+        let z = v * scale + shift;
+        let mask = all_ones_if(z > best);
+        pick ^= (pick ^ k) & mask;
+        at ^= (at ^ v.to_bits()) & mask;
+        best = f32::from_bits(best.to_bits() ^ ((best.to_bits() ^ z.to_bits()) & mask));
+    }
+    (pick, f32::from_bits(at))
+}
+
+/// `u32::MAX` when `condition` holds, else 0.
+#[inline]
+fn all_ones_if(condition: bool) -> u32 {
+    u32::from(condition).wrapping_neg()
 }
 
 /// What one training forward call keeps: its affine constants, the biased batch variance and
