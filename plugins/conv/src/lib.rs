@@ -10,8 +10,9 @@
 //! into a direct sum). Work is spread over candle's thread count
 //! (`candle_core::utils::get_num_threads()`: `RAYON_NUM_THREADS`, else the physical cores):
 //! images in parallel with single-threaded GEMMs when the batch has at least that many
-//! images, otherwise one image at a time with a multi-threaded GEMM;
-//! `TACPALM_CONV_THREADING=batch|gemm|serial` (read once) forces a policy, for measurement.
+//! images, otherwise on the calling thread (a single frame: splitting its small GEMMs cost
+//! more than it saved); `TACPALM_CONV_THREADING=batch|gemm|serial` (read once) forces a
+//! policy, `gemm` being one image at a time with a multi-threaded GEMM, for measurement.
 //! [`Conv2d`] (in [`nn`], built by [`nn::conv2d`] / [`nn::conv2d_no_bias`]) is a drop-in for
 //! `candle_nn::Conv2d`. Any padding and stride are supported; dilation, groups, other dtypes
 //! and devices are not (the layer falls back to candle's built-in conv for them, the
@@ -21,9 +22,13 @@
 //! ReLU, 2×2 max-pool — into one op each way (candle's versions take about a dozen
 //! full-size passes and allocations forward and more backward). Its gradients follow the
 //! finite differences; candle 0.11's own max-pool backward scales the gradient by ¼ for a
-//! unique maximum and misplaces it for odd sizes (see the tests).
+//! unique maximum and misplaces it for odd sizes (see the tests). [`ConvBlock`] trains a
+//! convolution and its batch norm → activation → pool as one op, so that the full-size
+//! convolution output and its gradient never become candle tensors (same bits as the two
+//! layers apart).
 #![warn(missing_docs)]
 
+mod block;
 mod bn_pool;
 mod geom;
 mod im2col;
@@ -33,6 +38,7 @@ mod op;
 
 use candle_core::{DType, Error, Result, Tensor, bail};
 
+pub use block::ConvBlock;
 pub use bn_pool::{Activation, BatchNormActPool};
 pub use candle_nn::Conv2dConfig;
 pub use nn::Conv2d;

@@ -7,7 +7,7 @@
 use candle_core::{DType, Device, Module, Result, Tensor};
 use candle_nn::{Linear, VarBuilder, VarMap};
 use serde::{Deserialize, Serialize};
-use tacpalm_conv::{BatchNormActPool, Conv2d, Conv2dConfig};
+use tacpalm_conv::{BatchNormActPool, Conv2dConfig, ConvBlock};
 
 /// The activation after each convolution and the dense layer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -70,7 +70,7 @@ impl NetConfig {
 /// The network, its weights living in a [`VarMap`].
 #[derive(Debug, Clone)]
 pub struct TactileNet {
-    blocks: Vec<(Conv2d, BatchNormActPool)>,
+    blocks: Vec<ConvBlock>,
     dense: Linear,
     head: Linear,
     activation: Activation,
@@ -94,7 +94,7 @@ impl TactileNet {
                 config.activation.fused(),
                 vb.pp(format!("bn{i}")),
             )?;
-            blocks.push((c, bn));
+            blocks.push(ConvBlock::new(c, bn));
             c_in = c_out;
         }
         let side = config.input_px / 32;
@@ -129,8 +129,8 @@ impl TactileNet {
     /// Outputs for a batch `[n, 1, px, px]`, `train` selecting batch statistics.
     pub fn forward_t(&self, x: &Tensor, train: bool) -> Result<Tensor> {
         let mut x = x.clone();
-        for (conv, bn_act_pool) in &self.blocks {
-            x = bn_act_pool.forward_t(&conv.forward(&x)?, train)?;
+        for block in &self.blocks {
+            x = block.forward_t(&x, train)?;
         }
         let x = self.act(&self.dense.forward(&x.flatten_from(1)?)?)?;
         self.head.forward(&x)

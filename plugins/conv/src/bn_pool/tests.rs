@@ -178,6 +178,10 @@ fn rejects_inputs_it_cannot_pool() {
     assert!(ours.forward_t(&tiny, true).is_err());
     let f64_input = Tensor::zeros((1, 2, 4, 4), DType::F64, &Device::Cpu).unwrap();
     assert!(ours.forward_t(&f64_input, false).is_err());
+    let (_, none, _, _) = layers(0, Activation::Relu);
+    let no_channels = Tensor::zeros((1, 0, 4, 4), DType::F32, &Device::Cpu).unwrap();
+    assert!(none.forward_t(&no_channels, true).is_err());
+    assert!(none.forward_t(&no_channels, false).is_err());
 }
 
 /// The first, plain version of the kernels' reductions and gradient (one running sum per
@@ -256,7 +260,7 @@ mod plain {
                 let base = (i * d.c + c) * plane;
                 for j in base..base + plane {
                     let xhat = (x[j] - mu) * is;
-                    dx[j] = k * (dx[j] - mdz - xhat * mdzx);
+                    dx[j] = k * (dx[j] - mdz - xhat * mdzx) + 0.0; // as 0 + g in candle
                 }
             }
         }
