@@ -2,7 +2,8 @@
 //! → batch norm → activation → 2×2 max-pool, then a dense layer and a linear head. ELU for the
 //! surface models, ReLU for the edge models. Input: one gray channel, values in [0, 1]. The
 //! convolutions are `tacpalm_conv`'s (im2col + GEMM, forward and backward), and so is each
-//! block's batch norm → activation → pool (one fused op each way).
+//! block's batch norm → activation → pool (one fused op each way); in training each whole
+//! block is one op (`tacpalm_conv::ConvBlock`).
 
 use candle_core::{DType, Device, Module, Result, Tensor};
 use candle_nn::{Linear, VarBuilder, VarMap};
