@@ -434,13 +434,16 @@ fn execute(command: Command) -> Result<()> {
         Command::Bench(Bench::Cnn(args)) => {
             let b = bench_cnn(&args)?;
             println!(
-                "CNN {}×{} channels {:?}, {} threads: training {:.1} images/s (batch {}), inference {:.2} ms median / {:.2} ms p90 per frame",
+                "CNN {}×{} channels {:?}, {} threads: training {:.1} images/s (batch {}; per step: forward {:.1} ms, backward {:.1} ms, Adam {:.1} ms), inference {:.2} ms median / {:.2} ms p90 per frame",
                 b.input_px,
                 b.input_px,
                 b.channels,
                 b.threads,
                 b.train_images_per_s,
                 b.batch,
+                b.step_forward_ms,
+                b.step_backward_ms,
+                b.step_optimizer_ms,
                 b.infer_ms_median,
                 b.infer_ms_p90
             );

@@ -52,6 +52,12 @@ pub struct CnnBench {
     pub threads: usize,
     /// Training throughput, images/s (mean over the timed steps).
     pub train_images_per_s: f64,
+    /// Mean per training step, ms: forward pass and loss.
+    pub step_forward_ms: f64,
+    /// Mean per training step, ms: candle's backward pass (all gradients).
+    pub step_backward_ms: f64,
+    /// Mean per training step, ms: the Adam update.
+    pub step_optimizer_ms: f64,
     /// Single-frame inference latency, median, ms.
     pub infer_ms_median: f64,
     /// Single-frame inference latency, 90th percentile, ms.
@@ -82,19 +88,34 @@ pub fn bench_cnn(args: &CnnBenchArgs) -> Result<CnnBench> {
             ..Default::default()
         },
     )?;
-    let mut step = || -> Result<()> {
+    // One training step, as `opt.backward_step(&loss)` but timed by phase (seconds).
+    let mut step = || -> Result<[f64; 3]> {
+        let t = Instant::now();
         let loss = candle_nn::loss::mse(&net.forward_t(&x, true)?, &y)?;
-        opt.backward_step(&loss)?;
-        Ok(())
+        let forward = t.elapsed().as_secs_f64();
+        let grads = loss.backward()?;
+        let backward = t.elapsed().as_secs_f64();
+        opt.step(&grads)?;
+        Ok([
+            forward,
+            backward - forward,
+            t.elapsed().as_secs_f64() - backward,
+        ])
     };
     for _ in 0..2 {
         step()?;
     }
+    let steps = args.steps.max(1);
     let t = Instant::now();
-    for _ in 0..args.steps.max(1) {
-        step()?;
+    let mut phases = [0f64; 3];
+    for _ in 0..steps {
+        for (total, s) in phases.iter_mut().zip(step()?) {
+            *total += s;
+        }
     }
-    let train_images_per_s = (args.steps.max(1) * x.dim(0)?) as f64 / t.elapsed().as_secs_f64();
+    let train_images_per_s = (steps * x.dim(0)?) as f64 / t.elapsed().as_secs_f64();
+    let [step_forward_ms, step_backward_ms, step_optimizer_ms] =
+        phases.map(|s| s * 1e3 / steps as f64);
 
     let frame = x.narrow(0, 0, 1)?;
     let mut times = Vec::with_capacity(args.frames);
@@ -115,6 +136,9 @@ pub fn bench_cnn(args: &CnnBenchArgs) -> Result<CnnBench> {
         batch: x.dim(0)?,
         threads: candle_core::utils::get_num_threads(),
         train_images_per_s,
+        step_forward_ms,
+        step_backward_ms,
+        step_optimizer_ms,
         infer_ms_median: at(0.5),
         infer_ms_p90: at(0.9),
     };
