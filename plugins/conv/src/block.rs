@@ -13,7 +13,7 @@ use candle_core::{CpuStorage, CustomOp3, Layout, Module, Result, Shape, Tensor, 
 
 use crate::bn_pool::{self, Activation, Affine, Dims};
 use crate::geom::ConvGeom;
-use crate::op::f32_data;
+use crate::op::{f32_data, lock_state};
 use crate::{BatchNormActPool, Conv2d, kernels};
 
 /// A convolution followed by its fused batch norm → activation → max-pool, trained as one op.
@@ -54,7 +54,7 @@ impl ConvBlock {
         let y = x
             .contiguous()?
             .apply_op3(&self.conv.weight().contiguous()?, &params, op)?;
-        let saved = lock(&saved)?
+        let saved = lock_state(&saved, STATE)?
             .clone()
             .ok_or_else(|| candle_core::Error::Msg("forward kept no statistics".into()))?;
         let elements = saved.geom.n * saved.geom.oh * saved.geom.ow;
@@ -63,6 +63,9 @@ impl ConvBlock {
         Ok(y)
     }
 }
+
+/// What [`lock_state`] calls the kept state in an error.
+const STATE: &str = "convolution block state";
 
 /// What the forward call keeps for the backward one.
 #[derive(Clone)]
@@ -75,12 +78,6 @@ struct Saved {
     affine: Affine,
     /// The batch's biased variance per channel.
     var: Vec<f32>,
-}
-
-fn lock(saved: &Mutex<Option<Saved>>) -> Result<std::sync::MutexGuard<'_, Option<Saved>>> {
-    saved
-        .lock()
-        .map_err(|_| candle_core::Error::Msg("convolution block state lock poisoned".into()))
 }
 
 /// The training-mode block on `(x, kernel, [conv bias; γ; β])`.
@@ -120,10 +117,9 @@ impl CustomOp3 for TrainOp {
         let (gamma, beta) = rest.split_at(geom.c_out);
         let d = Dims::new(geom.n, geom.c_out, geom.oh, geom.ow)?;
         let conv_out = kernels::forward(&geom, x, kernel, Some(bias));
-        let (mean, var) = bn_pool::channel_stats(d, &conv_out);
-        let affine = Affine::new(mean, &var, gamma, beta, self.eps);
-        let y = bn_pool::forward(d, &conv_out, &affine.scale, &affine.shift, self.act);
-        *lock(&self.saved)? = Some(Saved {
+        let (y, affine, var) =
+            bn_pool::train_forward(d, &conv_out, (gamma, beta, self.eps), self.act);
+        *lock_state(&self.saved, STATE)? = Some(Saved {
             geom,
             conv_out: Arc::new(conv_out),
             kernel: Arc::new(kernel.to_vec()),
@@ -142,7 +138,7 @@ impl CustomOp3 for TrainOp {
         res: &Tensor,
         grad_res: &Tensor,
     ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
-        let saved = lock(&self.saved)?
+        let saved = lock_state(&self.saved, STATE)?
             .clone()
             .ok_or_else(|| candle_core::Error::Msg("backward before forward".into()))?;
         let g = saved.geom;

@@ -9,10 +9,10 @@ use std::sync::{Arc, Mutex};
 
 use candle_core::{CpuStorage, CustomOp1, CustomOp3, Layout, Result, Shape, Tensor, Var, bail};
 
-use crate::op::f32_data;
+use crate::op::{f32_data, lock_state};
 
 mod kernels;
-pub(crate) use kernels::{Affine, Dims, backward, channel_stats, forward};
+pub(crate) use kernels::{Affine, Dims, backward, forward, train_forward};
 
 /// The activation between the batch norm and the pool.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -58,9 +58,7 @@ struct TrainOp {
 
 impl TrainOp {
     fn saved(&self) -> Result<Stats> {
-        self.stats
-            .lock()
-            .map_err(|_| candle_core::Error::Msg("batch statistics lock poisoned".into()))?
+        lock_state(&self.stats, "batch statistics")?
             .clone()
             .ok_or_else(|| candle_core::Error::Msg("backward before forward".into()))
     }
@@ -87,14 +85,8 @@ impl CustomOp3 for TrainOp {
         if gamma.len() != d.c || beta.len() != d.c {
             bail!("{}: scale/shift are not [{}]", self.name(), d.c);
         }
-        let (mean, var) = channel_stats(d, x);
-        let affine = Affine::new(mean, &var, gamma, beta, self.eps);
-        let y = forward(d, x, &affine.scale, &affine.shift, self.act);
-        *self
-            .stats
-            .lock()
-            .map_err(|_| candle_core::Error::Msg("batch statistics lock poisoned".into()))? =
-            Some((affine, var, d.n * d.plane()));
+        let (y, affine, var) = train_forward(d, x, (gamma, beta, self.eps), self.act);
+        *lock_state(&self.stats, "batch statistics")? = Some((affine, var, d.n * d.plane()));
         let (ph, pw) = d.pooled();
         Ok((CpuStorage::F32(y), Shape::from((d.n, d.c, ph, pw))))
     }
@@ -263,9 +255,7 @@ impl BatchNormActPool {
             stats: stats.clone(),
         };
         let y = x.apply_op3(&self.weight, &self.bias, op)?;
-        let (affine, var, m) = stats
-            .lock()
-            .map_err(|_| candle_core::Error::Msg("batch statistics lock poisoned".into()))?
+        let (affine, var, m) = lock_state(&stats, "batch statistics")?
             .clone()
             .ok_or_else(|| candle_core::Error::Msg("forward kept no statistics".into()))?;
         self.record_batch(&affine.mean, &var, m)?;

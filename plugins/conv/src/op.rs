@@ -11,6 +11,17 @@ use crate::kernels;
 /// Name used for the forward op in candle errors.
 pub(crate) const OP_NAME: &str = "tacpalm-conv2d";
 
+/// Locks the state a custom op keeps between its forward and backward calls, or a candle
+/// error naming `what` if a panic poisoned it.
+pub(crate) fn lock_state<'a, T>(
+    state: &'a std::sync::Mutex<T>,
+    what: &str,
+) -> Result<std::sync::MutexGuard<'a, T>> {
+    state
+        .lock()
+        .map_err(|_| candle_core::Error::Msg(format!("{what} lock poisoned")))
+}
+
 /// The contiguous `f32` data of a CPU storage, or a candle error naming `op`.
 pub(crate) fn f32_data<'a>(s: &'a CpuStorage, l: &Layout, op: &'static str) -> Result<&'a [f32]> {
     let CpuStorage::F32(v) = s else {

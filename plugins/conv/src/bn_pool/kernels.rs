@@ -167,6 +167,21 @@ impl Affine {
     }
 }
 
+/// The training-mode forward pass: batch statistics of `x`, the affine constants they give
+/// with `gamma`, `beta` and `eps`, and `y = maxpool2(act(x · scale + shift))`. Returns `(y,
+/// the constants, the biased batch variance)`.
+pub(crate) fn train_forward(
+    d: Dims,
+    x: &[f32],
+    (gamma, beta, eps): (&[f32], &[f32], f32),
+    act: Activation,
+) -> (Vec<f32>, Affine, Vec<f32>) {
+    let (mean, var) = channel_stats(d, x);
+    let affine = Affine::new(mean, &var, gamma, beta, eps);
+    let y = forward(d, x, &affine.scale, &affine.shift, act);
+    (y, affine, var)
+}
+
 /// Gradients of the training-mode block from its input `x`, output `y` and the output's
 /// gradient `dy`: `(dx, dgamma, dbeta)` packed as one vector `[dx (n·c·h·w), dgamma (c),
 /// dbeta (c)]`.
@@ -192,7 +207,7 @@ pub(crate) fn backward(
         .zip(dy.par_chunks_exact(d.c * pooled))
         .zip(y.par_chunks_exact(d.c * pooled))
         .fold(zero, |mut acc, ((xi, dyi), yi)| {
-            let (mut dz, mut dzx) = (vec![0f32; pooled], vec![0f32; pooled]);
+            let mut dz = vec![0f32; pooled];
             for (c, ((xc, dyc), yc)) in xi
                 .chunks_exact(plane)
                 .zip(dyi.chunks_exact(pooled))
@@ -200,14 +215,12 @@ pub(crate) fn backward(
                 .enumerate()
             {
                 pooled_dz(act, dyc, yc, &mut dz);
-                for_each_window(d, xc, a.scale[c], a.shift[c], |o, _, at_max| {
-                    dzx[o] = dz[o] * ((at_max - a.mean[c]) * a.invstd[c]);
-                });
                 // One running sum per channel, window after window (see `add_image_stats`).
-                for (&dz, &dzx) in dz.iter().zip(&dzx) {
-                    acc[c][0] += f64::from(dz);
-                    acc[c][1] += f64::from(dzx);
-                }
+                let sums = &mut acc[c];
+                for_each_window(d, xc, a.scale[c], a.shift[c], |o, _, at_max| {
+                    sums[0] += f64::from(dz[o]);
+                    sums[1] += f64::from(dz[o] * ((at_max - a.mean[c]) * a.invstd[c]));
+                });
             }
             acc
         })

@@ -275,7 +275,8 @@ mod plain {
 /// order, which here (as almost always) rounds to the same `f32`.
 #[test]
 fn fast_reductions_and_gradient_equal_the_plain_ones() {
-    use super::{Affine, Dims, backward, channel_stats, forward};
+    use super::kernels::channel_stats;
+    use super::{Affine, Dims, backward, forward};
     // Values on a coarse grid, so that many pooling windows hold equal maxima.
     let pseudo = |k: usize, modulus: usize| ((k * 7919 + 13) % modulus) as f32;
     for act in [Activation::Elu, Activation::Relu] {
