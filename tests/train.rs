@@ -24,6 +24,7 @@ fn train_args(data: &std::path::Path, out: &std::path::Path) -> TrainArgs {
         lr_decay: 1.0,
         lr_patience: 3,
         channels: vec![32, 32, 64, 64, 64],
+        classifier_from: None,
         per_object: None,
         seed: 2,
         scene: "scenes/default.ron".into(),
@@ -101,6 +102,73 @@ fn trains_a_model_set_and_writes_its_card() {
     std::fs::remove_file(out.join("m2").join("edge.safetensors")).unwrap();
     let e = evaluate(&eval).unwrap_err();
     assert!(format!("{e:#}").contains("edge.safetensors"), "{e:#}");
+}
+
+#[test]
+fn a_coarser_set_takes_the_finer_sets_classifier() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = common::collect_dataset(
+        dir.path(),
+        Some(
+            "(objects: [(family: Ellipsoid, size_mm: 80.0, split: Train), (family: Cuboid, size_mm: 60.0, split: Train)])",
+        ),
+        24,
+        1,
+        4,
+    );
+    let out = dir.path().join("models");
+    let small = |set| TrainArgs {
+        model_set: set,
+        channels: vec![8, 8, 8, 8, 8],
+        ..train_args(&data, &out)
+    };
+    train_model_set(&small(ModelSetName::M3), "test".into()).unwrap();
+    let m1 = TrainArgs {
+        classifier_from: Some(out.join("m3")),
+        ..small(ModelSetName::M1)
+    };
+    let card = train_model_set(&m1, "test".into()).unwrap();
+    let classifier = &card.networks[0];
+    assert_eq!(classifier.merged_into, [0, 0, 0, 0, 0, 1, 1]);
+    assert_eq!(classifier.outputs.len(), 7, "M3's outputs are kept");
+    assert_eq!(
+        classifier.trained_in.as_deref(),
+        Some(out.join("m3").display().to_string().as_str())
+    );
+    let bytes = |set: &str| std::fs::read(out.join(set).join("classifier.safetensors")).unwrap();
+    assert_eq!(
+        bytes("m1"),
+        bytes("m3"),
+        "the weights are copied as they are"
+    );
+    let names: Vec<&str> = card.networks.iter().map(|n| n.name.as_str()).collect();
+    assert_eq!(names, ["classifier", "curved", "edge"]);
+
+    // The merged set loads and names only its own classes.
+    let model = tacpalm_perception::PoseModel::load(&out.join("m1")).unwrap();
+    let frames = candle_core::Tensor::zeros(
+        (3, 1, 64, 64),
+        candle_core::DType::F32,
+        &candle_core::Device::Cpu,
+    )
+    .unwrap();
+    for guess in model.estimate_batch(&frames).unwrap() {
+        assert!(["curved", "edge"].contains(&guess.class_name), "{guess:?}");
+    }
+
+    // Refused: a coarser classifier for a finer set, and one trained on other data.
+    let m3_from_m1 = TrainArgs {
+        classifier_from: Some(out.join("m1")),
+        ..small(ModelSetName::M3)
+    };
+    let e = train_model_set(&m3_from_m1, "test".into()).unwrap_err();
+    assert!(format!("{e:#}").contains("cannot serve M3"), "{e:#}");
+    let fewer = TrainArgs {
+        per_object: Some(12),
+        ..m1
+    };
+    let e = train_model_set(&fewer, "test".into()).unwrap_err();
+    assert!(format!("{e:#}").contains("other data"), "{e:#}");
 }
 
 #[test]

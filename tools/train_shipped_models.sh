@@ -1,19 +1,23 @@
 #!/usr/bin/env bash
 # Reproduces the shipped model sets assets/models/{m1,m2,m3}: collects the full synthetic
 # dataset (the paper's protocol, seed 1: 4000 frames per training object, 750 per test object)
-# and trains M3, M2 and M1 on the training objects only. The settings come from the
-# accuracy-vs-cost table in results/model-cost.md. Logs go to out/train-shipped/.
+# and trains M3, M2 and M1 on the training objects only; M2 and M1 take M3's classifier, its
+# classes merged into theirs (one classifier trained instead of three). The settings come
+# from the accuracy-vs-cost table in results/model-cost.md. Logs go to out/train-shipped/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release
 mkdir -p out/train-shipped
 target/release/tacpalm collect --out data/synthetic
 for set in m3 m2 m1; do
+  # M3's classifier (7 classes) serves M2 and M1 too, its classes merged into theirs.
+  borrow=()
+  if [ "$set" != m3 ]; then borrow=(--classifier-from assets/models/m3); fi
   /usr/bin/env time -f "$set: %e s wall" target/release/tacpalm -v train \
     --model-set "$set" --data data/synthetic --input 64 --channels 16,16,32,32,32 \
     --epochs 12 --classifier-epochs 4 --patience 5 \
     --learning-rate 1e-3 --lr-decay 0.5 --lr-patience 2 --batch 32 --seed 1 \
-    --out assets/models 2> "out/train-shipped/$set.log"
+    "${borrow[@]}" --out assets/models 2> "out/train-shipped/$set.log"
 done
 target/release/tacpalm eval --models assets/models/m1 --models assets/models/m2 \
   --models assets/models/m3 --data data/synthetic --out results/table2

@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 use tacpalm_perception::card::{ModelCard, NetworkCard};
 use tacpalm_perception::dataset::{Dataset, PoseAxis, Sample, Table, needs_preprocessing};
 use tacpalm_perception::model_sets::{ModelSet, Shape, Target, encode_targets};
-use tacpalm_perception::net::{Activation, NetConfig};
+use tacpalm_perception::net::{Activation, NetConfig, TactileNet};
 use tacpalm_perception::train::{Objective, TrainOptions, train};
 use tacpalm_sensor::preprocess::{Preprocessing, Preprocessor, Resize};
 
@@ -85,6 +85,12 @@ pub struct TrainArgs {
     /// Channels of the five convolutions, comma-separated (the paper's: 32,32,64,64,64).
     #[arg(long, value_delimiter = ',', default_value = "32,32,64,64,64")]
     pub channels: Vec<usize>,
+    /// Take the shape classifier from this trained model set's folder (e.g. assets/models/m3)
+    /// instead of training one: its finer classes are merged into this set's (M3 serves M2
+    /// and M1, M2 serves M1; probabilities summed). It must have been trained on the same
+    /// dataset, `--per-object` and `--input`.
+    #[arg(long)]
+    pub classifier_from: Option<PathBuf>,
     /// Use at most this many training frames per object (file order); default: all.
     #[arg(long)]
     pub per_object: Option<usize>,
@@ -123,6 +129,17 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         bail!("{} has no samples", table.source.display());
     }
     let set = args.model_set.set();
+    let fingerprint = fingerprint(&table.source)?;
+    let borrowed = match &args.classifier_from {
+        Some(from) => Some(borrowed_classifier(
+            from,
+            set,
+            &table,
+            &fingerprint,
+            args.input,
+        )?),
+        None => None,
+    };
     let scene_pre = crate::scene::Scene::load(&args.scene)?.sensor.preprocessing;
     let frames = load_frames(&table, &scene_pre, args.input)?;
     let shapes: Vec<Shape> = table
@@ -176,17 +193,25 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         channels,
         ..NetConfig::paper(px, Activation::Elu, class_names.len())
     };
-    networks.push(fit(
-        &dir,
-        "classifier",
-        &config,
-        Objective::Classification,
-        &frames,
-        &labels,
-        &classifier_options,
-        class_names,
-        frames.dim(0)?,
-    )?);
+    networks.push(match borrowed {
+        Some((card, weights)) => {
+            let bytes = std::fs::read(&weights)
+                .with_context(|| format!("reading {}", weights.display()))?;
+            write_atomic(&dir.join(&card.file), &bytes)?;
+            card
+        }
+        None => fit(
+            &dir,
+            "classifier",
+            &config,
+            Objective::Classification,
+            &frames,
+            &labels,
+            &classifier_options,
+            class_names,
+            frames.dim(0)?,
+        )?,
+    });
 
     // One regressor per class, on that class's samples and the targets asked for.
     for (ci, class) in set.classes().iter().enumerate() {
@@ -253,7 +278,7 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         targets: axes.iter().map(|a| a.column().to_string()).collect(),
         networks,
         dataset: args.data.display().to_string(),
-        dataset_fingerprint: fingerprint(&table.source)?,
+        dataset_fingerprint: fingerprint,
         dataset_samples: table.samples.len(),
         options,
         command,
@@ -261,6 +286,74 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
     let text = ron::ser::to_string_pretty(&card, ron::ser::PrettyConfig::default())?;
     write_atomic(&dir.join("model_card.ron"), text.as_bytes())?;
     Ok(card)
+}
+
+/// The classifier of the trained model set in `from`, checked against `set` and this
+/// training table, with its card rewritten for `set` (outputs merged into `set`'s classes);
+/// and the path of its weights.
+fn borrowed_classifier(
+    from: &Path,
+    set: ModelSet,
+    table: &Table,
+    fingerprint: &str,
+    px: usize,
+) -> Result<(NetworkCard, PathBuf)> {
+    let card = ModelCard::load(from)?;
+    let Some(classifier) = card.networks.first().filter(|n| n.name == "classifier") else {
+        bail!(
+            "{}: its model card lists no classifier first",
+            from.display()
+        );
+    };
+    let map = set.merge_map(card.model_set).with_context(|| {
+        format!(
+            "{}: a {:?} classifier cannot serve {set:?}: not every one of its classes falls \
+             inside one of {set:?}'s (M3 serves M2 and M1, M2 serves M1)",
+            from.display(),
+            card.model_set
+        )
+    })?;
+    if card.dataset_fingerprint != fingerprint || card.dataset_samples != table.samples.len() {
+        bail!(
+            "{}: its classifier was trained on other data ({} samples, targets fingerprint {}) \
+             than {} ({} samples, fingerprint {fingerprint}); train both on the same dataset \
+             and --per-object, or drop --classifier-from",
+            from.display(),
+            card.dataset_samples,
+            card.dataset_fingerprint,
+            table.source.display(),
+            table.samples.len()
+        );
+    }
+    if classifier.config.input_px != px {
+        bail!(
+            "{}: its classifier takes {} px frames, this set {px} px; use the same --input",
+            from.display(),
+            classifier.config.input_px
+        );
+    }
+    let weights = from.join(&classifier.file);
+    TactileNet::load(&classifier.config, &weights)
+        .with_context(|| format!("{}: weights do not fit its card", weights.display()))?;
+    // A classifier that was itself borrowed maps its outputs through its own classes first.
+    let merged_into: Vec<usize> = (0..classifier.config.outputs)
+        .map(|o| map[classifier.merged_into.get(o).copied().unwrap_or(o)])
+        .collect();
+    let identity = merged_into.iter().enumerate().all(|(i, &c)| i == c)
+        && merged_into.len() == set.classes().len();
+    Ok((
+        NetworkCard {
+            merged_into: if identity { Vec::new() } else { merged_into },
+            trained_in: Some(
+                classifier
+                    .trained_in
+                    .clone()
+                    .unwrap_or_else(|| from.display().to_string()),
+            ),
+            ..classifier.clone()
+        },
+        weights,
+    ))
 }
 
 fn axis_of(t: Target) -> PoseAxis {
@@ -319,6 +412,8 @@ fn fit(
         best_epoch: trained.best_epoch,
         best_val_loss: trained.best_val_loss,
         train_seconds: start.elapsed().as_secs_f64(),
+        merged_into: Vec::new(),
+        trained_in: None,
     })
 }
 

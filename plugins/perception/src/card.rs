@@ -36,6 +36,15 @@ pub struct NetworkCard {
     /// Wall time of its training, seconds (0 in cards written before this was recorded).
     #[serde(default)]
     pub train_seconds: f64,
+    /// A classifier taken from a finer model set (`train --classifier-from`): the class of
+    /// this set that each of its outputs counts towards (their probabilities are summed).
+    /// Empty: output `i` is class `i`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub merged_into: Vec<usize>,
+    /// The model set folder it was trained in, if not this one (as given to
+    /// `--classifier-from`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trained_in: Option<String>,
 }
 
 /// The model card of a trained model set.

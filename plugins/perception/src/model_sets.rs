@@ -221,6 +221,47 @@ impl ModelSet {
             .position(|c| c.shapes.contains(&shape) && c.yaw_sign.is_none_or(|s| s == sign))
             .unwrap_or(0)
     }
+
+    /// For a classifier of the `finer` set's classes, the class of this set that each of its
+    /// outputs falls in (e.g. M3's `ellipsoid+` and `ellipsoid-` → M2's `ellipsoid`). `None`
+    /// unless every finer class lies inside exactly one class of this set and every class of
+    /// this set receives at least one.
+    pub fn merge_map(self, finer: ModelSet) -> Option<Vec<usize>> {
+        let coarse = self.classes();
+        let map = finer
+            .classes()
+            .iter()
+            .map(|f| {
+                let mut inside = coarse.iter().enumerate().filter(|(_, c)| {
+                    f.shapes.iter().all(|s| c.shapes.contains(s))
+                        && c.yaw_sign.is_none_or(|s| Some(s) == f.yaw_sign)
+                });
+                match (inside.next(), inside.next()) {
+                    (Some((i, _)), None) => Some(i),
+                    _ => None,
+                }
+            })
+            .collect::<Option<Vec<usize>>>()?;
+        (0..coarse.len()).all(|c| map.contains(&c)).then_some(map)
+    }
+}
+
+/// The class (of `classes`) whose summed softmax probability is largest, for a classifier
+/// whose output `i` counts towards class `merged_into[i]`; ties go to the lower class.
+pub fn merged_class(logits: &[f32], merged_into: &[usize], classes: usize) -> usize {
+    let top = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let mut p = vec![0.0f64; classes];
+    for (&l, &c) in logits.iter().zip(merged_into) {
+        if let Some(slot) = p.get_mut(c) {
+            *slot += f64::from(l - top).exp();
+        }
+    }
+    p.iter()
+        .enumerate()
+        .fold((0, f64::NEG_INFINITY), |best, (i, &v)| {
+            if v > best.1 { (i, v) } else { best }
+        })
+        .0
 }
 
 /// Wraps an angle (degrees) into [−period/2, period/2).
@@ -325,6 +366,41 @@ mod tests {
         assert_eq!(ModelSet::M1.classes().len(), 2);
         assert_eq!(ModelSet::M2.classes().len(), 4);
         assert_eq!(ModelSet::M3.classes().len(), 7);
+    }
+
+    #[test]
+    fn finer_classes_merge_into_coarser_sets() {
+        let names = |set: ModelSet, map: &[usize]| -> Vec<&str> {
+            map.iter().map(|&c| set.classes()[c].name).collect()
+        };
+        let m3_to_m2 = ModelSet::M2.merge_map(ModelSet::M3).unwrap();
+        let m3: Vec<&str> = ModelSet::M3.classes().iter().map(|c| c.name).collect();
+        for (fine, coarse) in m3.iter().zip(names(ModelSet::M2, &m3_to_m2)) {
+            assert!(fine.starts_with(coarse), "{fine} → {coarse}");
+        }
+        let m3_to_m1 = ModelSet::M1.merge_map(ModelSet::M3).unwrap();
+        for (fine, coarse) in m3.iter().zip(names(ModelSet::M1, &m3_to_m1)) {
+            assert_eq!(
+                coarse == "edge",
+                fine.starts_with("edge"),
+                "{fine} → {coarse}"
+            );
+        }
+        assert_eq!(ModelSet::M1.merge_map(ModelSet::M2), Some(vec![0, 0, 0, 1]));
+        let identity: Vec<usize> = (0..7).collect();
+        assert_eq!(ModelSet::M3.merge_map(ModelSet::M3), Some(identity));
+        // A coarse class cannot be split back into finer ones.
+        assert_eq!(ModelSet::M3.merge_map(ModelSet::M2), None);
+        assert_eq!(ModelSet::M2.merge_map(ModelSet::M1), None);
+    }
+
+    #[test]
+    fn merged_class_sums_the_probabilities_of_its_outputs() {
+        // Output 0 alone is the most likely, but outputs 1 and 2 together are more likely.
+        let logits = [1.0, 0.6, 0.6];
+        assert_eq!(merged_class(&logits, &[0, 1, 1], 2), 1);
+        assert_eq!(merged_class(&logits, &[0, 1, 2], 3), 0);
+        assert_eq!(merged_class(&[1000.0, 999.0], &[1, 0], 2), 1, "no overflow");
     }
 
     #[test]

@@ -1,5 +1,6 @@
 //! A trained model set ready for inference: the classifier picks the class, that class's
-//! regressor estimates the pose (palm frame: mm, degrees).
+//! regressor estimates the pose (palm frame: mm, degrees). A classifier taken from a finer
+//! set (its card's `merged_into`) picks the class whose outputs' probabilities sum highest.
 
 use std::path::Path;
 
@@ -8,7 +9,9 @@ use image::GrayImage;
 use tacpalm_sensor::preprocess::{Preprocessing, Preprocessor, Resize};
 
 use crate::card::{CardError, ModelCard, NetworkCard};
-use crate::model_sets::{Class, Estimate, Shape, Target, decode_targets, is_flat_top};
+use crate::model_sets::{
+    Class, Estimate, Shape, Target, decode_targets, is_flat_top, merged_class,
+};
 use crate::net::TactileNet;
 use crate::train::predicted_classes;
 
@@ -55,12 +58,25 @@ impl PoseModel {
             return Err(invalid("the first network must be the classifier".into()));
         };
         let classes = card.model_set.classes();
-        if first.config.outputs != classes.len() {
+        if first.merged_into.is_empty() && first.config.outputs != classes.len() {
             return Err(invalid(format!(
                 "the classifier has {} outputs; {:?} has {} classes",
                 first.config.outputs,
                 card.model_set,
                 classes.len()
+            )));
+        }
+        if !first.merged_into.is_empty()
+            && (first.merged_into.len() != first.config.outputs
+                || first.merged_into.iter().any(|&c| c >= classes.len()))
+        {
+            return Err(invalid(format!(
+                "the classifier's merged_into ({:?}) must name one of {:?}'s {} classes for \
+                 each of its {} outputs",
+                first.merged_into,
+                card.model_set,
+                classes.len(),
+                first.config.outputs
             )));
         }
         let classifier = load(first)?;
@@ -118,7 +134,17 @@ impl PoseModel {
             let out = self
                 .classifier
                 .forward_t(&frames.narrow(0, start, len)?, false)?;
-            classes.extend(predicted_classes(&out)?);
+            let merged_into = &self.card.networks[0].merged_into;
+            if merged_into.is_empty() {
+                classes.extend(predicted_classes(&out)?);
+            } else {
+                let n_classes = self.card.model_set.classes().len();
+                classes.extend(
+                    out.to_vec2::<f32>()?
+                        .iter()
+                        .map(|row| merged_class(row, merged_into, n_classes) as u32),
+                );
+            }
         }
         let set = self.card.model_set.classes();
         let mut guesses: Vec<PoseGuess> = classes
