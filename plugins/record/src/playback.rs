@@ -8,7 +8,7 @@ use tacpalm_core::{
 };
 
 use crate::format::{RecordingError, RecordingReader};
-use crate::snapshot::{DecisionSide, Decisions, FaultIds, first_difference};
+use crate::snapshot::{DecisionSide, Decisions, FaultIds, RecordedFault, first_difference};
 
 /// Plays a recording into the app in place of the world (camera, robot or synthetic world):
 /// each app frame gets the recorded palm frame, arm pose and command, arrivals and world
@@ -75,6 +75,7 @@ impl std::fmt::Display for Divergence {
 struct Playback {
     reader: Option<RecordingReader>,
     expected: Option<Decisions>,
+    late_faults: Vec<RecordedFault>,
     faults: FaultIds,
 }
 
@@ -84,11 +85,13 @@ impl Plugin for PlaybackPlugin {
         app.insert_resource(Playback {
             reader,
             expected: None,
+            late_faults: Vec::new(),
             faults: FaultIds::default(),
         })
         .init_resource::<PlaybackCheck>()
         .add_systems(Startup, spawn_palm_and_arm)
         .add_systems(Update, play_world_input.in_set(TacPalmSet::Capture))
+        .add_systems(Update, play_late_faults.in_set(TacPalmSet::Actuate))
         .add_systems(
             Update,
             (compare_decisions, stop_at_divergence)
@@ -154,7 +157,8 @@ fn play_world_input(
         check.divergence = Some(off);
         return;
     }
-    let input = record.input;
+    let mut input = record.input;
+    playback.late_faults = std::mem::take(&mut input.late_faults);
     if let Some(image) = frame.image {
         palm.image = image;
     }
@@ -177,6 +181,18 @@ fn play_world_input(
         playback.faults.mark(id);
     }
     playback.expected = Some(record.decisions);
+}
+
+/// Raises the faults the world raised while acting on this frame's commands, at that point.
+fn play_late_faults(mut playback: ResMut<Playback>, mut faults: MessageWriter<Fault>) {
+    let playback = &mut *playback;
+    for fault in playback.late_faults.drain(..) {
+        let id = faults.write(Fault {
+            source: static_source(&fault.source),
+            reason: fault.reason,
+        });
+        playback.faults.mark(id);
+    }
 }
 
 /// Compares this frame's decisions with the recorded ones.

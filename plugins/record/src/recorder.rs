@@ -4,10 +4,10 @@ use std::path::PathBuf;
 
 use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
-use tacpalm_core::{Clock, Palm, SensorFrame, TacPalmSet};
+use tacpalm_core::{Clock, Fault, Palm, SensorFrame, TacPalmSet};
 
 use crate::format::{RecordingError, RecordingHeader, RecordingWriter};
-use crate::snapshot::{DecisionSide, FaultIds, FrameRecord, WorldInput, WorldSide};
+use crate::snapshot::{DecisionSide, Decisions, FaultIds, FrameRecord, WorldInput, WorldSide};
 
 /// Records the run into a file (`tacpalm run --record FILE`). Add it beside any world.
 #[derive(Debug)]
@@ -42,6 +42,7 @@ pub struct RecordingStatus {
 struct Recorder {
     writer: Option<RecordingWriter>,
     input: WorldInput,
+    decisions: Decisions,
     last_image: Option<u64>,
     faults: FaultIds,
 }
@@ -52,6 +53,7 @@ impl Plugin for RecorderPlugin {
         app.insert_resource(Recorder {
             writer,
             input: WorldInput::default(),
+            decisions: Decisions::default(),
             last_image: None,
             faults: FaultIds::default(),
         })
@@ -65,9 +67,12 @@ impl Plugin for RecorderPlugin {
                 note_world_input
                     .after(TacPalmSet::Capture)
                     .before(TacPalmSet::Preprocess),
-                write_frame_record
+                note_decisions
                     .after(TacPalmSet::Halt)
                     .before(TacPalmSet::Actuate),
+                write_frame_record
+                    .after(TacPalmSet::Actuate)
+                    .before(TacPalmSet::Record),
             ),
         );
     }
@@ -79,21 +84,32 @@ fn note_world_input(mut recorder: ResMut<Recorder>, mut world: WorldSide) {
     recorder.input = world.read(&mut recorder.faults);
 }
 
-/// Writes the frame's record (with the palm frame when a new one arrived); a write error stops
-/// the recording, not the run, and is kept in [`RecordingStatus`].
+/// Keeps what the pipeline decided this frame (what leaves for the arm and pump).
+fn note_decisions(mut recorder: ResMut<Recorder>, mut decisions: DecisionSide) {
+    let recorder = &mut *recorder;
+    recorder.decisions = decisions.read(&mut recorder.faults);
+}
+
+/// Writes the frame's record (with the palm frame when a new one arrived), with the faults
+/// the world raised while acting on the frame's commands; a write error stops the recording,
+/// not the run, and is kept in [`RecordingStatus`].
 fn write_frame_record(
     mut recorder: ResMut<Recorder>,
     mut status: ResMut<RecordingStatus>,
-    mut decisions: DecisionSide,
+    mut late: MessageReader<Fault>,
     palm: Query<&SensorFrame, With<Palm>>,
     clock: Res<Clock>,
 ) {
     let recorder = &mut *recorder;
-    let decisions = decisions.read(&mut recorder.faults);
+    let late_faults = recorder.faults.take_new(late.read_with_id());
+    let decisions = std::mem::take(&mut recorder.decisions);
     let Some(writer) = recorder.writer.as_mut() else {
         return;
     };
-    let input = std::mem::take(&mut recorder.input);
+    let input = WorldInput {
+        late_faults,
+        ..std::mem::take(&mut recorder.input)
+    };
     let new_image = recorder.last_image != Some(input.frame_sequence);
     let image = if new_image {
         palm.single().ok().map(|f| &f.image)

@@ -45,6 +45,11 @@ pub struct WorldInput {
     pub motion_done: Vec<Pose>,
     /// Faults the world raised since the last frame.
     pub faults: Vec<RecordedFault>,
+    /// Faults the world raised later in this frame, while acting on the pipeline's commands
+    /// (`TacPalmSet::Actuate`: an arm that refuses a move or goes into error mode); a replay
+    /// raises them at the same point, so a run that ends on one ends there on replay too.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub late_faults: Vec<RecordedFault>,
 }
 
 /// A fault, as text.
@@ -183,6 +188,7 @@ impl WorldSide<'_, '_> {
             arm_command: command,
             motion_done: self.done.read().map(|d| d.pose).collect(),
             faults: ids.take_new(self.faults.read_with_id()),
+            late_faults: Vec::new(),
         }
     }
 }
