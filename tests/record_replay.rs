@@ -53,10 +53,10 @@ fn a_recorded_grasp_replays_with_identical_decisions() {
 #[test]
 fn a_changed_pipeline_is_caught_where_it_first_decides_differently() {
     let dir = tempfile::tempdir().unwrap();
-    let (file, _) = record("scenes/adjust_egg.ron", dir.path());
+    let (file, _) = record("scenes/grasp_egg.ron", dir.path());
     // The same scene with a slower descent: the first arm command already differs.
-    let mut scene = Scene::load(&std::path::absolute("scenes/adjust_egg.ron").unwrap()).unwrap();
-    let text = std::fs::read_to_string("scenes/adjust_egg.ron").unwrap();
+    let mut scene = Scene::load(&std::path::absolute("scenes/grasp_egg.ron").unwrap()).unwrap();
+    let text = std::fs::read_to_string("scenes/grasp_egg.ron").unwrap();
     assert!(
         text.contains("descent_speed_mm_s: 5.0"),
         "the scene's descent speed"
@@ -125,8 +125,11 @@ fn a_run_with_injected_faults_replays_identically() {
     let (replayed, check) = replay_recording(&ReplayArgs { file, scene: None }).expect("runs");
     assert!(check.identical(), "{check:?}");
     assert_eq!(replayed.outcome, Outcome::Failed);
-    // The same faults, in the same words, as the recorded run ended with.
+    // The same faults, in the same words, as the recorded run ended with — here the arm's
+    // error mode, raised while the world acts on the frame's commands: the recording keeps
+    // it as a late fault of that frame, so the replay ends on the same frame.
     let said = format!("{err:#}");
+    assert!(said.contains("sim-arm"), "{said}");
     assert!(
         said.ends_with(&replayed.faults.join("; ")),
         "{said} vs {:?}",

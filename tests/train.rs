@@ -32,18 +32,23 @@ fn train_args(data: &std::path::Path, out: &std::path::Path) -> TrainArgs {
     }
 }
 
-#[test]
-fn trains_a_model_set_and_writes_its_card() {
-    let dir = tempfile::tempdir().unwrap();
-    let data = common::collect_dataset(
-        dir.path(),
+/// A tiny training set: 24 frames each of an 80 mm ellipsoid and a 60 mm box.
+fn egg_and_box(dir: &std::path::Path) -> std::path::PathBuf {
+    common::collect_dataset(
+        dir,
         Some(
             "(objects: [(family: Ellipsoid, size_mm: 80.0, split: Train), (family: Cuboid, size_mm: 60.0, split: Train)])",
         ),
         24,
         1,
         4,
-    );
+    )
+}
+
+#[test]
+fn trains_a_model_set_and_writes_its_card() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = egg_and_box(dir.path());
     let out = dir.path().join("models");
     let card = train_model_set(&train_args(&data, &out), "test".into()).unwrap();
     let names: Vec<&str> = card.networks.iter().map(|n| n.name.as_str()).collect();
@@ -107,15 +112,7 @@ fn trains_a_model_set_and_writes_its_card() {
 #[test]
 fn a_coarser_set_takes_the_finer_sets_classifier() {
     let dir = tempfile::tempdir().unwrap();
-    let data = common::collect_dataset(
-        dir.path(),
-        Some(
-            "(objects: [(family: Ellipsoid, size_mm: 80.0, split: Train), (family: Cuboid, size_mm: 60.0, split: Train)])",
-        ),
-        24,
-        1,
-        4,
-    );
+    let data = egg_and_box(dir.path());
     let out = dir.path().join("models");
     let small = |set| TrainArgs {
         model_set: set,
