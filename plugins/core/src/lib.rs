@@ -1,7 +1,8 @@
 //! The shared vocabulary of TacPalm: the components, resources, messages and ordered system
 //! sets that every plugin speaks. Plugins meet only through these types, never through each
-//! other's internals. The only logic here is the clock tick, angle and pose arithmetic, and
-//! the safe stop ([`SafeStop`]): after any fault the arm stops and the pump holds.
+//! other's internals. The only logic here is the clock tick, angle and pose arithmetic, the
+//! safe stop ([`SafeStop`]: after any fault the arm stops and the pump holds) and the
+//! run-time choice of vector unit for the hot kernels ([`VectorUnit`]).
 //!
 //! Units throughout: millimetres (mm), degrees (°), seconds (s), kilopascals (kPa).
 //! Frames: the *robot base frame* has z up and its origin at the arm's base; the *palm frame*
@@ -14,6 +15,7 @@ pub mod angle;
 pub mod arm;
 pub mod clock;
 pub mod contact;
+pub mod cpu;
 pub mod gripper;
 pub mod messages;
 pub mod safety;
@@ -24,6 +26,7 @@ pub use angle::wrap_deg;
 pub use arm::{Arm, ArmCommand, ArmPose, Pose};
 pub use clock::Clock;
 pub use contact::{ContactState, ContactStatus, PoseEstimate, Similarity};
+pub use cpu::VectorUnit;
 pub use gripper::{FingerLayout, FingerState, GripCommand, Gripper, PumpCommand};
 pub use messages::{
     ContactDetected, ContactLost, ContactRegained, ContactSettled, Fault, FrameCaptured,

@@ -18,6 +18,8 @@
 
 use image::{GrayImage, RgbImage};
 use serde::{Deserialize, Serialize};
+#[cfg(target_arch = "x86_64")]
+use tacpalm_core::VectorUnit;
 
 mod area;
 mod threshold;
@@ -272,19 +274,14 @@ impl Preprocessor {
             *out = GrayImage::new(out_w, out_h);
         }
         #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::is_x86_feature_detected as has;
-            if has!("avx512f") && has!("avx512bw") && has!("avx512dq") && has!("avx512vl") {
-                // SAFETY: the CPU has these features, checked just above.
-                unsafe { self.run_avx512(raw, out) };
-                return Ok(());
-            }
-            if has!("avx2") {
-                // SAFETY: the CPU has AVX2, checked just above.
-                unsafe { self.run_avx2(raw, out) };
-                return Ok(());
-            }
+        match VectorUnit::detect() {
+            // SAFETY: the CPU has AVX-512 F, BW, DQ and VL (`VectorUnit::Avx512`).
+            VectorUnit::Avx512 => unsafe { self.run_avx512(raw, out) },
+            // SAFETY: the CPU has AVX2 (`VectorUnit::Avx2Fma`).
+            VectorUnit::Avx2Fma => unsafe { self.run_avx2(raw, out) },
+            VectorUnit::Portable => self.run(raw, out),
         }
+        #[cfg(not(target_arch = "x86_64"))]
         self.run(raw, out);
         Ok(())
     }

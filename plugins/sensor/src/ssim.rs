@@ -33,6 +33,8 @@
 //! look-up per pixel. It agrees with the general kernel to ~1e-15.
 
 use image::GrayImage;
+#[cfg(target_arch = "x86_64")]
+use tacpalm_core::VectorUnit;
 
 mod binary;
 
@@ -270,12 +272,9 @@ impl MulAdd for Unfused {
 /// Sum of the SSIM map over the valid region, on the best kernel for this CPU.
 fn run_kernel(job: &Job<'_>, buf: &mut Buffers) -> f64 {
     #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            // SAFETY: the CPU supports AVX2 and FMA, checked just above.
-            return unsafe { kernel_avx2_fma(job, buf) };
-        }
+    if VectorUnit::detect() >= VectorUnit::Avx2Fma {
+        // SAFETY: the CPU supports AVX2 and FMA (`VectorUnit::Avx2Fma` or wider).
+        return unsafe { kernel_avx2_fma(job, buf) };
     }
     kernel_portable(job, buf)
 }

@@ -9,6 +9,8 @@
 //! the same bytes).
 
 use crate::rng::SimRng;
+#[cfg(target_arch = "x86_64")]
+use tacpalm_core::VectorUnit;
 
 /// Pixels quantised per batch of noise draws (a multiple of 4).
 const BLOCK: usize = 256;
@@ -18,17 +20,14 @@ const BLOCK: usize = 256;
 pub(crate) fn quantise(canvas: &[f32], gain: f32, sigma: f32, rng: &mut SimRng, out: &mut [u8]) {
     let scale = sigma / 104.5;
     #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::is_x86_feature_detected as has;
-        if has!("avx512f") && has!("avx512dq") && has!("avx512bw") && has!("avx512vl") {
-            // SAFETY: the CPU has these features, checked just above.
-            return unsafe { quantise_avx512(canvas, gain, scale, rng, out) };
-        }
-        if has!("avx2") {
-            // SAFETY: the CPU has AVX2, checked just above.
-            return unsafe { quantise_avx2(canvas, gain, scale, rng, out) };
-        }
+    match VectorUnit::detect() {
+        // SAFETY: the CPU has AVX-512 F, DQ, BW and VL (`VectorUnit::Avx512`).
+        VectorUnit::Avx512 => unsafe { quantise_avx512(canvas, gain, scale, rng, out) },
+        // SAFETY: the CPU has AVX2 (`VectorUnit::Avx2Fma`).
+        VectorUnit::Avx2Fma => unsafe { quantise_avx2(canvas, gain, scale, rng, out) },
+        VectorUnit::Portable => quantise_with(canvas, gain, scale, rng, out),
     }
+    #[cfg(not(target_arch = "x86_64"))]
     quantise_with(canvas, gain, scale, rng, out);
 }
 

@@ -11,6 +11,8 @@
 //! call: its filtered map is kept and reused while its pixels are unchanged.
 
 use super::{Fused, MulAdd, RADIUS, TAPS, filter11, gaussian_half_kernel, lane_sum};
+#[cfg(target_arch = "x86_64")]
+use tacpalm_core::VectorUnit;
 
 /// Bit patterns of an 11-pixel window.
 const PATTERNS: usize = 1 << TAPS;
@@ -48,16 +50,12 @@ pub(super) fn ssim_sum(
     s: &mut BinaryScratch,
 ) -> f64 {
     #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::is_x86_feature_detected as has;
-        if has!("avx512f") && has!("avx512vl") && has!("fma") {
-            // SAFETY: the CPU supports AVX-512 F and VL and FMA, checked just above.
-            return unsafe { ssim_sum_avx512(a, b, width, height, s) };
-        }
-        if has!("avx2") && has!("fma") {
-            // SAFETY: the CPU supports AVX2 and FMA, checked just above.
-            return unsafe { ssim_sum_avx2_fma(a, b, width, height, s) };
-        }
+    match VectorUnit::detect() {
+        // SAFETY: the CPU supports AVX-512 F and VL and FMA (`VectorUnit::Avx512`).
+        VectorUnit::Avx512 => return unsafe { ssim_sum_avx512(a, b, width, height, s) },
+        // SAFETY: the CPU supports AVX2 and FMA (`VectorUnit::Avx2Fma`).
+        VectorUnit::Avx2Fma => return unsafe { ssim_sum_avx2_fma(a, b, width, height, s) },
+        VectorUnit::Portable => {}
     }
     ssim_sum_with::<super::Unfused>(a, b, width, height, s)
 }
@@ -271,8 +269,7 @@ mod tests {
     #[test]
     fn the_vector_units_agree_exactly() {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
+        if VectorUnit::detect() >= VectorUnit::Avx2Fma {
             let (a, b) = (
                 binary_noise(128, 128, 5, 0.3),
                 binary_noise(128, 128, 6, 0.3),
