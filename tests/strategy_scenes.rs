@@ -21,10 +21,17 @@ fn run(scene: &Scene) -> RunReport {
 fn the_servo_centres_the_palm_on_an_egg() {
     // Whether the servo's *estimate* gets under 1° within 5 adjustments on one start is a
     // matter of the yaw regressor's scatter (`results/pose-adjustment.md`: 17 of 30 starts);
-    // what it must always do is bring the palm onto the top centre, so grasp at the limit.
-    let mut scene = load("adjust_egg");
-    let servo = &mut scene.strategy.as_mut().expect("a strategy").servo;
-    servo.grasp_at_limit = true;
+    // what it must always do is bring the palm onto the top centre: the scene rests at the
+    // last estimate after its 5th adjustment.
+    let scene = load("adjust_egg");
+    assert!(
+        scene
+            .strategy
+            .as_ref()
+            .expect("a strategy")
+            .servo
+            .grasp_at_limit
+    );
     let report = run(&scene);
     assert_eq!(report.outcome, Outcome::AtGraspPose, "{report:?}");
     let grasp = report.grasp.expect("a grasp record");

@@ -180,7 +180,8 @@ pub fn calibrate_contact(args: &ContactCalibrationArgs, command: String) -> Resu
 #[derive(Debug, Clone, clap::Args)]
 pub struct LossCalibrationArgs {
     /// Scene with `perception` and `strategy` whose adjustment to run (its object and start
-    /// pose are replaced per trial).
+    /// pose are replaced per trial; only trials whose servo converges count, so its
+    /// `grasp_at_limit` is turned off).
     #[arg(long, default_value = "scenes/adjust_egg.ron")]
     pub scene: PathBuf,
     /// Objects file (RON); its training objects are used. Default: the paper's set.
@@ -209,10 +210,14 @@ pub fn calibrate_loss_of_contact(
     if args.trials == 0 {
         bail!("--trials must be at least 1");
     }
-    let scene = load_strategy_scene(
+    let mut scene = load_strategy_scene(
         &args.scene,
         ": the threshold is the SSIM after pose adjustment",
     )?;
+    // Only trials whose servo converged count (paper: the SSIM after pose adjustment).
+    if let Some(strategy) = scene.strategy.as_mut() {
+        strategy.servo.grasp_at_limit = false;
+    }
     let objects = load_objects(args.objects.as_deref())?.split(Split::Train);
     if objects.is_empty() {
         bail!("the objects file has no training objects (split: Train)");

@@ -24,7 +24,8 @@ use crate::trials::{TrialStart, random_starts, run_parallel, run_placed};
 #[derive(Debug, Clone, clap::Args)]
 pub struct PoseAdjustmentArgs {
     /// Scene with `perception` and `strategy` to run each trial with (its object and start
-    /// pose are replaced per run).
+    /// pose are replaced per run; its servo's `grasp_at_limit` is turned off, as a run that
+    /// has not converged has not reached the grasp pose).
     #[arg(long, default_value = "scenes/adjust_egg.ron")]
     pub scene: PathBuf,
     /// Objects (`family-size`); default: the paper's egg and bottle rim (held-out ellipsoid 70,
@@ -125,6 +126,9 @@ pub fn pose_adjustment(args: &PoseAdjustmentArgs) -> Result<(Vec<RunRow>, Vec<Ob
     let mut scene = load_strategy_scene(&args.scene, "")?;
     if let Some(strategy) = scene.strategy.as_mut() {
         strategy.tapping.cross_pass |= args.cross_pass;
+        // The experiment measures whether the servo converges: a run that has not after its
+        // last adjustment has not reached the grasp pose, whatever the scene says.
+        strategy.servo.grasp_at_limit = false;
     }
     let specs: Vec<ObjectSpec> = args
         .objects
