@@ -182,17 +182,6 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
     let px = args.input;
     let mut networks = Vec::new();
 
-    // The classifier sees every sample.
-    let class_names: Vec<String> = set.classes().iter().map(|c| c.name.to_string()).collect();
-    let labels = Tensor::from_vec(
-        classes.iter().map(|&c| c as u32).collect::<Vec<_>>(),
-        classes.len(),
-        &Device::Cpu,
-    )?;
-    let config = NetConfig {
-        channels,
-        ..NetConfig::paper(px, Activation::Elu, class_names.len())
-    };
     networks.push(match borrowed {
         Some((card, weights)) => {
             let bytes = std::fs::read(&weights)
@@ -200,17 +189,31 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
             write_atomic(&dir.join(&card.file), &bytes)?;
             card
         }
-        None => fit(
-            &dir,
-            "classifier",
-            &config,
-            Objective::Classification,
-            &frames,
-            &labels,
-            &classifier_options,
-            class_names,
-            frames.dim(0)?,
-        )?,
+        // The classifier sees every sample.
+        None => {
+            let class_names: Vec<String> =
+                set.classes().iter().map(|c| c.name.to_string()).collect();
+            let labels = Tensor::from_vec(
+                classes.iter().map(|&c| c as u32).collect::<Vec<_>>(),
+                classes.len(),
+                &Device::Cpu,
+            )?;
+            let config = NetConfig {
+                channels,
+                ..NetConfig::paper(px, Activation::Elu, class_names.len())
+            };
+            fit(
+                &dir,
+                "classifier",
+                &config,
+                Objective::Classification,
+                &frames,
+                &labels,
+                &classifier_options,
+                class_names,
+                frames.dim(0)?,
+            )?
+        }
     });
 
     // One regressor per class, on that class's samples and the targets asked for.

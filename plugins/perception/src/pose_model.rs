@@ -129,24 +129,23 @@ impl PoseModel {
     pub fn estimate_batch(&self, frames: &Tensor) -> candle_core::Result<Vec<PoseGuess>> {
         let n = frames.dim(0)?;
         let mut classes = Vec::with_capacity(n);
+        let set = self.card.model_set.classes();
+        let merged_into = &self.card.networks[0].merged_into;
         for start in (0..n).step_by(256) {
             let len = 256.min(n - start);
             let out = self
                 .classifier
                 .forward_t(&frames.narrow(0, start, len)?, false)?;
-            let merged_into = &self.card.networks[0].merged_into;
             if merged_into.is_empty() {
                 classes.extend(predicted_classes(&out)?);
             } else {
-                let n_classes = self.card.model_set.classes().len();
                 classes.extend(
                     out.to_vec2::<f32>()?
                         .iter()
-                        .map(|row| merged_class(row, merged_into, n_classes) as u32),
+                        .map(|row| merged_class(row, merged_into, set.len()) as u32),
                 );
             }
         }
-        let set = self.card.model_set.classes();
         let mut guesses: Vec<PoseGuess> = classes
             .iter()
             .map(|&c| PoseGuess {
