@@ -86,6 +86,29 @@ fn sporadic_frame_drops_are_survived() {
 }
 
 #[test]
+fn the_descent_waits_out_dropped_frames() {
+    let (clean, ..) = run_and_wait(&egg_with(vec![]));
+    let on_time = clean.contact.expect("a contact");
+    // Every frame lost for 0.4 s (under the 0.5 s watchdog) just before that contact: a palm
+    // that went on down blind would be 2 mm deeper by the first frame after.
+    let t = on_time.time_s;
+    let (dropped, ..) = run_and_wait(&egg_with(vec![InjectedFault::FrameDrops {
+        from_s: t - 0.3,
+        until_s: t + 0.1,
+        rate: 1.0,
+    }]));
+    let late = dropped.contact.expect("a contact");
+    assert!(late.time_s > t + 0.3, "declared at {} s", late.time_s);
+    let depth = |c: &tacpalm::runner::ContactRecord| c.true_indentation_mm.expect("synthetic");
+    assert!(
+        (depth(&late) - depth(&on_time)).abs() < 0.2,
+        "{} mm deep after the drops, {} mm without",
+        depth(&late),
+        depth(&on_time)
+    );
+}
+
+#[test]
 fn a_fault_out_of_range_is_refused_naming_the_field() {
     let scene = egg_with(vec![InjectedFault::PinLoss { fraction: 1.5 }]);
     let Err(e) = build_app(&scene, "worn.ron") else {

@@ -105,9 +105,11 @@ fn a_run_with_injected_faults_replays_identically() {
             until_s: 30.0,
             rate: 0.3,
         },
+        // During the hold (the descents wait out dropped frames, so the touches' times
+        // depend on the drops).
         tacpalm_sim::faults::InjectedFault::NoiseBurst {
-            from_s: 4.0,
-            until_s: 5.0,
+            from_s: 9.0,
+            until_s: 10.0,
             sigma: 25.0,
         },
         tacpalm_sim::faults::InjectedFault::ArmError { at_s: 20.0 },
