@@ -96,7 +96,7 @@ fn pose_adjustment_runs_the_strategy_and_measures_it() {
         runs: 2,
         gap: 4.0,
         seed: 3,
-        cross_pass: false,
+        paper_pass: false,
         out: dir.path().join("out"),
     };
     let (rows, summaries) = pose_adjustment(&args).unwrap();

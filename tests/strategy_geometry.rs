@@ -103,11 +103,14 @@ fn tapping_measures_test_boxes_and_rims_and_centres_the_palm() {
             yaw_deg: 100.0,
         },
     ];
-    // The cross pass on rims only: the world's box has no short edges in its truth.
+    // With the cross pass a box is left after a tap along its length (the truth here has no
+    // short edges, so that tap is flat) and grasped where the paper's pass would.
     for (family, size, cross_pass) in [
         (Family::Cuboid, 40.0, false),
         (Family::Cuboid, 60.0, false),
         (Family::Cuboid, 80.0, false),
+        (Family::Cuboid, 40.0, true),
+        (Family::Cuboid, 80.0, true),
         (Family::CurvedEdge, 60.0, false),
         (Family::CurvedEdge, 80.0, false),
         (Family::CurvedEdge, 60.0, true),

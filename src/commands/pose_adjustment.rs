@@ -45,9 +45,10 @@ pub struct PoseAdjustmentArgs {
     /// Seed for the start poses and the sensor noise.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Turn on the tapping's cross pass (a second pass at right angles; not the paper's).
+    /// Tap as the paper does: turn off the cross pass that finds a rim's centre (ours, on
+    /// by default: `tapping: (cross_pass: …)` in the scene).
     #[arg(long)]
-    pub cross_pass: bool,
+    pub paper_pass: bool,
     /// Output folder.
     #[arg(long, default_value = "out/pose-adjustment")]
     pub out: PathBuf,
@@ -125,7 +126,7 @@ pub fn pose_adjustment(args: &PoseAdjustmentArgs) -> Result<(Vec<RunRow>, Vec<Ob
     }
     let mut scene = load_strategy_scene(&args.scene, "")?;
     if let Some(strategy) = scene.strategy.as_mut() {
-        strategy.tapping.cross_pass |= args.cross_pass;
+        strategy.tapping.cross_pass &= !args.paper_pass;
         // The experiment measures whether the servo converges: a run that has not after its
         // last adjustment has not reached the grasp pose, whatever the scene says.
         strategy.servo.grasp_at_limit = false;

@@ -16,8 +16,12 @@
 //!    moves back towards the first edge by W/2 − D2 (the paper's −(D2 + W/2) with its D2
 //!    measured the other way), and turns so the fingers close along the normal of the edge
 //!    that was seen nearer the palm centre.
-//! 5. Optionally ([`TapConfig::cross_pass`], not in the paper), steps 1–4 once more from that
-//!    middle at right angles, ending in the middle of both passes.
+//! 5. Optionally ([`TapConfig::cross_pass`], not in the paper), a rim's centre: the first pass
+//!    crossed the rim on a chord, whose middle lies on the line through the centre at right
+//!    angles to it. Tap along that line from the middle to the next edge; with the chord it
+//!    fixes the circle, and the palm goes to its centre. A top whose edge is not where a rim's
+//!    of that chord could be (within [`TapConfig::round_tolerance_mm`], e.g. a box's end) is
+//!    no rim: the palm goes back to the first pass's middle, as in the paper.
 
 use serde::{Deserialize, Serialize};
 use tacpalm_core::{Pose, wrap_deg};
@@ -39,11 +43,17 @@ pub struct TapConfig {
     /// Direction the fingers close along, palm frame, degrees from the palm's x axis
     /// (two fingers on the palm's ±y sides: 90).
     pub closing_axis_deg: f64,
-    /// After the paper's pass, a second pass at right angles through its middle, ending in
-    /// the middle of both: a rim's centre (the first pass crosses a rim on a chord, off its
-    /// centre by the radius × the sine of the normal's error), a box's centre along its
-    /// length. Off: the paper's strategy.
+    /// After the paper's pass, find a rim's centre: the pass crossed the rim on a chord, off
+    /// its centre by (R − D1)·sin δ (δ the first normal's error); one tap or two along the
+    /// line at right angles through the chord's middle find another edge, and the chord and
+    /// that edge fix the circle. On a top that is no rim (a box's end is too far off) the
+    /// palm goes back to the chord's middle. On by default (ours); off: the paper's strategy.
     pub cross_pass: bool,
+    /// How far a rim's centre may lie from the first pass's chord middle, mm: (R − D1)·sin δ
+    /// stays under 5 mm for δ up to 5° on rims up to 80 mm (R − D1 ≤ 52 mm). An edge that puts
+    /// the centre further off, or a flat tap past W/2 + this from the middle (a flat tap at d
+    /// shows no edge within d + `across_mm`/2: the taps span the perceptual field), is no rim.
+    pub round_tolerance_mm: f64,
 }
 
 impl Default for TapConfig {
@@ -54,7 +64,8 @@ impl Default for TapConfig {
             max_taps: 8,
             search_direction_deg: 0.0,
             closing_axis_deg: 90.0,
-            cross_pass: false,
+            cross_pass: true,
+            round_tolerance_mm: 5.0,
         }
     }
 }
@@ -62,7 +73,11 @@ impl Default for TapConfig {
 impl TapConfig {
     /// Checks the settings.
     pub fn validate(&self) -> Result<(), StrategyError> {
-        check_positive(&[("up_mm", self.up_mm), ("across_mm", self.across_mm)])
+        check_positive(&[
+            ("up_mm", self.up_mm),
+            ("across_mm", self.across_mm),
+            ("round_tolerance_mm", self.round_tolerance_mm),
+        ])
     }
 }
 
@@ -96,7 +111,8 @@ pub enum ExploreStep {
         moves: [Pose; 2],
         /// Estimated width between the two edges, mm (of the first pass).
         width_mm: f64,
-        /// Estimated extent at right angles to it, mm (the cross pass, if made).
+        /// Estimated extent at right angles to it, mm (the cross pass, if made and the top
+        /// was round).
         length_mm: Option<f64>,
     },
 }
@@ -111,6 +127,8 @@ struct FirstPass {
     /// The direction it tapped along, robot base frame, degrees: the cross pass runs at
     /// right angles to it, through the middle — a rim's centre lies on that line.
     chord_deg: f64,
+    /// Its middle, where the cross pass starts, robot base frame.
+    middle: Pose,
 }
 
 /// The first edge, once seen.
@@ -118,8 +136,7 @@ struct FirstPass {
 struct FirstEdge {
     /// D1, mm.
     distance_mm: f64,
-    /// Its outward normal, robot base frame, degrees (in the cross pass: the pass's line,
-    /// pointing towards this edge).
+    /// Its outward normal, robot base frame, degrees.
     normal_deg: f64,
 }
 
@@ -159,6 +176,12 @@ impl EdgeExplorer {
     ) -> Result<ExploreStep, StrategyError> {
         let c = self.config;
         let normal_deg = wrap_deg(arm.yaw + estimate.yaw_deg, 360.0);
+        if let Some(pass) = self.first_pass
+            && estimate.flat_top
+            && !self.within_a_rims_reach(arm, &pass)
+        {
+            return Ok(self.not_round(arm, pass));
+        }
         match self.stage {
             Stage::FindFirst { taps } if estimate.flat_top => {
                 // The cross pass searches at right angles to the first pass's taps.
@@ -172,23 +195,16 @@ impl EdgeExplorer {
                 Ok(ExploreStep::Tap(self.tap(arm, direction, arm.yaw)))
             }
             Stage::FindFirst { .. } => {
-                let (axis_deg, aligned) = match self.first_pass {
-                    // The cross pass keeps to its line (at right angles to the first pass's
-                    // taps, through their middle: through a rim's centre), whatever the edge's
-                    // estimated normal; it only takes from it which way the edge lies.
-                    Some(pass) => {
-                        let line = pass.chord_deg + 90.0;
-                        let ahead = wrap_deg(normal_deg - line, 360.0).abs() <= 90.0;
-                        (if ahead { line } else { line + 180.0 }, arm.yaw)
-                    }
-                    None => (normal_deg, arm.yaw + adjustment_angle_deg(estimate.yaw_deg)),
-                };
+                if let Some(pass) = self.first_pass {
+                    return Ok(self.centre_of_rim(arm, estimate, normal_deg, pass));
+                }
                 let first = FirstEdge {
                     distance_mm: estimate.x_mm,
-                    normal_deg: wrap_deg(axis_deg, 360.0),
+                    normal_deg,
                 };
                 self.stage = Stage::Across { first, taps: 1 };
-                Ok(ExploreStep::Tap(self.tap(arm, axis_deg + 180.0, aligned)))
+                let aligned = arm.yaw + adjustment_angle_deg(estimate.yaw_deg);
+                Ok(ExploreStep::Tap(self.tap(arm, normal_deg + 180.0, aligned)))
             }
             Stage::Across { first, taps } => {
                 // A flat top, or the first edge again (its normal still points the same way):
@@ -252,19 +268,92 @@ impl EdgeExplorer {
             normal2_deg + 180.0
         };
         let middle = along(arm, first.normal_deg, back);
-        let (fingers_deg, width_mm, length_mm) = match self.first_pass {
-            None if self.config.cross_pass => {
-                self.first_pass = Some(FirstPass {
-                    width_mm,
-                    across_deg,
-                    chord_deg: first.normal_deg,
-                });
-                self.stage = Stage::FindFirst { taps: 0 };
-                return ExploreStep::Tap(retouch(arm, &middle, self.config.up_mm));
-            }
-            None => (across_deg, width_mm, None),
-            Some(pass) => (pass.across_deg, pass.width_mm, Some(width_mm)),
+        if !self.config.cross_pass {
+            return self.grasp_at(arm, middle, across_deg, width_mm, None);
+        }
+        let pass = FirstPass {
+            width_mm,
+            across_deg,
+            chord_deg: first.normal_deg,
+            middle,
         };
+        self.first_pass = Some(pass);
+        ExploreStep::Tap(self.start_cross_pass(arm, &pass))
+    }
+
+    /// The cross pass's edge: with the first pass's chord it fixes the rim's circle. The
+    /// centre lies on the cross pass's line, t from the chord's middle, with t² + (W/2)² =
+    /// R² = (s − t)² for the edge at s along the line: t = (s² − (W/2)²) / 2s. A centre
+    /// further off than the tolerance is no rim of the first pass's width: back to its middle.
+    fn centre_of_rim(
+        &self,
+        arm: &Pose,
+        estimate: &EdgeEstimate,
+        normal_deg: f64,
+        pass: FirstPass,
+    ) -> ExploreStep {
+        let line = pass.chord_deg + 90.0;
+        // The palm is on the line; the edge lies `x_mm` further along it, ahead or behind as
+        // its normal says (near a rim's centre line its normal runs along the line).
+        let ahead = wrap_deg(normal_deg - line, 360.0).abs() <= 90.0;
+        let s =
+            along_line(&pass.middle, line, arm) + if ahead { 1.0 } else { -1.0 } * estimate.x_mm;
+        let half = pass.width_mm / 2.0;
+        let t = (s * s - half * half) / (2.0 * s);
+        // (s = 0, an edge at the middle itself, is no rim of this chord either.)
+        if !t.is_finite() || t.abs() > self.config.round_tolerance_mm {
+            return self.not_round(arm, pass);
+        }
+        let centre = along(&pass.middle, line, t);
+        let diameter_mm = 2.0 * half.hypot(t);
+        self.grasp_at(
+            arm,
+            centre,
+            pass.across_deg,
+            pass.width_mm,
+            Some(diameter_mm),
+        )
+    }
+
+    /// The cross pass's first touch: its first tap from the middle, along the line at right
+    /// angles to the first pass's taps (the middle itself shows no edge on any top wider than
+    /// the field) — or the middle, where that tap would leave a top this narrow.
+    fn start_cross_pass(&mut self, arm: &Pose, pass: &FirstPass) -> [Pose; 2] {
+        let c = self.config;
+        let (to, taps) = if c.across_mm <= pass.width_mm / 2.0 + c.round_tolerance_mm {
+            (along(&pass.middle, pass.chord_deg + 90.0, c.across_mm), 1)
+        } else {
+            (pass.middle, 0)
+        };
+        self.stage = Stage::FindFirst { taps };
+        retouch(arm, &to, c.up_mm)
+    }
+
+    /// In the cross pass, after a flat touch (no edge within `across_mm`/2 of the palm):
+    /// whether a rim could still have its edge further out, within W/2 + the tolerance of the
+    /// first pass's middle.
+    fn within_a_rims_reach(&self, arm: &Pose, pass: &FirstPass) -> bool {
+        let c = self.config;
+        distance(arm, &pass.middle) + c.across_mm / 2.0
+            <= pass.width_mm / 2.0 + c.round_tolerance_mm
+    }
+
+    /// The cross pass has shown a top that is not round: back to the first pass's middle and
+    /// grasp there, as the paper's pass would.
+    fn not_round(&self, arm: &Pose, pass: FirstPass) -> ExploreStep {
+        self.grasp_at(arm, pass.middle, pass.across_deg, pass.width_mm, None)
+    }
+
+    /// The move from `arm` to `middle` (robot base frame) with the fingers closing along
+    /// `fingers_deg`, and the grasp there.
+    fn grasp_at(
+        &self,
+        arm: &Pose,
+        middle: Pose,
+        fingers_deg: f64,
+        width_mm: f64,
+        length_mm: Option<f64>,
+    ) -> ExploreStep {
         let turn = wrap_deg(fingers_deg - self.config.closing_axis_deg - arm.yaw, 180.0);
         let to = Pose {
             yaw: wrap_deg(arm.yaw + turn, 360.0),
@@ -276,6 +365,17 @@ impl EdgeExplorer {
             length_mm,
         }
     }
+}
+
+/// How far `arm` lies from `origin` along `direction_deg` (robot base frame), mm.
+fn along_line(origin: &Pose, direction_deg: f64, arm: &Pose) -> f64 {
+    let (s, c) = direction_deg.to_radians().sin_cos();
+    (arm.x - origin.x) * c + (arm.y - origin.y) * s
+}
+
+/// Horizontal distance between two palm poses, mm.
+fn distance(a: &Pose, b: &Pose) -> f64 {
+    (a.x - b.x).hypot(a.y - b.y)
 }
 
 /// `arm` moved `distance_mm` along `direction_deg` (robot base frame), height and yaw kept.

@@ -173,8 +173,10 @@ fn rim_estimate(r: f64, bias_deg: f64, arm: &Pose) -> EdgeEstimate {
     }
 }
 
-/// Explores the rim from `start`; the grasp pose's distance from the centre.
-fn rim_centring_error(cross_pass: bool, start: Pose) -> f64 {
+/// Explores a 60 mm rim from `start` with normals `bias_deg` off; the grasp pose's distance
+/// from the centre and the estimated diameter (the cross pass's, if it took the top for a
+/// rim).
+fn explore_rim(cross_pass: bool, bias_deg: f64, start: Pose) -> (f64, Option<f64>) {
     let config = TapConfig {
         cross_pass,
         ..TapConfig::default()
@@ -182,7 +184,7 @@ fn rim_centring_error(cross_pass: bool, start: Pose) -> f64 {
     let mut explorer = EdgeExplorer::new(config);
     let mut arm = start;
     for _ in 0..40 {
-        match explorer.on_estimate(&arm, &rim_estimate(30.0, 8.0, &arm)) {
+        match explorer.on_estimate(&arm, &rim_estimate(30.0, bias_deg, &arm)) {
             Ok(ExploreStep::Tap([_, above])) => {
                 arm = Pose {
                     z: start.z,
@@ -191,10 +193,7 @@ fn rim_centring_error(cross_pass: bool, start: Pose) -> f64 {
             }
             Ok(ExploreStep::Grasp {
                 moves, length_mm, ..
-            }) => {
-                assert_eq!(length_mm.is_some(), cross_pass);
-                return moves[1].x.hypot(moves[1].y);
-            }
+            }) => return (moves[1].x.hypot(moves[1].y), length_mm),
             Err(e) => panic!("{e}"),
         }
     }
@@ -206,9 +205,83 @@ fn the_cross_pass_finds_a_rims_centre_despite_a_biased_normal() {
     let start = Pose::new(22.0, 5.0, 0.0, 30.0);
     // The first touch already sees the edge; tapping from there along a normal 8° off puts
     // the chord |start| · sin 8° ≈ 3.1 mm off the centre.
-    let paper = rim_centring_error(false, start);
+    let (paper, none) = explore_rim(false, 8.0, start);
     let want = 22f64.hypot(5.0) * 8f64.to_radians().sin();
     assert!((paper - want).abs() < 1e-3, "{paper} vs {want}");
-    let crossed = rim_centring_error(true, start);
+    assert_eq!(none, None);
+    // (The edges' distances are radial, not along the biased taps: a little error remains.)
+    let (crossed, diameter) = explore_rim(true, 8.0, start);
     assert!(crossed < 0.1, "{crossed}");
+    let diameter = diameter.expect("a rim");
+    assert!((diameter - 60.0).abs() < 0.2, "{diameter}");
+}
+
+#[test]
+fn a_chord_further_off_than_the_tolerance_is_no_rim() {
+    // 20° off: the chord lies 22.6 · sin 20° ≈ 7.7 mm from the centre, past the 5 mm a rim's
+    // may; the cross pass leaves it where the paper's pass ends.
+    let start = Pose::new(22.0, 5.0, 0.0, 30.0);
+    let (paper, _) = explore_rim(false, 20.0, start);
+    let (crossed, diameter) = explore_rim(true, 20.0, start);
+    assert_eq!(diameter, None);
+    assert!((crossed - paper).abs() < 1e-9, "{crossed} vs {paper}");
+}
+
+/// A box seen from above: `width` across its normal at 0° (robot base frame x), `length`
+/// along y, centred at the origin; the perfect estimate of its nearest edge.
+fn box_estimate(width: f64, length: f64, arm: &Pose) -> EdgeEstimate {
+    // Inside: the nearest side; outside (a negative distance): the side overshot most.
+    let sides = [
+        (width / 2.0 - arm.x, 0.0),
+        (width / 2.0 + arm.x, 180.0),
+        (length / 2.0 - arm.y, 90.0),
+        (length / 2.0 + arm.y, -90.0),
+    ];
+    let (x_mm, normal) = sides
+        .into_iter()
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .expect("four sides");
+    EdgeEstimate {
+        x_mm,
+        yaw_deg: wrap_deg(normal - arm.yaw, 360.0),
+        flat_top: x_mm.abs() > 12.0,
+    }
+}
+
+#[test]
+fn the_cross_pass_leaves_a_box_after_one_tap_along_its_length() {
+    let start = Pose::new(22.0, 6.0, 40.0, 10.0);
+    let run = |cross_pass: bool| {
+        let config = TapConfig {
+            cross_pass,
+            ..TapConfig::default()
+        };
+        let mut explorer = EdgeExplorer::new(config);
+        let mut arm = start;
+        for touches in 1..=40 {
+            match explorer.on_estimate(&arm, &box_estimate(60.0, 100.0, &arm)) {
+                Ok(ExploreStep::Tap([_, above])) => {
+                    arm = Pose {
+                        z: start.z,
+                        ..above
+                    }
+                }
+                Ok(ExploreStep::Grasp {
+                    moves, length_mm, ..
+                }) => return (moves[1], length_mm, touches),
+                Err(e) => panic!("{e}"),
+            }
+        }
+        panic!("the exploration never ended");
+    };
+    let (paper, _, paper_touches) = run(false);
+    let (crossed, length_mm, touches) = run(true);
+    assert_eq!(length_mm, None, "a 100 mm length is no rim");
+    assert!(
+        (crossed.x - paper.x).abs() < 1e-9 && (crossed.y - paper.y).abs() < 1e-9,
+        "back at the first pass's middle: {crossed:?} vs {paper:?}"
+    );
+    assert!((crossed.yaw - paper.yaw).abs() < 1e-9);
+    // One tap along the length from the middle, then the move back to it.
+    assert_eq!(touches, paper_touches + 1);
 }
