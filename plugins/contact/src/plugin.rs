@@ -211,8 +211,8 @@ fn detect_loss_of_contact(
 }
 
 /// Lowers the palm straight down until contact is declared, then stops the arm — at once, or
-/// after pressing on by `press_mm` (touch-then-press). The palm moves down only on frames whose
-/// SSIM is new: while frames are dropped it waits, so it never goes more than one frame's
+/// after pressing on by `press_mm` (touch-then-press). The palm moves down only on ticks with
+/// a new frame: while frames are dropped it waits, so it never goes more than one frame's
 /// travel past the last frame the detector has seen (else each lost frame would let it press
 /// deeper before contact is declared).
 #[allow(clippy::too_many_arguments)]
@@ -222,13 +222,13 @@ fn descend_until_contact(
     mut contacts: MessageReader<ContactDetected>,
     mut arrivals: MessageReader<MotionDone>,
     arm: Single<(&ArmPose, &mut ArmCommand), With<Arm>>,
-    palm: Single<&Similarity, With<Palm>>,
+    palm: Single<&ProcessedFrame, With<Palm>>,
     mut last_seen: Local<Option<u64>>,
     mut settled: MessageWriter<ContactSettled>,
     mut faults: MessageWriter<Fault>,
 ) {
     let (pose, mut command) = arm.into_inner();
-    let fresh = palm.ssim.is_some() && *last_seen != Some(palm.sequence);
+    let fresh = *last_seen != Some(palm.sequence);
     *last_seen = Some(palm.sequence);
     let arrived = arrivals.read().count() > 0;
     let contact = contacts.read().last().copied();
