@@ -105,11 +105,12 @@ fn a_run_with_injected_faults_replays_identically() {
             until_s: 30.0,
             rate: 0.3,
         },
-        // During the hold (the descents wait out dropped frames, so the touches' times
-        // depend on the drops).
+        // During the first descent (the touches' times depend on the drops, which the
+        // descent waits out; a burst during a later touch can end the run before the arm
+        // error).
         tacpalm_sim::faults::InjectedFault::NoiseBurst {
-            from_s: 9.0,
-            until_s: 10.0,
+            from_s: 1.0,
+            until_s: 1.3,
             sigma: 25.0,
         },
         tacpalm_sim::faults::InjectedFault::ArmError { at_s: 20.0 },
