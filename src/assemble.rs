@@ -63,7 +63,7 @@ fn build(scene: &Scene, origin: &str, world: World) -> Result<App, SceneError> {
         .add_plugins((sensor, contact, RunPlugin::new(scene.max_duration_s)));
     if let Some(p) = &scene.perception {
         let model = PoseModel::load(&p.models).map_err(|e| invalid(format!("perception: {e}")))?;
-        app.add_plugins(PerceptionPlugin::new(model));
+        app.add_plugins(PerceptionPlugin::new(model, p.mirror));
     }
     if let Some(config) = scene.gripper {
         let plugin = GripperPlugin::new(config).map_err(|e| invalid(format!("gripper: {e}")))?;

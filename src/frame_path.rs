@@ -105,9 +105,14 @@ impl FramePath {
         }
     }
 
-    /// Stage 4 (touching frames): the CNN's estimate of the processed frame.
-    pub fn perceive(&self, model: &mut PoseModel) -> candle_core::Result<PoseGuess> {
-        model.estimate(&self.processed)
+    /// Stage 4 (touching frames): the CNN's estimate of the processed frame (with `mirror`,
+    /// averaged with its mirror images', as the scene's `perception.mirror` asks).
+    pub fn perceive(&self, model: &mut PoseModel, mirror: bool) -> candle_core::Result<PoseGuess> {
+        if mirror {
+            model.estimate_mirrored(&self.processed)
+        } else {
+            model.estimate(&self.processed)
+        }
     }
 
     /// Stage 5 (touching frames): the servo's command for an estimate made at `palm`.

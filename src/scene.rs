@@ -53,6 +53,12 @@ pub struct PerceptionScene {
     /// Folder of a trained model set (its `model_card.ron`); relative paths: relative to the
     /// scene file.
     pub models: PathBuf,
+    /// Estimate the pose from the frame and its three mirror images, averaged (about 40 %
+    /// lower errors on the held-out objects, `results/table2.md`; 3 more regressor passes per
+    /// touch). Only for a skin whose pins and camera are symmetric about both palm axes, as the
+    /// synthetic TacTip's are. Default: off (the paper's single estimate).
+    #[serde(default)]
+    pub mirror: bool,
 }
 
 fn default_frame_rate() -> f64 {

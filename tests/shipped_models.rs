@@ -14,9 +14,10 @@ fn shipped_model_sets_estimate_pose_on_fresh_held_out_frames() {
             .iter()
             .map(|s| std::path::Path::new("assets/models").join(s))
             .collect(),
-        data,
+        data: data.clone(),
         scene: "scenes/default.ron".into(),
         out: dir.path().join("eval"),
+        mirror: false,
     })
     .unwrap();
     let m3 = &scores["M3"];
@@ -43,4 +44,31 @@ fn shipped_model_sets_estimate_pose_on_fresh_held_out_frames() {
     for set in ["M1", "M2"] {
         assert_eq!(scores[set].len(), 8, "{set} scores every test object");
     }
+
+    // Averaged over the mirror images the same frames' errors fall, summed over the objects
+    // and coordinates (by about 40 % on the 750-frame test set, results/table2.md).
+    let mirrored = evaluate(&EvalArgs {
+        models: vec!["assets/models/m2".into()],
+        data: data.clone(),
+        scene: "scenes/default.ron".into(),
+        out: dir.path().join("eval-mirrored"),
+        mirror: true,
+    })
+    .unwrap();
+    let total = |scores: &std::collections::BTreeMap<String, _>| -> f64 {
+        scores
+            .values()
+            .map(|s: &tacpalm::commands::eval::ObjectScore| {
+                [s.x_mae_mm, s.y_mae_mm, s.yaw_mae_deg]
+                    .iter()
+                    .flatten()
+                    .sum::<f64>()
+            })
+            .sum()
+    };
+    let (plain, averaged) = (total(&scores["M2"]), total(&mirrored["M2"]));
+    assert!(
+        averaged < 0.85 * plain,
+        "mirrored {averaged:.2} vs {plain:.2}"
+    );
 }

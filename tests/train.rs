@@ -69,6 +69,7 @@ fn trains_a_model_set_and_writes_its_card() {
     let mut scene = Scene::load(std::path::Path::new("scenes/default.ron")).unwrap();
     scene.perception = Some(PerceptionScene {
         models: out.join("m2"),
+        mirror: true,
     });
     let mut app = build_app(&scene, "test").unwrap();
     app.finish();
@@ -97,6 +98,7 @@ fn trains_a_model_set_and_writes_its_card() {
         data: data.join("train"),
         scene: "scenes/default.ron".into(),
         out: dir.path().join("eval"),
+        mirror: false,
     };
     let scores = evaluate(&eval).unwrap();
     let m2 = &scores["M2"];

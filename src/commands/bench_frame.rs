@@ -37,7 +37,7 @@ pub struct FrameBenchArgs {
     #[arg(long, default_value_t = 1080)]
     pub height: u32,
     /// Scene whose preprocessing (its crop scaled to this resolution), contact threshold and
-    /// model set the path uses.
+    /// model set (with its `mirror` setting) the path uses.
     #[arg(long, default_value = "scenes/grasp_egg.ron")]
     pub scene: PathBuf,
     /// Timed frames (after 20 warm-up ones).
@@ -128,7 +128,7 @@ pub fn bench_frame(args: &FrameBenchArgs) -> Result<FrameBench> {
         let t2 = Instant::now();
         let decision = path.decide_contact(ssim, &palm, None, 5.0);
         let t3 = Instant::now();
-        let guess = path.perceive(&mut model)?;
+        let guess = path.perceive(&mut model, models.mirror)?;
         let t4 = Instant::now();
         let estimate = CurvedEstimate {
             x_mm: guess.estimate.x_mm,

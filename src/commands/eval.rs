@@ -31,6 +31,10 @@ pub struct EvalArgs {
     /// Output folder for table2.csv and table2.md.
     #[arg(long, default_value = "out/eval")]
     pub out: PathBuf,
+    /// Estimate each frame's pose from it and its three mirror images, averaged (as scenes
+    /// with `perception: (mirror: true)` do; the class is the frame's own).
+    #[arg(long)]
+    pub mirror: bool,
 }
 
 /// Errors of one model set on one object. MAEs are over the frames whose predicted class
@@ -67,7 +71,11 @@ pub fn evaluate(args: &EvalArgs) -> Result<Scores> {
     for dir in &args.models {
         let model = PoseModel::load(dir)?;
         let frames = load_frames(&table, &preprocessing, model.input_px())?;
-        let guesses = model.estimate_batch(&frames)?;
+        let guesses = if args.mirror {
+            model.estimate_batch_mirrored(&frames)?
+        } else {
+            model.estimate_batch(&frames)?
+        };
         let classes = model.card().model_set.classes();
         let mut sums: BTreeMap<String, [f64; 8]> = BTreeMap::new();
         let mut points: [Vec<(f64, f64)>; 3] = Default::default();

@@ -1,6 +1,7 @@
 //! Perception from tactile frames: datasets in the Bristol layout (`images/image_{n}.png` plus
 //! `targets.csv`, synthetic or recorded on a real TacTip), the paper's model sets M1–M3 as data,
-//! the CNN in candle (CPU) and its training loop. Still to come (issue 3): shipped weights.
+//! the CNN in candle (CPU) and its training loop, loaded model sets for inference (one frame, or
+//! the frame and its mirror images averaged) and the plugin that runs them at contact.
 //!
 //! - [`card`]: model cards (what a trained model set is and where its weights are).
 //! - [`dataset`]: reading and writing Bristol-layout datasets.
@@ -8,11 +9,13 @@
 //! - [`net`]: the CNN (candle, CPU) with seeded weights.
 //! - [`train`]: training one network with a validation split and early stopping.
 //! - [`pose_model`]: a loaded model set for inference; [`PerceptionPlugin`] runs it at contact.
+//! - [`mirror`]: the palm's mirror symmetries, for estimates averaged over mirrored frames.
 
 #![warn(missing_docs)]
 
 pub mod card;
 pub mod dataset;
+pub mod mirror;
 pub mod model_sets;
 pub mod net;
 pub mod pose_model;

@@ -15,25 +15,35 @@ use crate::pose_model::PoseModel;
 /// (after every descent, first touch and re-touches alike).
 pub struct PerceptionPlugin {
     model: Mutex<Option<PoseModel>>,
+    mirror: bool,
 }
 
 impl PerceptionPlugin {
-    /// A plugin using this loaded model set (weights are loaded once, before the app starts).
-    pub fn new(model: PoseModel) -> Self {
+    /// A plugin using this loaded model set (weights are loaded once, before the app starts);
+    /// `mirror`: average the estimates of the frame and its mirror images
+    /// ([`PoseModel::estimate_mirrored`]).
+    pub fn new(model: PoseModel, mirror: bool) -> Self {
         Self {
             model: Mutex::new(Some(model)),
+            mirror,
         }
     }
 }
 
-/// The model set, as a resource.
+/// The model set, as a resource, and whether it estimates from mirrored frames too.
 #[derive(Resource)]
-struct Model(PoseModel);
+struct Model {
+    set: PoseModel,
+    mirror: bool,
+}
 
 impl Plugin for PerceptionPlugin {
     fn build(&self, app: &mut App) {
-        if let Some(model) = self.model.lock().ok().and_then(|mut m| m.take()) {
-            app.insert_resource(Model(model));
+        if let Some(set) = self.model.lock().ok().and_then(|mut m| m.take()) {
+            app.insert_resource(Model {
+                set,
+                mirror: self.mirror,
+            });
         }
         app.add_systems(
             Update,
@@ -54,8 +64,13 @@ fn estimate_pose_at_contact(
         return;
     }
     let (frame, mut estimate) = palm.into_inner();
-    let set = format!("{:?}", model.0.card().model_set);
-    match model.0.estimate(&frame.image) {
+    let set = format!("{:?}", model.set.card().model_set);
+    let guess = if model.mirror {
+        model.set.estimate_mirrored(&frame.image)
+    } else {
+        model.set.estimate(&frame.image)
+    };
+    match guess {
         Ok(guess) => {
             *estimate = PoseEstimate {
                 class: guess.class_name.to_string(),

@@ -9,9 +9,8 @@ use image::GrayImage;
 use tacpalm_sensor::preprocess::{Preprocessing, Preprocessor, Resize};
 
 use crate::card::{CardError, ModelCard, NetworkCard};
-use crate::model_sets::{
-    Class, Estimate, Shape, Target, decode_targets, is_flat_top, merged_class,
-};
+use crate::mirror::{self, Mirror, is_edge, yaw_period_deg};
+use crate::model_sets::{Estimate, Target, decode_targets, is_flat_top, merged_class};
 use crate::net::TactileNet;
 use crate::train::predicted_classes;
 
@@ -127,6 +126,12 @@ impl PoseModel {
 
     /// Guesses for a batch `[n, 1, px, px]` of frames (f32 in [0, 1]).
     pub fn estimate_batch(&self, frames: &Tensor) -> candle_core::Result<Vec<PoseGuess>> {
+        let classes = self.classify(frames)?;
+        self.guesses_for(frames, &classes)
+    }
+
+    /// The classifier's class for each frame of a batch.
+    fn classify(&self, frames: &Tensor) -> candle_core::Result<Vec<usize>> {
         let n = frames.dim(0)?;
         let mut classes = Vec::with_capacity(n);
         let set = self.card.model_set.classes();
@@ -137,57 +142,145 @@ impl PoseModel {
                 .classifier
                 .forward_t(&frames.narrow(0, start, len)?, false)?;
             if merged_into.is_empty() {
-                classes.extend(predicted_classes(&out)?);
+                classes.extend(predicted_classes(&out)?.into_iter().map(|c| c as usize));
             } else {
                 classes.extend(
                     out.to_vec2::<f32>()?
                         .iter()
-                        .map(|row| merged_class(row, merged_into, set.len()) as u32),
+                        .map(|row| merged_class(row, merged_into, set.len())),
                 );
             }
         }
+        Ok(classes)
+    }
+
+    /// The guesses for a batch of frames of these classes: each class's regressor on its
+    /// frames.
+    fn guesses_for(
+        &self,
+        frames: &Tensor,
+        classes: &[usize],
+    ) -> candle_core::Result<Vec<PoseGuess>> {
+        let set = self.card.model_set.classes();
         let mut guesses: Vec<PoseGuess> = classes
             .iter()
             .map(|&c| PoseGuess {
-                class: c as usize,
-                class_name: set[c as usize].name,
+                class: c,
+                class_name: set[c].name,
                 estimate: Estimate::default(),
                 flat_top: false,
             })
             .collect();
-        for (ci, regressor) in self.regressors.iter().enumerate() {
-            let Some((net, targets)) = regressor else {
+        for (ci, class) in set.iter().enumerate() {
+            let members: Vec<usize> = (0..classes.len()).filter(|&i| classes[i] == ci).collect();
+            let Some(estimates) = self.regress(ci, frames, &members)? else {
                 continue;
             };
-            let members: Vec<usize> = (0..n).filter(|&i| classes[i] as usize == ci).collect();
-            if members.is_empty() {
-                continue;
-            }
-            let ids = Tensor::from_vec(
-                members.iter().map(|&i| i as u32).collect::<Vec<_>>(),
-                members.len(),
-                frames.device(),
-            )?;
-            let picked = frames.index_select(&ids, 0)?;
-            let mut outputs = Vec::new();
-            for start in (0..members.len()).step_by(256) {
-                let len = 256.min(members.len() - start);
-                outputs.extend(
-                    net.forward_t(&picked.narrow(0, start, len)?, false)?
-                        .to_vec2::<f32>()?,
-                );
-            }
-            for (&i, out) in members.iter().zip(&outputs) {
-                guesses[i].estimate = decode_targets(targets, set[ci].yaw_sign, out);
-                guesses[i].flat_top =
-                    is_edge(&set[ci]) && guesses[i].estimate.x_mm.is_some_and(is_flat_top);
+            for (&i, estimate) in members.iter().zip(estimates) {
+                guesses[i].estimate = estimate;
+                guesses[i].flat_top = is_edge(class) && estimate.x_mm.is_some_and(is_flat_top);
             }
         }
         Ok(guesses)
     }
 
+    /// Class `ci`'s regressor on the frames `members` of the batch `frames`: their estimates,
+    /// or `None` when the class has no regressor or no member.
+    fn regress(
+        &self,
+        ci: usize,
+        frames: &Tensor,
+        members: &[usize],
+    ) -> candle_core::Result<Option<Vec<Estimate>>> {
+        let Some((net, targets)) = &self.regressors[ci] else {
+            return Ok(None);
+        };
+        if members.is_empty() {
+            return Ok(None);
+        }
+        let ids = Tensor::from_vec(
+            members.iter().map(|&i| i as u32).collect::<Vec<_>>(),
+            members.len(),
+            frames.device(),
+        )?;
+        let picked = frames.index_select(&ids, 0)?;
+        let yaw_sign = self.card.model_set.classes()[ci].yaw_sign;
+        let mut estimates = Vec::with_capacity(members.len());
+        for start in (0..members.len()).step_by(256) {
+            let len = 256.min(members.len() - start);
+            let outputs = net
+                .forward_t(&picked.narrow(0, start, len)?, false)?
+                .to_vec2::<f32>()?;
+            estimates.extend(outputs.iter().map(|o| decode_targets(targets, yaw_sign, o)));
+        }
+        Ok(Some(estimates))
+    }
+
     /// The guess for one processed frame (any size; resized to the network's input).
     pub fn estimate(&mut self, frame: &GrayImage) -> candle_core::Result<PoseGuess> {
+        let x = self.input_tensor(frame)?;
+        self.estimate_batch(&x)?
+            .pop()
+            .ok_or_else(|| candle_core::Error::Msg("no guess for the frame".into()))
+    }
+
+    /// The guess for one processed frame from it and its three mirror images; see
+    /// [`Self::estimate_batch_mirrored`].
+    pub fn estimate_mirrored(&mut self, frame: &GrayImage) -> candle_core::Result<PoseGuess> {
+        let x = self.input_tensor(frame)?;
+        self.estimate_batch_mirrored(&x)?
+            .pop()
+            .ok_or_else(|| candle_core::Error::Msg("no guess for the frame".into()))
+    }
+
+    /// Guesses for a batch of frames (as [`Self::estimate_batch`]) from each frame and its
+    /// three mirror images ([`crate::mirror`]): the class is the frame's own; the pose is the
+    /// mean of its own estimate and its mirror images', mapped back. In a set with classes
+    /// split by the sign of yaw (M3) each mirror image is classified too and regressed by its
+    /// own class (a reflection turns `ellipsoid+` into `ellipsoid-`), and left out if that is
+    /// of another shape; in the others a mirror image's class is the frame's. Only for a skin
+    /// symmetric about both palm axes.
+    pub fn estimate_batch_mirrored(&self, frames: &Tensor) -> candle_core::Result<Vec<PoseGuess>> {
+        let set = self.card.model_set.classes();
+        let signed = set.iter().any(|c| c.yaw_sign.is_some());
+        let mut guesses = Vec::with_capacity(frames.dim(0)?);
+        // 64 frames and their mirror images in one batch of 256.
+        for start in (0..frames.dim(0)?).step_by(64) {
+            let chunk = frames.narrow(0, start, 64.min(frames.dim(0)? - start))?;
+            let n = chunk.dim(0)?;
+            let images = Mirror::ALL
+                .iter()
+                .map(|m| m.frames(&chunk))
+                .collect::<candle_core::Result<Vec<_>>>()?;
+            let images = Tensor::cat(&images, 0)?;
+            let classes = if signed {
+                self.classify(&images)?
+            } else {
+                self.classify(&chunk)?.repeat(Mirror::ALL.len())
+            };
+            let all = self.guesses_for(&images, &classes)?;
+            for i in 0..n {
+                let mut guess = all[i];
+                let class = &set[guess.class];
+                let (edge, period) = (is_edge(class), yaw_period_deg(class));
+                let estimates: Vec<Estimate> = Mirror::ALL
+                    .iter()
+                    .enumerate()
+                    .map(|(k, m)| (m, &all[k * n + i]))
+                    .filter(|(_, seen)| set[seen.class].shapes == class.shapes)
+                    .map(|(m, seen)| m.unmirror(seen.estimate, edge, period))
+                    .collect();
+                guess.estimate = mirror::mean(&estimates, period);
+                guess.flat_top = edge && guess.estimate.x_mm.is_some_and(is_flat_top);
+                guesses.push(guess);
+            }
+        }
+        Ok(guesses)
+    }
+
+    /// The frame, resized to the network's input, as a batch `[1, 1, px, px]` of f32 in
+    /// [0, 1].
+    fn input_tensor(&mut self, frame: &GrayImage) -> candle_core::Result<Tensor> {
         let px = self.input_px();
         let input = if frame.dimensions() == (px as u32, px as u32) {
             frame
@@ -202,13 +295,6 @@ impl PoseModel {
             .iter()
             .map(|&v| f32::from(v) / 255.0)
             .collect();
-        let x = Tensor::from_vec(data, (1, 1, px, px), &Device::Cpu)?;
-        self.estimate_batch(&x)?
-            .pop()
-            .ok_or_else(|| candle_core::Error::Msg("no guess for the frame".into()))
+        Tensor::from_vec(data, (1, 1, px, px), &Device::Cpu)
     }
-}
-
-fn is_edge(class: &Class) -> bool {
-    class.shapes.contains(&Shape::Edge)
 }
