@@ -33,17 +33,26 @@ impl Strip {
     }
 }
 
-/// Runs the exploration from `start` with perfect estimates; the grasp step and its count.
-fn explore(
-    strip: &Strip,
-    start: Pose,
+/// Where an exploration ended: the grasp pose, the width and length it measured, and the
+/// touches it took.
+struct Ended {
+    grasp: Pose,
+    width_mm: f64,
+    length_mm: Option<f64>,
+    touches: usize,
+}
+
+/// Runs the exploration from `start` with the estimates `seen` gives at each palm pose; each
+/// tap's descent lands back at the start's height.
+fn explore_with(
     config: TapConfig,
-) -> Result<(Pose, f64, usize), StrategyError> {
+    start: Pose,
+    seen: impl Fn(&Pose) -> EdgeEstimate,
+) -> Result<Ended, StrategyError> {
     let mut explorer = EdgeExplorer::new(config);
     let mut arm = start;
     for touches in 1..=40 {
-        match explorer.on_estimate(&arm, &strip.estimate(&arm))? {
-            // The descent that follows each tap lands back on the flat top.
+        match explorer.on_estimate(&arm, &seen(&arm))? {
             ExploreStep::Tap([_, above]) => {
                 arm = Pose {
                     z: start.z,
@@ -51,11 +60,25 @@ fn explore(
                 }
             }
             ExploreStep::Grasp {
-                moves, width_mm, ..
-            } => return Ok((moves[1], width_mm, touches)),
+                moves,
+                width_mm,
+                length_mm,
+            } => {
+                return Ok(Ended {
+                    grasp: moves[1],
+                    width_mm,
+                    length_mm,
+                    touches,
+                });
+            }
         }
     }
     panic!("the exploration never ended");
+}
+
+/// Runs the exploration across `strip` from `start` with perfect estimates.
+fn explore(strip: &Strip, start: Pose, config: TapConfig) -> Result<Ended, StrategyError> {
+    explore_with(config, start, |arm| strip.estimate(arm))
 }
 
 #[test]
@@ -88,7 +111,8 @@ fn finds_both_edges_measures_the_width_and_centres_the_palm() {
             search_direction_deg: normal_deg - start_yaw,
             ..TapConfig::default()
         };
-        let (grasp, measured, _) = explore(&strip, start, config).expect("explores");
+        let ended = explore(&strip, start, config).expect("explores");
+        let (grasp, measured) = (ended.grasp, ended.width_mm);
         assert!(
             (measured - width).abs() < 1e-9,
             "width {measured} vs {width}"
@@ -181,23 +205,9 @@ fn explore_rim(cross_pass: bool, bias_deg: f64, start: Pose) -> (f64, Option<f64
         cross_pass,
         ..TapConfig::default()
     };
-    let mut explorer = EdgeExplorer::new(config);
-    let mut arm = start;
-    for _ in 0..40 {
-        match explorer.on_estimate(&arm, &rim_estimate(30.0, bias_deg, &arm)) {
-            Ok(ExploreStep::Tap([_, above])) => {
-                arm = Pose {
-                    z: start.z,
-                    ..above
-                }
-            }
-            Ok(ExploreStep::Grasp {
-                moves, length_mm, ..
-            }) => return (moves[1].x.hypot(moves[1].y), length_mm),
-            Err(e) => panic!("{e}"),
-        }
-    }
-    panic!("the exploration never ended");
+    let ended = explore_with(config, start, |arm| rim_estimate(30.0, bias_deg, arm))
+        .unwrap_or_else(|e| panic!("{e}"));
+    (ended.grasp.x.hypot(ended.grasp.y), ended.length_mm)
 }
 
 #[test]
@@ -256,23 +266,9 @@ fn the_cross_pass_leaves_a_box_after_one_tap_along_its_length() {
             cross_pass,
             ..TapConfig::default()
         };
-        let mut explorer = EdgeExplorer::new(config);
-        let mut arm = start;
-        for touches in 1..=40 {
-            match explorer.on_estimate(&arm, &box_estimate(60.0, 100.0, &arm)) {
-                Ok(ExploreStep::Tap([_, above])) => {
-                    arm = Pose {
-                        z: start.z,
-                        ..above
-                    }
-                }
-                Ok(ExploreStep::Grasp {
-                    moves, length_mm, ..
-                }) => return (moves[1], length_mm, touches),
-                Err(e) => panic!("{e}"),
-            }
-        }
-        panic!("the exploration never ended");
+        let ended = explore_with(config, start, |arm| box_estimate(60.0, 100.0, arm))
+            .unwrap_or_else(|e| panic!("{e}"));
+        (ended.grasp, ended.length_mm, ended.touches)
     };
     let (paper, _, paper_touches) = run(false);
     let (crossed, length_mm, touches) = run(true);
