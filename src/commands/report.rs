@@ -147,27 +147,41 @@ fn light_contact(dir: &Path) -> Result<String> {
 fn pose_estimation(dir: &Path) -> Result<String> {
     let path = dir.join("table2/table2.csv");
     let text = std::fs::read_to_string(&path).with_context(|| format!("no {}", path.display()))?;
-    let mut out = String::from(
-        "MAE per held-out test object, M3 (ours / paper):\n\n| object | X, mm | Y, mm | yaw, ° |\n| --- | --- | --- | --- |\n",
-    );
-    for line in text.lines().skip(1) {
-        let f: Vec<&str> = line.split(',').collect();
-        if f.len() < 7 || f[0] != "M3" {
-            continue;
-        }
+    // The estimates averaged over mirrored frames (what the strategy scenes use), if evaluated.
+    let mirrored: Option<String> =
+        std::fs::read_to_string(dir.join("table2-mirrored/table2.csv")).ok();
+    let m3_rows = |text: &str| -> Vec<Vec<String>> {
+        text.lines()
+            .skip(1)
+            .map(|l| l.split(',').map(str::to_string).collect::<Vec<_>>())
+            .filter(|f| f.len() >= 7 && f[0] == "M3")
+            .collect()
+    };
+    let mirrored_rows = mirrored.as_deref().map(m3_rows).unwrap_or_default();
+    let mut out = String::from(if mirrored_rows.is_empty() {
+        "MAE per held-out test object, M3 (ours / paper):\n\n| object | X, mm | Y, mm | yaw, ° |\n| --- | --- | --- | --- |\n"
+    } else {
+        "MAE per held-out test object, M3 (ours / ours averaged over the frame's mirror images, `tacpalm eval --mirror … --out results/table2-mirrored` — the strategy scenes estimate so, with M2 / paper):\n\n| object | X, mm | Y, mm | yaw, ° |\n| --- | --- | --- | --- |\n"
+    });
+    for f in m3_rows(&text) {
         let ours = |i: usize| f[i].parse::<f64>().ok();
-        let paper = table2(f[1], "M3");
-        let cell = |o: Option<f64>, p: Option<f64>, d: usize| match (o, p) {
+        let twin = mirrored_rows.iter().find(|m| m[1] == f[1]);
+        let mirror = |i: usize| twin.and_then(|m| m[i].parse::<f64>().ok());
+        let paper = table2(&f[1], "M3");
+        let cell = |i: usize, p: Option<f64>| match (ours(i), p) {
             (None, None) => "—".to_string(),
-            (o, p) => format!("{} / {}", fmt(o, d), fmt(p, d)),
+            (o, p) if twin.is_some() => {
+                format!("{} / {} / {}", fmt(o, 2), fmt(mirror(i), 2), fmt(p, 2))
+            }
+            (o, p) => format!("{} / {}", fmt(o, 2), fmt(p, 2)),
         };
         let _ = writeln!(
             out,
             "| {} | {} | {} | {} |",
             f[1],
-            cell(ours(4), paper.and_then(|p| p.x_mm), 2),
-            cell(ours(5), paper.and_then(|p| p.y_mm), 2),
-            cell(ours(6), paper.and_then(|p| p.yaw_deg), 2),
+            cell(4, paper.and_then(|p| p.x_mm)),
+            cell(5, paper.and_then(|p| p.y_mm)),
+            cell(6, paper.and_then(|p| p.yaw_deg)),
         );
     }
     out.push_str(&figures(dir, "table2"));
