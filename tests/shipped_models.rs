@@ -72,3 +72,68 @@ fn shipped_model_sets_estimate_pose_on_fresh_held_out_frames() {
         "mirrored {averaged:.2} vs {plain:.2}"
     );
 }
+
+/// The mirrored estimate is equivariant: the estimate of a mirrored frame is the mirror image
+/// of the frame's estimate (the four images of a mirrored frame are the frame's four, in
+/// another order), wherever the classifier puts both in the same class.
+#[test]
+fn the_mirrored_estimate_of_a_mirrored_frame_is_the_mirrored_estimate() {
+    use tacpalm_perception::dataset::Dataset;
+    use tacpalm_perception::mirror::{Mirror, is_edge, yaw_period_deg};
+    let dir = tempfile::tempdir().unwrap();
+    let data = common::collect_dataset(dir.path(), None, 1, 5, 20_261_217);
+    let Dataset::Split { held_out, .. } = Dataset::open(&data).unwrap() else {
+        panic!("a split dataset");
+    };
+    let scene = tacpalm::scene::Scene::load(std::path::Path::new("scenes/default.ron")).unwrap();
+    let model = tacpalm_perception::PoseModel::load(std::path::Path::new("assets/models/m2"))
+        .expect("the shipped M2 set loads");
+    let frames = tacpalm::commands::train::load_frames(
+        &held_out,
+        &scene.sensor.preprocessing,
+        model.input_px(),
+    )
+    .unwrap();
+    let classes = model.card().model_set.classes();
+    let own = model.estimate_batch_mirrored(&frames).unwrap();
+    let mut compared = 0;
+    for m in [Mirror::X, Mirror::Y, Mirror::Both] {
+        let seen = model
+            .estimate_batch_mirrored(&m.frames(&frames).unwrap())
+            .unwrap();
+        for (a, b) in own.iter().zip(&seen) {
+            if a.class != b.class {
+                continue;
+            }
+            let class = &classes[a.class];
+            let back = m.unmirror(b.estimate, is_edge(class), yaw_period_deg(class));
+            let close = |p: Option<f64>, q: Option<f64>, period: Option<f64>| match (p, q) {
+                (None, None) => true,
+                (Some(p), Some(q)) => {
+                    let d = match period {
+                        Some(t) => tacpalm_perception::model_sets::wrap(p - q, t),
+                        None => p - q,
+                    };
+                    d.abs() < 1e-3
+                }
+                _ => false,
+            };
+            let period = Some(yaw_period_deg(class));
+            assert!(
+                close(a.estimate.x_mm, back.x_mm, None)
+                    && close(a.estimate.y_mm, back.y_mm, None)
+                    && close(a.estimate.yaw_deg, back.yaw_deg, period),
+                "{m:?} {}: {:?} vs {:?}",
+                class.name,
+                a.estimate,
+                back
+            );
+            compared += 1;
+        }
+    }
+    assert!(
+        compared >= 3 * own.len() * 9 / 10,
+        "{compared} of {}",
+        3 * own.len()
+    );
+}
