@@ -79,7 +79,7 @@ fn shipped_model_sets_estimate_pose_on_fresh_held_out_frames() {
 #[test]
 fn the_mirrored_estimate_of_a_mirrored_frame_is_the_mirrored_estimate() {
     use tacpalm_perception::dataset::Dataset;
-    use tacpalm_perception::mirror::{Mirror, is_edge, yaw_period_deg};
+    use tacpalm_perception::mirror::Mirror;
     let dir = tempfile::tempdir().unwrap();
     let data = common::collect_dataset(dir.path(), None, 1, 5, 20_261_217);
     let Dataset::Split { held_out, .. } = Dataset::open(&data).unwrap() else {
@@ -106,7 +106,7 @@ fn the_mirrored_estimate_of_a_mirrored_frame_is_the_mirrored_estimate() {
                 continue;
             }
             let class = &classes[a.class];
-            let back = m.unmirror(b.estimate, is_edge(class), yaw_period_deg(class));
+            let back = m.unmirror(b.estimate, class.is_edge(), class.yaw_period_deg());
             let close = |p: Option<f64>, q: Option<f64>, period: Option<f64>| match (p, q) {
                 (None, None) => true,
                 (Some(p), Some(q)) => {
@@ -118,7 +118,7 @@ fn the_mirrored_estimate_of_a_mirrored_frame_is_the_mirrored_estimate() {
                 }
                 _ => false,
             };
-            let period = Some(yaw_period_deg(class));
+            let period = Some(class.yaw_period_deg());
             assert!(
                 close(a.estimate.x_mm, back.x_mm, None)
                     && close(a.estimate.y_mm, back.y_mm, None)

@@ -173,7 +173,7 @@ pub fn model_cost(args: &ModelCostArgs) -> Result<Vec<CostRow>> {
         .collect::<Result<Vec<_>>>()?;
     let pre = crate::scene::Scene::load(&args.scene)?.sensor.preprocessing;
     let test = class_samples(&held_out, class, usize::MAX, args.model_set);
-    let activation = if class.shapes.contains(&Shape::Edge) {
+    let activation = if class.is_edge() {
         Activation::Relu
     } else {
         Activation::Elu

@@ -253,7 +253,7 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
             &Device::Cpu,
         )?;
         let x = frames.index_select(&ids, 0)?;
-        let activation = if class.shapes.contains(&Shape::Edge) {
+        let activation = if class.is_edge() {
             Activation::Relu
         } else {
             Activation::Elu

@@ -10,7 +10,7 @@
 
 use candle_core::Tensor;
 
-use crate::model_sets::{Class, Estimate, Shape, Target};
+use crate::model_sets::{Estimate, wrap};
 
 /// One of the four symmetries of the palm frame: the frame as it is, mirrored across the
 /// palm's y axis (x → −x: image columns reversed), across its x axis (y → −y: rows
@@ -80,23 +80,6 @@ impl Mirror {
     }
 }
 
-/// The period of a class's yaw, degrees (360 where it has none: unused then).
-pub fn yaw_period_deg(class: &Class) -> f64 {
-    class
-        .targets
-        .iter()
-        .find_map(|t| match *t {
-            Target::Yaw { period_deg } | Target::YawMagnitude { period_deg } => Some(period_deg),
-            _ => None,
-        })
-        .unwrap_or(360.0)
-}
-
-/// Whether a class is an edge class (its x is a distance to the edge, not a centre).
-pub fn is_edge(class: &Class) -> bool {
-    class.shapes.contains(&Shape::Edge)
-}
-
 /// The mean of estimates of one frame: x and y arithmetically, yaw on the circle of its
 /// period. A coordinate missing from any estimate is missing from the mean.
 pub fn mean(estimates: &[Estimate], period_deg: f64) -> Estimate {
@@ -118,12 +101,6 @@ pub fn mean(estimates: &[Estimate], period_deg: f64) -> Estimate {
         y_mm: all(|e| e.y_mm).map(arithmetic),
         yaw_deg: all(|e| e.yaw_deg).map(circular),
     }
-}
-
-/// `a` in [−period/2, period/2).
-fn wrap(a: f64, period_deg: f64) -> f64 {
-    let half = period_deg / 2.0;
-    (a + half).rem_euclid(period_deg) - half
 }
 
 #[cfg(test)]

@@ -98,6 +98,26 @@ pub struct Class {
     pub targets: &'static [Target],
 }
 
+impl Class {
+    /// Whether it holds edges (its X is the distance to the edge, not a top's centre).
+    pub fn is_edge(&self) -> bool {
+        self.shapes.contains(&Shape::Edge)
+    }
+
+    /// The period of its yaw, degrees (360 where it has none: unused then).
+    pub fn yaw_period_deg(&self) -> f64 {
+        self.targets
+            .iter()
+            .find_map(|t| match *t {
+                Target::Yaw { period_deg } | Target::YawMagnitude { period_deg } => {
+                    Some(period_deg)
+                }
+                _ => None,
+            })
+            .unwrap_or(360.0)
+    }
+}
+
 const CURVED_SHAPES: &[Shape] = &[Shape::Sphere, Shape::Ellipsoid, Shape::LateralCylinder];
 const YAW_180: Target = Target::Yaw { period_deg: 180.0 };
 const YAW_360: Target = Target::Yaw { period_deg: 360.0 };

@@ -9,7 +9,7 @@ use image::GrayImage;
 use tacpalm_sensor::preprocess::{Preprocessing, Preprocessor, Resize};
 
 use crate::card::{CardError, ModelCard, NetworkCard};
-use crate::mirror::{self, Mirror, is_edge, yaw_period_deg};
+use crate::mirror::{self, Mirror};
 use crate::model_sets::{Estimate, Target, decode_targets, is_flat_top, merged_class};
 use crate::net::TactileNet;
 use crate::train::predicted_classes;
@@ -178,7 +178,7 @@ impl PoseModel {
             };
             for (&i, estimate) in members.iter().zip(estimates) {
                 guesses[i].estimate = estimate;
-                guesses[i].flat_top = is_edge(class) && estimate.x_mm.is_some_and(is_flat_top);
+                guesses[i].flat_top = class.is_edge() && estimate.x_mm.is_some_and(is_flat_top);
             }
         }
         Ok(guesses)
@@ -262,7 +262,7 @@ impl PoseModel {
             for i in 0..n {
                 let mut guess = all[i];
                 let class = &set[guess.class];
-                let (edge, period) = (is_edge(class), yaw_period_deg(class));
+                let (edge, period) = (class.is_edge(), class.yaw_period_deg());
                 let estimates: Vec<Estimate> = Mirror::ALL
                     .iter()
                     .enumerate()

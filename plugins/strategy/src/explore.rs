@@ -111,8 +111,8 @@ pub enum ExploreStep {
         moves: [Pose; 2],
         /// Estimated width between the two edges, mm (of the first pass).
         width_mm: f64,
-        /// Estimated extent at right angles to it, mm (the cross pass, if made and the top
-        /// was round).
+        /// The rim's estimated diameter, mm (from the cross pass, if made and the top was a
+        /// rim).
         length_mm: Option<f64>,
     },
 }
@@ -334,7 +334,7 @@ impl EdgeExplorer {
     /// first pass's middle.
     fn within_a_rims_reach(&self, arm: &Pose, pass: &FirstPass) -> bool {
         let c = self.config;
-        distance(arm, &pass.middle) + c.across_mm / 2.0
+        arm.planar_distance(&pass.middle) + c.across_mm / 2.0
             <= pass.width_mm / 2.0 + c.round_tolerance_mm
     }
 
@@ -371,11 +371,6 @@ impl EdgeExplorer {
 fn along_line(origin: &Pose, direction_deg: f64, arm: &Pose) -> f64 {
     let (s, c) = direction_deg.to_radians().sin_cos();
     (arm.x - origin.x) * c + (arm.y - origin.y) * s
-}
-
-/// Horizontal distance between two palm poses, mm.
-fn distance(a: &Pose, b: &Pose) -> f64 {
-    (a.x - b.x).hypot(a.y - b.y)
 }
 
 /// `arm` moved `distance_mm` along `direction_deg` (robot base frame), height and yaw kept.
