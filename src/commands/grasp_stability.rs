@@ -208,12 +208,24 @@ pub fn pick_objects(names: &[String]) -> Result<Vec<TrialObject>> {
 }
 
 /// The random group's blind palm depth for `start`: the object's top ± 5 mm (negative: above
-/// it), never deeper than the 4 mm rule; `None` for the touching groups.
-pub fn blind_depth_mm(group: Group, start: &TrialStart) -> Option<f64> {
+/// it), never deeper than `deepest_mm`; `None` for the touching groups. The experiments pass
+/// the depth the touching groups press to ([`press_depth_mm`]), so a blind grasp keeps the
+/// same headroom below the 4 mm rule for what the closing fingers add.
+pub fn blind_depth_mm(group: Group, start: &TrialStart, deepest_mm: f64) -> Option<f64> {
     (group == Group::Random).then(|| {
         let mut rng = tacpalm_sim::rng::SimRng::new(start.seed ^ 0x5eed);
-        rng.uniform(-5.0, 5.0).min(4.0)
+        rng.uniform(-5.0, 5.0).min(deepest_mm)
     })
+}
+
+/// How deep the touching groups of `scene` press, mm: the touch-then-press target, or the
+/// indentation limit for the paper's single threshold (whose depth the threshold sets).
+pub fn press_depth_mm(scene: &Scene) -> f64 {
+    let c = &scene.contact;
+    c.touch
+        .as_ref()
+        .map_or(c.max_indentation_mm, |t| t.target_depth_mm)
+        .min(c.max_indentation_mm)
 }
 
 /// One grasp of `object` by `group` from `start`.
@@ -226,7 +238,7 @@ fn grasp_once(
     gap_mm: f64,
 ) -> Result<GraspRow> {
     let scene = group.configure(scene);
-    let blind_depth_mm = blind_depth_mm(group, start);
+    let blind_depth_mm = blind_depth_mm(group, start, press_depth_mm(&scene));
     let gap = blind_depth_mm.map_or(gap_mm, |d| -d);
     let (report, _) = run_placed(
         &scene,
@@ -403,4 +415,40 @@ fn write_outputs(out: &Path, rows: &[GraspRow], summaries: &[GroupSummary]) -> R
         "success (%)",
         &bars,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tacpalm_sim::objects::Pose2;
+
+    #[test]
+    fn the_blind_depth_spans_the_top_and_stops_at_the_press_depth() {
+        let scene = Scene::load(Path::new("scenes/grasp_stability.ron")).unwrap();
+        let deepest = press_depth_mm(&scene);
+        assert_eq!(deepest, 3.0);
+        let depths: Vec<f64> = (0..400)
+            .map(|seed| {
+                let start = TrialStart {
+                    object: 0,
+                    run: 0,
+                    feature: Pose2::default(),
+                    seed,
+                };
+                blind_depth_mm(Group::Random, &start, deepest).unwrap()
+            })
+            .collect();
+        assert!(depths.iter().all(|&d| (-5.0..=deepest).contains(&d)));
+        // Above the top as often as a uniform ±5 mm draw puts it there, and capped below.
+        let above = depths.iter().filter(|&&d| d < 0.0).count();
+        assert!((160..240).contains(&above), "{above} of 400 above the top");
+        assert!(depths.iter().filter(|&&d| d == deepest).count() > 40);
+        let start = TrialStart {
+            object: 0,
+            run: 0,
+            feature: Pose2::default(),
+            seed: 1,
+        };
+        assert_eq!(blind_depth_mm(Group::Contact, &start, deepest), None);
+    }
 }

@@ -15,7 +15,9 @@ use tacpalm_core::wrap_deg;
 use tacpalm_sim::PlacedObject;
 use tacpalm_sim::hand::Grip;
 
-use crate::commands::grasp_stability::{Group, TrialRow, blind_depth_mm, per_group, pick_objects};
+use crate::commands::grasp_stability::{
+    Group, TrialRow, blind_depth_mm, per_group, pick_objects, press_depth_mm,
+};
 use crate::commands::objects::TrialObject;
 use crate::output::{csv_opt, write_runs_and_summary};
 use crate::plot::{BarGroup, grouped_bars};
@@ -154,7 +156,7 @@ fn place_once(
     offset: (f64, f64),
 ) -> Result<PlacementRow> {
     let scene = group.configure(scene);
-    let gap = blind_depth_mm(group, start).map_or(gap_mm, |d| -d);
+    let gap = blind_depth_mm(group, start, press_depth_mm(&scene)).map_or(gap_mm, |d| -d);
     let (report, at_start) = run_placed(
         &scene,
         origin,
