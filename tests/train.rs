@@ -25,6 +25,7 @@ fn train_args(data: &std::path::Path, out: &std::path::Path) -> TrainArgs {
         lr_patience: 3,
         channels: vec![32, 32, 64, 64, 64],
         classifier_from: None,
+        mirror_augment: false,
         per_object: None,
         seed: 2,
         scene: "scenes/default.ron".into(),
@@ -168,6 +169,39 @@ fn a_coarser_set_takes_the_finer_sets_classifier() {
     };
     let e = train_model_set(&fewer, "test".into()).unwrap_err();
     assert!(format!("{e:#}").contains("other data"), "{e:#}");
+}
+
+#[test]
+fn mirror_augmentation_sees_each_network_through_the_mirrors_that_keep_its_class() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = egg_and_box(dir.path());
+    let out = dir.path().join("models");
+    let args = TrainArgs {
+        model_set: ModelSetName::M3,
+        channels: vec![8, 8, 8, 8, 8],
+        mirror_augment: true,
+        ..train_args(&data, &out)
+    };
+    let card = train_model_set(&args, "test".into()).unwrap();
+    assert!(card.options.mirror_augment);
+    let mirrors = |name: &str| {
+        let n = card.networks.iter().find(|n| n.name == name).unwrap();
+        n.mirrors.join(",")
+    };
+    // The classifier relabels each mirror image; an ellipsoid's yaw sign survives only the
+    // half turn, an edge's normal only the mirror across the palm's y axis (θ → 180° − θ).
+    assert_eq!(mirrors("classifier"), "None,X,Y,Both");
+    assert_eq!(mirrors("ellipsoid+"), "None,Both");
+    assert_eq!(mirrors("edge-"), "None,X");
+    let text = std::fs::read_to_string(out.join("m3").join("model_card.ron")).unwrap();
+    assert!(text.contains("mirror_augment: true"), "{text}");
+
+    let tilted = TrainArgs {
+        targets: vec!["x".into(), "Rx".into()],
+        ..args
+    };
+    let e = train_model_set(&tilted, "test".into()).unwrap_err();
+    assert!(format!("{e:#}").contains("pose_Rx"), "{e:#}");
 }
 
 #[test]

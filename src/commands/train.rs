@@ -14,9 +14,10 @@ use image::GrayImage;
 use serde::{Deserialize, Serialize};
 use tacpalm_perception::card::{ModelCard, NetworkCard};
 use tacpalm_perception::dataset::{Dataset, PoseAxis, Sample, Table, needs_preprocessing};
+use tacpalm_perception::mirror::{Mirror, mirrored_sample};
 use tacpalm_perception::model_sets::{ModelSet, Shape, Target, encode_targets};
 use tacpalm_perception::net::{Activation, NetConfig, TactileNet};
-use tacpalm_perception::train::{Objective, TrainOptions, train};
+use tacpalm_perception::train::{Objective, TrainOptions, View, train_views};
 use tacpalm_sensor::preprocess::{Preprocessing, Preprocessor, Resize};
 
 use crate::output::write_atomic;
@@ -91,6 +92,12 @@ pub struct TrainArgs {
     /// dataset, `--per-object` and `--input`.
     #[arg(long)]
     pub classifier_from: Option<PathBuf>,
+    /// Mirror augmentation: each mini-batch is seen mirrored about one of the palm's axes,
+    /// both or neither (drawn at random; the same steps), its targets mapped with it. Only for
+    /// a skin symmetric about both palm axes, as the synthetic one is; learns x, y, z and Rz
+    /// only.
+    #[arg(long)]
+    pub mirror_augment: bool,
     /// Use at most this many training frames per object (file order); default: all.
     #[arg(long)]
     pub per_object: Option<usize>,
@@ -113,6 +120,16 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         .iter()
         .map(|t| PoseAxis::parse(t))
         .collect::<Result<_, _>>()?;
+    if args.mirror_augment
+        && let Some(axis) = axes
+            .iter()
+            .find(|a| matches!(a, PoseAxis::Rx | PoseAxis::Ry))
+    {
+        bail!(
+            "--mirror-augment maps x, y, z and Rz only, not {}; drop it or the target",
+            axis.column()
+        );
+    }
     let mut table = match Dataset::open(&args.data)? {
         Dataset::Single(t) => t,
         Dataset::Split { train, .. } => train,
@@ -166,6 +183,17 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         seed: args.seed,
         lr_decay: args.lr_decay,
         lr_patience: args.lr_patience,
+        mirror_augment: args.mirror_augment,
+    };
+    // The mirrors a network sees its batches through (the frames as they are first).
+    let mirrors: &[Mirror] = if args.mirror_augment {
+        &Mirror::ALL
+    } else {
+        &[Mirror::None]
+    };
+    let mirrored = |m: Mirror, i: usize| {
+        let sample = &table.samples[i];
+        mirrored_sample(m, sample, shapes[i] == Shape::Edge)
     };
     let classifier_options = TrainOptions {
         epochs: args.classifier_epochs.unwrap_or(args.epochs),
@@ -193,11 +221,20 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         None => {
             let class_names: Vec<String> =
                 set.classes().iter().map(|c| c.name.to_string()).collect();
-            let labels = Tensor::from_vec(
-                classes.iter().map(|&c| c as u32).collect::<Vec<_>>(),
-                classes.len(),
-                &Device::Cpu,
-            )?;
+            // A mirror may move a frame into another class (M3's yaw signs).
+            let views = mirrors
+                .iter()
+                .map(|&m| {
+                    let labels: Vec<u32> = (0..classes.len())
+                        .map(|i| {
+                            let yaw = mirrored(m, i).get(PoseAxis::Rz).unwrap_or(0.0);
+                            set.class_of(shapes[i], yaw) as u32
+                        })
+                        .collect();
+                    let targets = Tensor::from_vec(labels, classes.len(), &Device::Cpu)?;
+                    Ok(View { mirror: m, targets })
+                })
+                .collect::<Result<Vec<_>>>()?;
             let config = NetConfig {
                 channels,
                 ..NetConfig::paper(px, Activation::Elu, class_names.len())
@@ -208,7 +245,7 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
                 &config,
                 Objective::Classification,
                 &frames,
-                &labels,
+                &views,
                 &classifier_options,
                 class_names,
                 frames.dim(0)?,
@@ -233,20 +270,40 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
             );
             continue;
         }
-        let rows: Vec<Vec<f32>> = members
-            .iter()
-            .map(|&i| {
-                encode_targets(&targets, &table.samples[i]).with_context(|| {
-                    format!(
-                        "{} lacks a target of class {}",
-                        table.samples[i].image.display(),
-                        class.name
-                    )
+        // A regressor sees its class's frames through the mirrors that keep most of them in
+        // the class (M3's signed classes: those that keep the yaw's sign).
+        let mut views = Vec::new();
+        for &m in mirrors {
+            let kept = members
+                .iter()
+                .filter(|&&i| {
+                    let yaw = mirrored(m, i).get(PoseAxis::Rz).unwrap_or(0.0);
+                    set.class_of(shapes[i], yaw) == ci
                 })
-            })
-            .collect::<Result<_>>()?;
-        let width = rows[0].len();
-        let y = Tensor::from_vec(rows.concat(), (members.len(), width), &Device::Cpu)?;
+                .count();
+            if kept * 10 < members.len() * 9 {
+                continue;
+            }
+            let rows: Vec<Vec<f32>> = members
+                .iter()
+                .map(|&i| {
+                    encode_targets(&targets, &mirrored(m, i)).with_context(|| {
+                        format!(
+                            "{} lacks a target of class {}",
+                            table.samples[i].image.display(),
+                            class.name
+                        )
+                    })
+                })
+                .collect::<Result<_>>()?;
+            let width = rows[0].len();
+            let y = Tensor::from_vec(rows.concat(), (members.len(), width), &Device::Cpu)?;
+            views.push(View {
+                mirror: m,
+                targets: y,
+            });
+        }
+        let width = views[0].targets.dim(1)?;
         let ids = Tensor::from_vec(
             members.iter().map(|&i| i as u32).collect::<Vec<_>>(),
             members.len(),
@@ -269,7 +326,7 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
             &config,
             Objective::Regression,
             &x,
-            &y,
+            &views,
             &options,
             outputs,
             members.len(),
@@ -374,14 +431,14 @@ fn fit(
     config: &NetConfig,
     objective: Objective,
     x: &Tensor,
-    y: &Tensor,
+    views: &[View],
     options: &TrainOptions,
     outputs: Vec<String>,
     samples: usize,
 ) -> Result<NetworkCard> {
     let bar = progress_bar(options.epochs as u64, &format!("training {name}"));
     let start = std::time::Instant::now();
-    let trained = train(config, objective, x, y, options, |e| {
+    let trained = train_views(config, objective, x, views, options, |e| {
         bar.inc(1);
         tracing::info!(
             network = name,
@@ -417,6 +474,11 @@ fn fit(
         train_seconds: start.elapsed().as_secs_f64(),
         merged_into: Vec::new(),
         trained_in: None,
+        mirrors: if options.mirror_augment {
+            views.iter().map(|v| format!("{:?}", v.mirror)).collect()
+        } else {
+            Vec::new()
+        },
     })
 }
 

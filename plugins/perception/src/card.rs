@@ -45,6 +45,10 @@ pub struct NetworkCard {
     /// `--classifier-from`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub trained_in: Option<String>,
+    /// The palm mirrors its mini-batches were seen through (`train --mirror-augment`:
+    /// `None`, `X`, `Y`, `Both`); empty: the frames as they are only.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub mirrors: Vec<String>,
 }
 
 /// The model card of a trained model set.

@@ -10,6 +10,7 @@
 
 use candle_core::Tensor;
 
+use crate::dataset::{PoseAxis, Sample};
 use crate::model_sets::{Estimate, wrap};
 
 /// One of the four symmetries of the palm frame: the frame as it is, mirrored across the
@@ -78,6 +79,32 @@ impl Mirror {
                 .map(|yaw| wrap(self.yaw_deg(yaw), period_deg)),
         }
     }
+}
+
+/// A dataset sample as its frame's mirror image would be labelled (for mirror augmentation in
+/// training): a curved top's centre (x, y, mm) mirrors with the frame, an edge's distance
+/// does not, the yaw (Rz, degrees) is mapped by [`Mirror::yaw_deg`] and depth is kept.
+/// Rx and Ry are dropped (not mapped: training with mirrors refuses them as targets).
+pub fn mirrored_sample(mirror: Mirror, sample: &Sample, edge: bool) -> Sample {
+    let mut m = sample.clone();
+    let (negate_x, negate_y) = match mirror {
+        Mirror::None => (false, false),
+        Mirror::X => (true, false),
+        Mirror::Y => (false, true),
+        Mirror::Both => (true, true),
+    };
+    let pose = &mut m.pose;
+    for (axis, negate) in [(PoseAxis::X, negate_x), (PoseAxis::Y, negate_y)] {
+        if negate && !edge {
+            pose[axis as usize] = pose[axis as usize].map(|v| -v);
+        }
+    }
+    pose[PoseAxis::Rz as usize] = pose[PoseAxis::Rz as usize].map(|yaw| mirror.yaw_deg(yaw));
+    if mirror != Mirror::None {
+        pose[PoseAxis::Rx as usize] = None;
+        pose[PoseAxis::Ry as usize] = None;
+    }
+    m
 }
 
 /// The mean of estimates of one frame: x and y arithmetically, yaw on the circle of its
@@ -155,6 +182,50 @@ mod tests {
         // Half a turn: normal at 30° seen at 210° ≡ −150°.
         let back = Mirror::Both.unmirror(est(5.0, 0.0, -150.0), true, 360.0);
         assert!((back.yaw_deg.unwrap() - 30.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_mirrored_sample_is_labelled_as_its_estimate_maps_back() {
+        let sample = Sample {
+            image: "image_1.png".into(),
+            label: "ellipsoid-70".into(),
+            pose: [
+                Some(3.0),
+                Some(-2.0),
+                Some(3.1),
+                Some(1.0),
+                Some(2.0),
+                Some(30.0),
+            ],
+        };
+        for m in Mirror::ALL {
+            for (edge, period) in [(false, 180.0), (true, 360.0)] {
+                let seen = mirrored_sample(m, &sample, edge);
+                let get = |a: PoseAxis| seen.get(a);
+                assert_eq!(get(PoseAxis::Z), Some(3.1));
+                // What a perfect regressor says of the mirrored frame maps back to the pose.
+                let back = m.unmirror(
+                    Estimate {
+                        x_mm: get(PoseAxis::X),
+                        y_mm: get(PoseAxis::Y),
+                        yaw_deg: get(PoseAxis::Rz),
+                    },
+                    edge,
+                    period,
+                );
+                assert_eq!((back.x_mm, back.y_mm), (Some(3.0), Some(-2.0)), "{m:?}");
+                let yaw = back.yaw_deg.unwrap();
+                assert!(wrap(yaw - 30.0, period).abs() < 1e-9, "{m:?} {yaw}");
+            }
+        }
+        assert_eq!(
+            mirrored_sample(Mirror::None, &sample, false).pose,
+            sample.pose
+        );
+        assert_eq!(
+            mirrored_sample(Mirror::X, &sample, false).get(PoseAxis::Rx),
+            None
+        );
     }
 
     #[test]

@@ -6,6 +6,7 @@ use candle_core::{D, DType, Device, Result, Tensor};
 use candle_nn::{AdamW, Optimizer, ParamsAdamW, VarMap};
 use serde::{Deserialize, Serialize};
 
+use crate::mirror::Mirror;
 use crate::net::{NetConfig, SplitMix, TactileNet, seeded_net};
 
 /// What a network learns.
@@ -38,6 +39,10 @@ pub struct TrainOptions {
     pub lr_decay: f64,
     /// Epochs without improvement before the learning rate decays.
     pub lr_patience: usize,
+    /// The mini-batches were seen through the palm's mirrors ([`train_views`]); recorded in
+    /// the model card (the caller builds the views; absent in older cards: `false`).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub mirror_augment: bool,
 }
 
 impl Default for TrainOptions {
@@ -51,6 +56,7 @@ impl Default for TrainOptions {
             seed: 1,
             lr_decay: 1.0,
             lr_patience: 3,
+            mirror_augment: false,
         }
     }
 }
@@ -91,13 +97,52 @@ pub fn train(
     inputs: &Tensor,
     targets: &Tensor,
     options: &TrainOptions,
+    on_epoch: impl FnMut(&EpochReport),
+) -> Result<Trained> {
+    let views = [View {
+        mirror: Mirror::None,
+        targets: targets.clone(),
+    }];
+    train_views(config, objective, inputs, &views, options, on_epoch)
+}
+
+/// The training samples seen through one of the palm's mirrors: the frames mirrored by
+/// `mirror` and `targets`, the targets of the mirrored contacts (one row per input).
+#[derive(Debug, Clone)]
+pub struct View {
+    /// How the frames are mirrored.
+    pub mirror: Mirror,
+    /// The targets of the mirrored frames, as [`train`] takes them.
+    pub targets: Tensor,
+}
+
+/// [`train`] with mirror augmentation: each mini-batch is seen through one of `views`, drawn
+/// at random (the same number of steps as without). The first view must be the frames as they
+/// are ([`Mirror::None`]); validation uses it alone. With one view this is [`train`], step for
+/// step and bit for bit.
+pub fn train_views(
+    config: &NetConfig,
+    objective: Objective,
+    inputs: &Tensor,
+    views: &[View],
+    options: &TrainOptions,
     mut on_epoch: impl FnMut(&EpochReport),
 ) -> Result<Trained> {
     let n = inputs.dim(0)?;
-    if n < 2 || targets.dim(0)? != n {
-        candle_core::bail!(
-            "training needs at least 2 samples and one target row per input (got {n} inputs)"
-        );
+    let Some(first) = views.first().filter(|v| v.mirror == Mirror::None) else {
+        candle_core::bail!("the first training view must be the frames as they are");
+    };
+    for view in views {
+        if view.targets.dim(0)? != n {
+            candle_core::bail!(
+                "one target row per input in every view (got {} rows for {n} inputs)",
+                view.targets.dim(0)?
+            );
+        }
+    }
+    let targets = &first.targets;
+    if n < 2 {
+        candle_core::bail!("training needs at least 2 samples (got {n} inputs)");
     }
     let mut rng = SplitMix(options.seed ^ 0xA5A5_A5A5);
     let mut order: Vec<usize> = (0..n).collect();
@@ -140,7 +185,12 @@ pub fn train(
             if chunk.len() < 2 {
                 continue;
             }
-            let (x, y) = (pick(chunk, inputs)?, pick(chunk, targets)?);
+            let view = match views.len() {
+                1 => first,
+                len => &views[(rng.next_u64() % len as u64) as usize],
+            };
+            let x = view.mirror.frames(&pick(chunk, inputs)?)?;
+            let y = pick(chunk, &view.targets)?;
             let loss = loss_of(&net.forward_t(&x, true)?, &y)?;
             opt.backward_step(&loss)?;
             sum += f64::from(loss.to_scalar::<f32>()?);
@@ -284,5 +334,63 @@ mod tests {
             t.best_val_loss
         );
         assert!(t.history.len() <= 30 && t.best_epoch >= 1);
+    }
+
+    #[test]
+    fn mirrored_views_teach_the_mirrored_targets() {
+        // The square's column, mirrored across the frame, is at the negated target: a net that
+        // sees half its batches mirrored with negated targets still learns where the square is
+        // (validated on the frames as they are), and one told the unmirrored targets for the
+        // mirrored frames does not.
+        let (x, y, targets) = squares(96, 32);
+        let cfg = NetConfig {
+            input_px: 32,
+            channels: [4, 8, 8, 8, 8],
+            dense: 16,
+            activation: Activation::Elu,
+            outputs: 1,
+        };
+        let opts = TrainOptions {
+            epochs: 30,
+            patience: 30,
+            batch: 16,
+            learning_rate: 3e-3,
+            ..Default::default()
+        };
+        let view = |mirror, targets: &Tensor| View {
+            mirror,
+            targets: targets.clone(),
+        };
+        let right = [view(Mirror::None, &y), view(Mirror::X, &y.neg().unwrap())];
+        let wrong = [view(Mirror::None, &y), view(Mirror::X, &y)];
+        let t = train_views(&cfg, Objective::Regression, &x, &right, &opts, |_| {}).unwrap();
+        let w = train_views(&cfg, Objective::Regression, &x, &wrong, &opts, |_| {}).unwrap();
+        let val: Vec<f32> = t.val_indices.iter().map(|&i| targets[i]).collect();
+        let mean = val.iter().sum::<f32>() / val.len() as f32;
+        let baseline = val.iter().map(|v| (v - mean).powi(2)).sum::<f32>() / val.len() as f32;
+        assert!(
+            t.best_val_loss < 0.5 * f64::from(baseline),
+            "val loss {} vs baseline {baseline}",
+            t.best_val_loss
+        );
+        assert!(
+            w.best_val_loss > 2.0 * t.best_val_loss,
+            "{} vs {}",
+            w.best_val_loss,
+            t.best_val_loss
+        );
+        // The frames as they are come first.
+        let flipped_first = [view(Mirror::X, &y)];
+        assert!(
+            train_views(
+                &cfg,
+                Objective::Regression,
+                &x,
+                &flipped_first,
+                &opts,
+                |_| {}
+            )
+            .is_err()
+        );
     }
 }
