@@ -306,9 +306,8 @@ mod tests {
         (x, y, targets)
     }
 
-    #[test]
-    fn a_small_net_learns_where_a_square_is() {
-        let (x, y, targets) = squares(96, 32);
+    /// A small net for [`squares`] and the settings that train it.
+    fn tiny_net() -> (NetConfig, TrainOptions) {
         let cfg = NetConfig {
             input_px: 32,
             channels: [4, 8, 8, 8, 8],
@@ -323,8 +322,12 @@ mod tests {
             learning_rate: 3e-3,
             ..Default::default()
         };
-        let t = train(&cfg, Objective::Regression, &x, &y, &opts, |_| {}).unwrap();
-        // Predict-the-mean baseline on the validation samples.
+        (cfg, opts)
+    }
+
+    /// The validation loss is well below the predict-the-mean baseline on the validation
+    /// samples.
+    fn assert_learned(t: &Trained, targets: &[f32]) {
         let val: Vec<f32> = t.val_indices.iter().map(|&i| targets[i]).collect();
         let mean = val.iter().sum::<f32>() / val.len() as f32;
         let baseline = val.iter().map(|v| (v - mean).powi(2)).sum::<f32>() / val.len() as f32;
@@ -333,6 +336,14 @@ mod tests {
             "val loss {} vs baseline {baseline}",
             t.best_val_loss
         );
+    }
+
+    #[test]
+    fn a_small_net_learns_where_a_square_is() {
+        let (x, y, targets) = squares(96, 32);
+        let (cfg, opts) = tiny_net();
+        let t = train(&cfg, Objective::Regression, &x, &y, &opts, |_| {}).unwrap();
+        assert_learned(&t, &targets);
         assert!(t.history.len() <= 30 && t.best_epoch >= 1);
     }
 
@@ -343,20 +354,7 @@ mod tests {
         // (validated on the frames as they are), and one told the unmirrored targets for the
         // mirrored frames does not.
         let (x, y, targets) = squares(96, 32);
-        let cfg = NetConfig {
-            input_px: 32,
-            channels: [4, 8, 8, 8, 8],
-            dense: 16,
-            activation: Activation::Elu,
-            outputs: 1,
-        };
-        let opts = TrainOptions {
-            epochs: 30,
-            patience: 30,
-            batch: 16,
-            learning_rate: 3e-3,
-            ..Default::default()
-        };
+        let (cfg, opts) = tiny_net();
         let view = |mirror, targets: &Tensor| View {
             mirror,
             targets: targets.clone(),
@@ -365,14 +363,7 @@ mod tests {
         let wrong = [view(Mirror::None, &y), view(Mirror::X, &y)];
         let t = train_views(&cfg, Objective::Regression, &x, &right, &opts, |_| {}).unwrap();
         let w = train_views(&cfg, Objective::Regression, &x, &wrong, &opts, |_| {}).unwrap();
-        let val: Vec<f32> = t.val_indices.iter().map(|&i| targets[i]).collect();
-        let mean = val.iter().sum::<f32>() / val.len() as f32;
-        let baseline = val.iter().map(|v| (v - mean).powi(2)).sum::<f32>() / val.len() as f32;
-        assert!(
-            t.best_val_loss < 0.5 * f64::from(baseline),
-            "val loss {} vs baseline {baseline}",
-            t.best_val_loss
-        );
+        assert_learned(&t, &targets);
         assert!(
             w.best_val_loss > 2.0 * t.best_val_loss,
             "{} vs {}",
