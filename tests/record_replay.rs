@@ -113,7 +113,9 @@ fn a_run_with_injected_faults_replays_identically() {
             until_s: 1.3,
             sigma: 25.0,
         },
-        tacpalm_sim::faults::InjectedFault::ArmError { at_s: 20.0 },
+        // Before any run of this scene can be over: it touches after 1 s at the earliest,
+        // then lifts and holds for 5 s (`hold_s`).
+        tacpalm_sim::faults::InjectedFault::ArmError { at_s: 7.0 },
     ];
     let faulty = dir.path().join("faulty.ron");
     std::fs::write(&faulty, ron::to_string(&scene).unwrap()).unwrap();

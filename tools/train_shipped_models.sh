@@ -3,7 +3,9 @@
 # dataset (the paper's protocol, seed 1: 4000 frames per training object, 750 per test object)
 # and trains M3, M2 and M1 on the training objects only; M2 and M1 take M3's classifier, its
 # classes merged into theirs (one classifier trained instead of three). The settings come
-# from the accuracy-vs-cost table in results/model-cost.md. Logs go to out/train-shipped/.
+# from the accuracy-vs-cost table in results/model-cost.md; every network sees its
+# mini-batches through the palm's mirrors (--mirror-augment, results/table2.md). Logs go to
+# out/train-shipped/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release
@@ -16,7 +18,7 @@ for set in m3 m2 m1; do
   /usr/bin/env time -f "$set: %e s wall" target/release/tacpalm -v train \
     --model-set "$set" --data data/synthetic --input 64 --channels 16,16,32,32,32 \
     --epochs 12 --classifier-epochs 4 --patience 5 \
-    --learning-rate 1e-3 --lr-decay 0.5 --lr-patience 2 --batch 32 --seed 1 \
+    --learning-rate 1e-3 --lr-decay 0.5 --lr-patience 2 --batch 32 --seed 1 --mirror-augment \
     "${borrow[@]}" --out assets/models 2> "out/train-shipped/$set.log"
 done
 target/release/tacpalm eval --models assets/models/m1 --models assets/models/m2 \
