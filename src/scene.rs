@@ -53,10 +53,10 @@ pub struct PerceptionScene {
     /// Folder of a trained model set (its `model_card.ron`); relative paths: relative to the
     /// scene file.
     pub models: PathBuf,
-    /// Estimate the pose from the frame and its three mirror images, averaged (27–45 % lower
-    /// errors on the held-out objects, 14–18 % on edge distances, `results/table2.md`; the
-    /// mirror images go through the networks in one batch with the frame: ≈ 1.5 ms more per
-    /// touch). Only for a skin whose pins and camera are symmetric about both palm axes, as the
+    /// Estimate the pose from the frame and its three mirror images, averaged (with the
+    /// shipped M2, 29–48 % lower errors on the held-out objects, 21–31 % on edge distances,
+    /// `results/table2.md`; the mirror images go through the networks in one batch with the
+    /// frame: ≈ 1.5 ms more per touch). Only for a skin whose pins and camera are symmetric about both palm axes, as the
     /// synthetic TacTip's are. Default: off (the paper's single estimate).
     #[serde(default)]
     pub mirror: bool,

@@ -201,7 +201,6 @@ pub fn model_cost(args: &ModelCostArgs) -> Result<Vec<CostRow>> {
             learning_rate: args.learning_rate,
             lr_decay: args.lr_decay,
             lr_patience: args.lr_patience,
-            mirror_augment: false,
             ..TrainOptions::default()
         };
         let label = format!("{px}px {channels:?} {per_object}/object");

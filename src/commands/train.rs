@@ -195,6 +195,19 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         let sample = &table.samples[i];
         mirrored_sample(m, sample, shapes[i] == Shape::Edge)
     };
+    // Each sample's class with its frame seen through each of `mirrors` (a mirror may move a
+    // frame into another class: M3's yaw signs).
+    let mirrored_classes: Vec<Vec<usize>> = mirrors
+        .iter()
+        .map(|&m| {
+            (0..classes.len())
+                .map(|i| {
+                    let yaw = mirrored(m, i).get(PoseAxis::Rz).unwrap_or(0.0);
+                    set.class_of(shapes[i], yaw)
+                })
+                .collect()
+        })
+        .collect();
     let classifier_options = TrainOptions {
         epochs: args.classifier_epochs.unwrap_or(args.epochs),
         ..options
@@ -221,16 +234,11 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         None => {
             let class_names: Vec<String> =
                 set.classes().iter().map(|c| c.name.to_string()).collect();
-            // A mirror may move a frame into another class (M3's yaw signs).
             let views = mirrors
                 .iter()
-                .map(|&m| {
-                    let labels: Vec<u32> = (0..classes.len())
-                        .map(|i| {
-                            let yaw = mirrored(m, i).get(PoseAxis::Rz).unwrap_or(0.0);
-                            set.class_of(shapes[i], yaw) as u32
-                        })
-                        .collect();
+                .zip(&mirrored_classes)
+                .map(|(&m, labels)| {
+                    let labels: Vec<u32> = labels.iter().map(|&c| c as u32).collect();
                     let targets = Tensor::from_vec(labels, classes.len(), &Device::Cpu)?;
                     Ok(View { mirror: m, targets })
                 })
@@ -273,14 +281,8 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         // A regressor sees its class's frames through the mirrors that keep most of them in
         // the class (M3's signed classes: those that keep the yaw's sign).
         let mut views = Vec::new();
-        for &m in mirrors {
-            let kept = members
-                .iter()
-                .filter(|&&i| {
-                    let yaw = mirrored(m, i).get(PoseAxis::Rz).unwrap_or(0.0);
-                    set.class_of(shapes[i], yaw) == ci
-                })
-                .count();
+        for (&m, seen_as) in mirrors.iter().zip(&mirrored_classes) {
+            let kept = members.iter().filter(|&&i| seen_as[i] == ci).count();
             if kept * 10 < members.len() * 9 {
                 continue;
             }

@@ -50,6 +50,16 @@ impl Mirror {
         }
     }
 
+    /// Which of a point's palm coordinates (x, y) the mirror negates.
+    fn negates(self) -> (bool, bool) {
+        match self {
+            Mirror::None => (false, false),
+            Mirror::X => (true, false),
+            Mirror::Y => (false, true),
+            Mirror::Both => (true, true),
+        }
+    }
+
     /// A direction at `yaw_deg` (palm frame, degrees from its x axis) after the mirror.
     pub fn yaw_deg(self, yaw_deg: f64) -> f64 {
         match self {
@@ -65,12 +75,7 @@ impl Mirror {
     /// frame; an edge's signed distance from the palm centre does not change.
     pub fn unmirror(self, estimate: Estimate, edge: bool, period_deg: f64) -> Estimate {
         let flip = |v: Option<f64>, negate: bool| v.map(|v| if negate { -v } else { v });
-        let (negate_x, negate_y) = match self {
-            Mirror::None => (false, false),
-            Mirror::X => (true, false),
-            Mirror::Y => (false, true),
-            Mirror::Both => (true, true),
-        };
+        let (negate_x, negate_y) = self.negates();
         Estimate {
             x_mm: flip(estimate.x_mm, negate_x && !edge),
             y_mm: flip(estimate.y_mm, negate_y && !edge),
@@ -87,12 +92,7 @@ impl Mirror {
 /// Rx and Ry are dropped (not mapped: training with mirrors refuses them as targets).
 pub fn mirrored_sample(mirror: Mirror, sample: &Sample, edge: bool) -> Sample {
     let mut m = sample.clone();
-    let (negate_x, negate_y) = match mirror {
-        Mirror::None => (false, false),
-        Mirror::X => (true, false),
-        Mirror::Y => (false, true),
-        Mirror::Both => (true, true),
-    };
+    let (negate_x, negate_y) = mirror.negates();
     let pose = &mut m.pose;
     for (axis, negate) in [(PoseAxis::X, negate_x), (PoseAxis::Y, negate_y)] {
         if negate && !edge {
