@@ -109,11 +109,13 @@ pub enum ExploreStep {
     Grasp {
         /// Waypoints, robot base frame.
         moves: [Pose; 2],
-        /// Estimated width between the two edges, mm (of the first pass).
+        /// Estimated width across the fingers at the grasp pose, mm: between the first
+        /// pass's two edges — or, where the cross pass found a rim and the palm goes to its
+        /// centre, the rim's diameter.
         width_mm: f64,
-        /// The rim's estimated diameter, mm (from the cross pass, if made and the top was a
-        /// rim).
-        length_mm: Option<f64>,
+        /// The first pass's chord between its two edges, mm, where the cross pass found a rim
+        /// (its width is then the diameter, longer than a chord off the centre).
+        chord_mm: Option<f64>,
     },
 }
 
@@ -310,8 +312,8 @@ impl EdgeExplorer {
             arm,
             centre,
             pass.across_deg,
-            pass.width_mm,
-            Some(diameter_mm),
+            diameter_mm,
+            Some(pass.width_mm),
         )
     }
 
@@ -352,7 +354,7 @@ impl EdgeExplorer {
         middle: Pose,
         fingers_deg: f64,
         width_mm: f64,
-        length_mm: Option<f64>,
+        chord_mm: Option<f64>,
     ) -> ExploreStep {
         let turn = wrap_deg(fingers_deg - self.config.closing_axis_deg - arm.yaw, 180.0);
         let to = Pose {
@@ -362,7 +364,7 @@ impl EdgeExplorer {
         ExploreStep::Grasp {
             moves: retouch(arm, &to, self.config.up_mm),
             width_mm,
-            length_mm,
+            chord_mm,
         }
     }
 }

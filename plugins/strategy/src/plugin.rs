@@ -409,9 +409,9 @@ fn edge_step(
         ExploreStep::Grasp {
             moves,
             width_mm,
-            length_mm,
+            chord_mm,
         } => {
-            tracing::info!(width_mm, ?length_mm, "both edges found");
+            tracing::info!(width_mm, ?chord_mm, "both edges found");
             Ok(Decision::Move {
                 waypoints: moves,
                 after: AfterMove::Grasp {

@@ -33,12 +33,12 @@ impl Strip {
     }
 }
 
-/// Where an exploration ended: the grasp pose, the width and length it measured, and the
-/// touches it took.
+/// Where an exploration ended: the grasp pose, the width it measured (and the first pass's
+/// chord, on a rim), and the touches it took.
 struct Ended {
     grasp: Pose,
     width_mm: f64,
-    length_mm: Option<f64>,
+    chord_mm: Option<f64>,
     touches: usize,
 }
 
@@ -62,12 +62,12 @@ fn explore_with(
             ExploreStep::Grasp {
                 moves,
                 width_mm,
-                length_mm,
+                chord_mm,
             } => {
                 return Ok(Ended {
                     grasp: moves[1],
                     width_mm,
-                    length_mm,
+                    chord_mm,
                     touches,
                 });
             }
@@ -198,16 +198,20 @@ fn rim_estimate(r: f64, bias_deg: f64, arm: &Pose) -> EdgeEstimate {
 }
 
 /// Explores a 60 mm rim from `start` with normals `bias_deg` off; the grasp pose's distance
-/// from the centre and the estimated diameter (the cross pass's, if it took the top for a
-/// rim).
-fn explore_rim(cross_pass: bool, bias_deg: f64, start: Pose) -> (f64, Option<f64>) {
+/// from the centre, the estimated width and the first pass's chord (if the cross pass took
+/// the top for a rim).
+fn explore_rim(cross_pass: bool, bias_deg: f64, start: Pose) -> (f64, f64, Option<f64>) {
     let config = TapConfig {
         cross_pass,
         ..TapConfig::default()
     };
     let ended = explore_with(config, start, |arm| rim_estimate(30.0, bias_deg, arm))
         .unwrap_or_else(|e| panic!("{e}"));
-    (ended.grasp.x.hypot(ended.grasp.y), ended.length_mm)
+    (
+        ended.grasp.x.hypot(ended.grasp.y),
+        ended.width_mm,
+        ended.chord_mm,
+    )
 }
 
 #[test]
@@ -215,15 +219,21 @@ fn the_cross_pass_finds_a_rims_centre_despite_a_biased_normal() {
     let start = Pose::new(22.0, 5.0, 0.0, 30.0);
     // The first touch already sees the edge; tapping from there along a normal 8° off puts
     // the chord |start| · sin 8° ≈ 3.1 mm off the centre.
-    let (paper, none) = explore_rim(false, 8.0, start);
+    let (paper, paper_width, none) = explore_rim(false, 8.0, start);
     let want = 22f64.hypot(5.0) * 8f64.to_radians().sin();
     assert!((paper - want).abs() < 1e-3, "{paper} vs {want}");
     assert_eq!(none, None);
     // (The edges' distances are radial, not along the biased taps: a little error remains.)
-    let (crossed, diameter) = explore_rim(true, 8.0, start);
+    let (crossed, width, chord) = explore_rim(true, 8.0, start);
     assert!(crossed < 0.1, "{crossed}");
-    let diameter = diameter.expect("a rim");
-    assert!((diameter - 60.0).abs() < 0.2, "{diameter}");
+    // At the centre the fingers close across the diameter, not the first pass's chord.
+    let chord = chord.expect("a rim");
+    assert!(
+        (chord - paper_width).abs() < 1e-9,
+        "{chord} vs {paper_width}"
+    );
+    assert!((width - 60.0).abs() < 0.2, "{width}");
+    assert!(chord < width - 0.2, "chord {chord}, diameter {width}");
 }
 
 #[test]
@@ -231,9 +241,10 @@ fn a_chord_further_off_than_the_tolerance_is_no_rim() {
     // 20° off: the chord lies 22.6 · sin 20° ≈ 7.7 mm from the centre, past the 5 mm a rim's
     // may; the cross pass leaves it where the paper's pass ends.
     let start = Pose::new(22.0, 5.0, 0.0, 30.0);
-    let (paper, _) = explore_rim(false, 20.0, start);
-    let (crossed, diameter) = explore_rim(true, 20.0, start);
-    assert_eq!(diameter, None);
+    let (paper, paper_width, _) = explore_rim(false, 20.0, start);
+    let (crossed, width, chord) = explore_rim(true, 20.0, start);
+    assert_eq!(chord, None);
+    assert_eq!(width, paper_width);
     assert!((crossed - paper).abs() < 1e-9, "{crossed} vs {paper}");
 }
 
@@ -268,11 +279,11 @@ fn the_cross_pass_leaves_a_box_after_one_tap_along_its_length() {
         };
         let ended = explore_with(config, start, |arm| box_estimate(60.0, 100.0, arm))
             .unwrap_or_else(|e| panic!("{e}"));
-        (ended.grasp, ended.length_mm, ended.touches)
+        (ended.grasp, ended.chord_mm, ended.touches)
     };
     let (paper, _, paper_touches) = run(false);
-    let (crossed, length_mm, touches) = run(true);
-    assert_eq!(length_mm, None, "a 100 mm length is no rim");
+    let (crossed, chord_mm, touches) = run(true);
+    assert_eq!(chord_mm, None, "a 100 mm length is no rim");
     assert!(
         (crossed.x - paper.x).abs() < 1e-9 && (crossed.y - paper.y).abs() < 1e-9,
         "back at the first pass's middle: {crossed:?} vs {paper:?}"
