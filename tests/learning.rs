@@ -4,6 +4,7 @@
 use tacpalm::commands::model_cost::{ModelCostArgs, model_cost};
 use tacpalm::commands::train::ModelSetName;
 use tacpalm_perception::dataset::{Dataset, PoseAxis};
+use tacpalm_perception::train::LrSchedule;
 
 mod common;
 
@@ -29,6 +30,7 @@ fn a_tiny_regressor_beats_predicting_the_mean_on_a_held_out_object() {
         learning_rate: 3e-3,
         lr_decay: 0.5,
         lr_patience: 3,
+        lr_schedule: LrSchedule::Plateau,
         batch: 16,
         scene: "scenes/default.ron".into(),
         out: dir.path().join("cost"),

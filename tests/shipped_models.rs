@@ -18,6 +18,7 @@ fn shipped_model_sets_estimate_pose_on_fresh_held_out_frames() {
         scene: "scenes/default.ron".into(),
         out: dir.path().join("eval"),
         mirror: false,
+        predictions: false,
     })
     .unwrap();
     let m3 = &scores["M3"];
@@ -53,6 +54,7 @@ fn shipped_model_sets_estimate_pose_on_fresh_held_out_frames() {
         scene: "scenes/default.ron".into(),
         out: dir.path().join("eval-mirrored"),
         mirror: true,
+        predictions: false,
     })
     .unwrap();
     let total = |scores: &std::collections::BTreeMap<String, _>| -> f64 {

@@ -7,6 +7,7 @@ use tacpalm::commands::eval::{EvalArgs, evaluate};
 use tacpalm::commands::train::{ModelSetName, TrainArgs, train_model_set};
 use tacpalm::scene::{PerceptionScene, Scene};
 use tacpalm_core::{Palm, PoseEstimate};
+use tacpalm_perception::train::LrSchedule;
 
 mod common;
 
@@ -18,13 +19,16 @@ fn train_args(data: &std::path::Path, out: &std::path::Path) -> TrainArgs {
         input: 64,
         epochs: 1,
         classifier_epochs: None,
+        edge_epochs: None,
         patience: 10,
         batch: 16,
         learning_rate: 1e-3,
         lr_decay: 1.0,
         lr_patience: 3,
+        lr_schedule: LrSchedule::Plateau,
         channels: vec![32, 32, 64, 64, 64],
         classifier_from: None,
+        regressors_from: None,
         mirror_augment: false,
         per_object: None,
         seed: 2,
@@ -100,6 +104,7 @@ fn trains_a_model_set_and_writes_its_card() {
         scene: "scenes/default.ron".into(),
         out: dir.path().join("eval"),
         mirror: false,
+        predictions: true,
     };
     let scores = evaluate(&eval).unwrap();
     let m2 = &scores["M2"];
@@ -107,6 +112,14 @@ fn trains_a_model_set_and_writes_its_card() {
     assert!(m2["ellipsoid-80"].yaw_mae_deg.is_some() || m2["ellipsoid-80"].shape_correct == 0);
     assert!(m2["cuboid-60"].y_mae_mm.is_none(), "edges have no Y");
     assert!(dir.path().join("eval").join("table2.md").is_file());
+    // One row per frame, each with its truth and the set's estimate.
+    let predictions =
+        std::fs::read_to_string(dir.path().join("eval").join("predictions_m2.csv")).unwrap();
+    let rows: Vec<&str> = predictions.lines().collect();
+    assert!(rows[0].starts_with("image,object,true_x_mm"), "{}", rows[0]);
+    let frames: usize = m2.values().map(|s| s.frames).sum();
+    assert_eq!(rows.len(), 1 + frames);
+    assert!(rows.iter().any(|r| r.contains(",ellipsoid-80,")));
     std::fs::remove_file(out.join("m2").join("edge.safetensors")).unwrap();
     let e = evaluate(&eval).unwrap_err();
     assert!(format!("{e:#}").contains("edge.safetensors"), "{e:#}");
@@ -169,6 +182,59 @@ fn a_coarser_set_takes_the_finer_sets_classifier() {
     };
     let e = train_model_set(&fewer, "test".into()).unwrap_err();
     assert!(format!("{e:#}").contains("other data"), "{e:#}");
+}
+
+#[test]
+fn a_regressor_that_training_would_reproduce_is_taken_from_the_other_set() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = egg_and_box(dir.path());
+    let small = |set, out: &str| TrainArgs {
+        model_set: set,
+        channels: vec![8, 8, 8, 8, 8],
+        ..train_args(&data, &dir.path().join(out))
+    };
+    train_model_set(&small(ModelSetName::M2, "a"), "test".into()).unwrap();
+    let m2 = dir.path().join("a").join("m2");
+    let reusing = TrainArgs {
+        regressors_from: Some(m2.clone()),
+        ..small(ModelSetName::M1, "b")
+    };
+    let card = train_model_set(&reusing, "test".into()).unwrap();
+    let trained_in = |name: &str| {
+        let n = card.networks.iter().find(|n| n.name == name).unwrap();
+        n.trained_in.clone()
+    };
+    // M1's edge class is M2's; its curved class is none of M2's, so it is trained.
+    assert_eq!(trained_in("edge"), Some(m2.display().to_string()));
+    assert_eq!(trained_in("curved"), None);
+    // Training it here gives the very bytes that were copied.
+    train_model_set(&small(ModelSetName::M1, "c"), "test".into()).unwrap();
+    let edge = |out: &str, set: &str| {
+        std::fs::read(dir.path().join(out).join(set).join("edge.safetensors")).unwrap()
+    };
+    assert_eq!(edge("b", "m1"), edge("a", "m2"));
+    assert_eq!(edge("c", "m1"), edge("b", "m1"));
+    tacpalm_perception::PoseModel::load(&dir.path().join("b").join("m1")).unwrap();
+
+    // An edge regressor allowed more epochs (`--edge-epochs`) is another network: trained.
+    let longer_edges = TrainArgs {
+        edge_epochs: Some(2),
+        regressors_from: Some(m2.clone()),
+        ..small(ModelSetName::M1, "d")
+    };
+    let card = train_model_set(&longer_edges, "test".into()).unwrap();
+    let edge = card.networks.iter().find(|n| n.name == "edge").unwrap();
+    assert_eq!(
+        (edge.trained_in.as_deref(), edge.max_epochs),
+        (None, Some(2))
+    );
+    let curved = card.networks.iter().find(|n| n.name == "curved").unwrap();
+    assert_eq!(curved.max_epochs, Some(1));
+
+    // Refused: a set trained with other options.
+    let other_seed = TrainArgs { seed: 3, ..reusing };
+    let e = train_model_set(&other_seed, "test".into()).unwrap_err();
+    assert!(format!("{e:#}").contains("other training options"), "{e:#}");
 }
 
 #[test]

@@ -3,7 +3,8 @@
 # dataset (the paper's protocol, seed 1: 4000 frames per training object, 750 per test object)
 # and trains M3, M2 and M1 on the training objects only; M2 and M1 take M3's classifier, its
 # classes merged into theirs (one classifier trained instead of three). The settings come
-# from the accuracy-vs-cost table in results/model-cost.md; every network sees its
+# from the accuracy-vs-cost table in results/model-cost.md (the edge regressors get twice the
+# surfaces' epochs); every network sees its
 # mini-batches through the palm's mirrors (--mirror-augment, results/table2.md). Logs go to
 # out/train-shipped/.
 set -euo pipefail
@@ -12,12 +13,14 @@ cargo build --release
 mkdir -p out/train-shipped
 target/release/tacpalm collect --out data/synthetic
 for set in m3 m2 m1; do
-  # M3's classifier (7 classes) serves M2 and M1 too, its classes merged into theirs.
+  # M3's classifier (7 classes) serves M2 and M1 too, its classes merged into theirs; M1's
+  # edge regressor is M2's (the same class, data and options: it would train to the same bytes).
   borrow=()
   if [ "$set" != m3 ]; then borrow=(--classifier-from assets/models/m3); fi
+  if [ "$set" = m1 ]; then borrow+=(--regressors-from assets/models/m2); fi
   /usr/bin/env time -f "$set: %e s wall" target/release/tacpalm -v train \
     --model-set "$set" --data data/synthetic --input 64 --channels 16,16,32,32,32 \
-    --epochs 12 --classifier-epochs 4 --patience 5 \
+    --epochs 12 --edge-epochs 24 --classifier-epochs 4 --patience 5 \
     --learning-rate 1e-3 --lr-decay 0.5 --lr-patience 2 --batch 32 --seed 1 --mirror-augment \
     "${borrow[@]}" --out assets/models 2> "out/train-shipped/$set.log"
 done

@@ -2,7 +2,8 @@
 //! held-out frame, runs the chosen class's regressor and is scored against the truth: mean
 //! absolute error of X, Y (mm) and yaw (degrees, modulo the shape's symmetry) per test object,
 //! where the shape defines the coordinate, plus classification accuracy. Writes `table2.csv`,
-//! `table2.md` and, per model set, `fig10_<set>.png` (predicted vs true X, Y and yaw).
+//! `table2.md` and, per model set, `fig10_<set>.png` (predicted vs true X, Y and yaw) and,
+//! with `--predictions`, `predictions_<set>.csv` (every frame's truth and estimate).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -35,6 +36,10 @@ pub struct EvalArgs {
     /// with `perception: (mirror: true)` do; the class is the frame's own).
     #[arg(long)]
     pub mirror: bool,
+    /// Also write `predictions_<set>.csv`: per held-out frame its image, object, true pose
+    /// and the set's class and estimate (mm, degrees; palm frame), for looking into errors.
+    #[arg(long)]
+    pub predictions: bool,
 }
 
 /// Errors of one model set on one object. MAEs are over the frames whose predicted class
@@ -113,6 +118,12 @@ pub fn evaluate(args: &EvalArgs) -> Result<Scores> {
             *per_object.entry(sample.label.clone()).or_default() += 1;
         }
         let name = format!("{:?}", model.card().model_set);
+        if args.predictions {
+            let path = args
+                .out
+                .join(format!("predictions_{}.csv", name.to_lowercase()));
+            write_atomic(&path, predictions_csv(&table.samples, &guesses).as_bytes())?;
+        }
         let panels: Vec<Panel> = ["X (mm)", "Y (mm)", "yaw (°)"]
             .iter()
             .zip(points)
@@ -145,6 +156,36 @@ pub fn evaluate(args: &EvalArgs) -> Result<Scores> {
     }
     write_tables(&args.out, &scores)?;
     Ok(scores)
+}
+
+/// One row per frame: the image, the object, the true pose, and the class and estimate
+/// (empty where the class estimates no such coordinate).
+fn predictions_csv(
+    samples: &[tacpalm_perception::dataset::Sample],
+    guesses: &[tacpalm_perception::PoseGuess],
+) -> String {
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.3}"));
+    let mut csv = String::from(
+        "image,object,true_x_mm,true_y_mm,true_z_mm,true_yaw_deg,class,flat_top,x_mm,y_mm,yaw_deg\n",
+    );
+    for (sample, guess) in samples.iter().zip(guesses) {
+        let e = guess.estimate;
+        csv.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{},{}\n",
+            sample.image.display(),
+            sample.label,
+            opt(sample.get(PoseAxis::X)),
+            opt(sample.get(PoseAxis::Y)),
+            opt(sample.get(PoseAxis::Z)),
+            opt(sample.get(PoseAxis::Rz)),
+            guess.class_name,
+            guess.flat_top,
+            opt(e.x_mm),
+            opt(e.y_mm),
+            opt(e.yaw_deg)
+        ));
+    }
+    csv
 }
 
 /// Which of X, Y a shape defines.

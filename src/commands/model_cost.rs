@@ -15,7 +15,7 @@ use serde::Serialize;
 use tacpalm_perception::dataset::{Dataset, PoseAxis, Sample, Table};
 use tacpalm_perception::model_sets::{Class, Shape, angle_error, decode, encode};
 use tacpalm_perception::net::{Activation, NetConfig};
-use tacpalm_perception::train::{Objective, TrainOptions, predict, train};
+use tacpalm_perception::train::{LrSchedule, Objective, TrainOptions, predict, train};
 
 use crate::commands::train::{ModelSetName, load_frames};
 use crate::output::write_atomic;
@@ -52,6 +52,11 @@ pub struct ModelCostArgs {
     /// Epochs without improvement before the learning rate decays.
     #[arg(long, default_value_t = 3)]
     pub lr_patience: usize,
+    /// Learning-rate schedule: `plateau` (constant, times `--lr-decay` after `--lr-patience`
+    /// epochs without improvement) or `cosine` (annealed step by step to zero at the last of
+    /// `--epochs`; `--lr-decay` and `--lr-patience` unused).
+    #[arg(long, default_value = "plateau")]
+    pub lr_schedule: LrSchedule,
     /// Mini-batch size.
     #[arg(long, default_value_t = 32)]
     pub batch: usize,
@@ -201,6 +206,7 @@ pub fn model_cost(args: &ModelCostArgs) -> Result<Vec<CostRow>> {
             learning_rate: args.learning_rate,
             lr_decay: args.lr_decay,
             lr_patience: args.lr_patience,
+            lr_schedule: args.lr_schedule,
             ..TrainOptions::default()
         };
         let label = format!("{px}px {channels:?} {per_object}/object");

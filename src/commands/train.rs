@@ -16,12 +16,15 @@ use tacpalm_perception::card::{ModelCard, NetworkCard};
 use tacpalm_perception::dataset::{Dataset, PoseAxis, Sample, Table, needs_preprocessing};
 use tacpalm_perception::mirror::{Mirror, mirrored_sample};
 use tacpalm_perception::model_sets::{ModelSet, Shape, Target, encode_targets};
-use tacpalm_perception::net::{Activation, NetConfig, TactileNet};
-use tacpalm_perception::train::{Objective, TrainOptions, View, train_views};
+use tacpalm_perception::net::{Activation, NetConfig};
+use tacpalm_perception::train::{LrSchedule, Objective, TrainOptions, View, train_views};
 use tacpalm_sensor::preprocess::{Preprocessing, Preprocessor, Resize};
 
 use crate::output::write_atomic;
 use crate::progress::progress_bar;
+
+mod borrow;
+use borrow::{RegressorPlan, borrowed_classifier, regressor_source, reuse_regressor};
 
 /// Model set names on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
@@ -67,6 +70,11 @@ pub struct TrainArgs {
     /// and converges long before the regressors).
     #[arg(long)]
     pub classifier_epochs: Option<usize>,
+    /// Most epochs for the edge regressors, if other than `--epochs` (their distance to a
+    /// curved edge keeps improving long after the surfaces' regressors slow down:
+    /// results/model-cost.md).
+    #[arg(long)]
+    pub edge_epochs: Option<usize>,
     /// Early-stopping patience, epochs.
     #[arg(long, default_value_t = 10)]
     pub patience: usize,
@@ -83,6 +91,11 @@ pub struct TrainArgs {
     /// Epochs without improvement before the learning rate decays.
     #[arg(long, default_value_t = 3)]
     pub lr_patience: usize,
+    /// Learning-rate schedule: `plateau` (constant, times `--lr-decay` after `--lr-patience`
+    /// epochs without improvement) or `cosine` (annealed step by step to zero at the last of
+    /// `--epochs`; `--lr-decay` and `--lr-patience` unused).
+    #[arg(long, default_value = "plateau")]
+    pub lr_schedule: LrSchedule,
     /// Channels of the five convolutions, comma-separated (the paper's: 32,32,64,64,64).
     #[arg(long, value_delimiter = ',', default_value = "32,32,64,64,64")]
     pub channels: Vec<usize>,
@@ -92,6 +105,12 @@ pub struct TrainArgs {
     /// dataset, `--per-object` and `--input`.
     #[arg(long)]
     pub classifier_from: Option<PathBuf>,
+    /// Take each regressor that training here would reproduce bit for bit from this trained
+    /// model set's folder instead of training it again: the same class (name, shapes,
+    /// targets), network and mirrors, trained on the same dataset with the same options (M2
+    /// serves M1's `edge`). Any other regressor is trained.
+    #[arg(long)]
+    pub regressors_from: Option<PathBuf>,
     /// Mirror augmentation: each mini-batch is seen mirrored about one of the palm's axes,
     /// both or neither (drawn at random; the same steps), its targets mapped with it. Only for
     /// a skin symmetric about both palm axes, as the synthetic one is; learns x, y, z and Rz
@@ -183,6 +202,7 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         seed: args.seed,
         lr_decay: args.lr_decay,
         lr_patience: args.lr_patience,
+        lr_schedule: args.lr_schedule,
         mirror_augment: args.mirror_augment,
     };
     // The mirrors a network sees its batches through (the frames as they are first).
@@ -221,6 +241,20 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         .join(format!("{:?}", args.model_set).to_lowercase());
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let px = args.input;
+    let targets_learned: Vec<String> = axes.iter().map(|a| a.column().to_string()).collect();
+    let reusable = match &args.regressors_from {
+        Some(from) => Some((
+            from,
+            regressor_source(
+                from,
+                &options,
+                &targets_learned,
+                &fingerprint,
+                table.samples.len(),
+            )?,
+        )),
+        None => None,
+    };
     let mut networks = Vec::new();
 
     networks.push(match borrowed {
@@ -321,23 +355,49 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
             channels,
             ..NetConfig::paper(px, activation, width)
         };
-        let outputs = targets.iter().map(|t| format!("{t:?}")).collect();
-        networks.push(fit(
-            &dir,
-            class.name,
-            &config,
-            Objective::Regression,
-            &x,
-            &views,
-            &options,
-            outputs,
-            members.len(),
-        )?);
+        let outputs: Vec<String> = targets.iter().map(|t| format!("{t:?}")).collect();
+        let class_options = TrainOptions {
+            epochs: match (class.is_edge(), args.edge_epochs) {
+                (true, Some(epochs)) => epochs,
+                _ => options.epochs,
+            },
+            ..options
+        };
+        let plan = RegressorPlan {
+            class,
+            file: &weights_file(class.name),
+            config: &config,
+            outputs: &outputs,
+            samples: members.len(),
+            mirrors: &mirror_names(&views, &options),
+            max_epochs: class_options.epochs,
+        };
+        let reused = match &reusable {
+            Some((from, source)) => reuse_regressor(from, source, &plan, &dir)?,
+            None => None,
+        };
+        networks.push(match reused {
+            Some(card) => {
+                tracing::info!(class = class.name, from = ?card.trained_in, "regressor reused");
+                card
+            }
+            None => fit(
+                &dir,
+                class.name,
+                &config,
+                Objective::Regression,
+                &x,
+                &views,
+                &class_options,
+                outputs,
+                members.len(),
+            )?,
+        });
     }
 
     let card = ModelCard {
         model_set: args.model_set.set(),
-        targets: axes.iter().map(|a| a.column().to_string()).collect(),
+        targets: targets_learned,
         networks,
         dataset: args.data.display().to_string(),
         dataset_fingerprint: fingerprint,
@@ -348,74 +408,6 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
     let text = ron::ser::to_string_pretty(&card, ron::ser::PrettyConfig::default())?;
     write_atomic(&dir.join("model_card.ron"), text.as_bytes())?;
     Ok(card)
-}
-
-/// The classifier of the trained model set in `from`, checked against `set` and this
-/// training table, with its card rewritten for `set` (outputs merged into `set`'s classes);
-/// and the path of its weights.
-fn borrowed_classifier(
-    from: &Path,
-    set: ModelSet,
-    table: &Table,
-    fingerprint: &str,
-    px: usize,
-) -> Result<(NetworkCard, PathBuf)> {
-    let card = ModelCard::load(from)?;
-    let Some(classifier) = card.networks.first().filter(|n| n.name == "classifier") else {
-        bail!(
-            "{}: its model card lists no classifier first",
-            from.display()
-        );
-    };
-    let map = set.merge_map(card.model_set).with_context(|| {
-        format!(
-            "{}: a {:?} classifier cannot serve {set:?}: not every one of its classes falls \
-             inside one of {set:?}'s (M3 serves M2 and M1, M2 serves M1)",
-            from.display(),
-            card.model_set
-        )
-    })?;
-    if card.dataset_fingerprint != fingerprint || card.dataset_samples != table.samples.len() {
-        bail!(
-            "{}: its classifier was trained on other data ({} samples, targets fingerprint {}) \
-             than {} ({} samples, fingerprint {fingerprint}); train both on the same dataset \
-             and --per-object, or drop --classifier-from",
-            from.display(),
-            card.dataset_samples,
-            card.dataset_fingerprint,
-            table.source.display(),
-            table.samples.len()
-        );
-    }
-    if classifier.config.input_px != px {
-        bail!(
-            "{}: its classifier takes {} px frames, this set {px} px; use the same --input",
-            from.display(),
-            classifier.config.input_px
-        );
-    }
-    let weights = from.join(&classifier.file);
-    TactileNet::load(&classifier.config, &weights)
-        .with_context(|| format!("{}: weights do not fit its card", weights.display()))?;
-    // A classifier that was itself borrowed maps its outputs through its own classes first.
-    let merged_into: Vec<usize> = (0..classifier.config.outputs)
-        .map(|o| map[classifier.merged_into.get(o).copied().unwrap_or(o)])
-        .collect();
-    let identity = merged_into.iter().enumerate().all(|(i, &c)| i == c)
-        && merged_into.len() == set.classes().len();
-    Ok((
-        NetworkCard {
-            merged_into: if identity { Vec::new() } else { merged_into },
-            trained_in: Some(
-                classifier
-                    .trained_in
-                    .clone()
-                    .unwrap_or_else(|| from.display().to_string()),
-            ),
-            ..classifier.clone()
-        },
-        weights,
-    ))
 }
 
 fn axis_of(t: Target) -> PoseAxis {
@@ -452,10 +444,7 @@ fn fit(
     })
     .with_context(|| format!("training {name}"))?;
     bar.finish_and_clear();
-    let file = format!(
-        "{}.safetensors",
-        name.replace('+', "_pos").replace('-', "_neg")
-    );
+    let file = weights_file(name);
     let tmp = dir.join(format!(".{file}.tmp"));
     trained
         .vars
@@ -470,18 +459,33 @@ fn fit(
         objective,
         outputs,
         samples,
+        max_epochs: Some(options.epochs),
         epochs_run: trained.history.len(),
         best_epoch: trained.best_epoch,
         best_val_loss: trained.best_val_loss,
         train_seconds: start.elapsed().as_secs_f64(),
         merged_into: Vec::new(),
         trained_in: None,
-        mirrors: if options.mirror_augment {
-            views.iter().map(|v| format!("{:?}", v.mirror)).collect()
-        } else {
-            Vec::new()
-        },
+        mirrors: mirror_names(views, options),
     })
+}
+
+/// The weights file of network `name` (`edge+` → `edge_pos.safetensors`).
+fn weights_file(name: &str) -> String {
+    format!(
+        "{}.safetensors",
+        name.replace('+', "_pos").replace('-', "_neg")
+    )
+}
+
+/// The mirrors a network's batches are seen through, as its card records them (none without
+/// mirror augmentation).
+fn mirror_names(views: &[View], options: &TrainOptions) -> Vec<String> {
+    if options.mirror_augment {
+        views.iter().map(|v| format!("{:?}", v.mirror)).collect()
+    } else {
+        Vec::new()
+    }
 }
 
 /// Loads every frame as `[n, 1, px, px]` f32 in [0, 1], preprocessing those that need it.

@@ -27,6 +27,9 @@ pub struct NetworkCard {
     pub outputs: Vec<String>,
     /// Samples it saw (training + validation).
     pub samples: usize,
+    /// Most epochs it was allowed (`None` in cards written before 2026-12-17's third session).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_epochs: Option<usize>,
     /// Epochs run.
     pub epochs_run: usize,
     /// The epoch whose weights were kept.

@@ -39,6 +39,8 @@ pub struct TrainOptions {
     pub lr_decay: f64,
     /// Epochs without improvement before the learning rate decays.
     pub lr_patience: usize,
+    /// How the learning rate moves over the run (absent in older cards: `Plateau`).
+    pub lr_schedule: LrSchedule,
     /// The mini-batches were seen through the palm's mirrors ([`train_views`]); recorded in
     /// the model card (the caller builds the views; absent in older cards: `false`).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
@@ -56,9 +58,45 @@ impl Default for TrainOptions {
             seed: 1,
             lr_decay: 1.0,
             lr_patience: 3,
+            lr_schedule: LrSchedule::Plateau,
             mirror_augment: false,
         }
     }
+}
+
+/// How the learning rate moves during training.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum LrSchedule {
+    /// Constant, multiplied by `lr_decay` after `lr_patience` epochs without a better
+    /// validation loss.
+    #[default]
+    Plateau,
+    /// Cosine annealing step by step from `learning_rate` to zero at the last step of
+    /// `epochs` (`lr_decay` and `lr_patience` unused): the last epochs take small steps, so
+    /// the kept weights are not the noise of a large one.
+    Cosine,
+}
+
+impl std::str::FromStr for LrSchedule {
+    type Err = String;
+
+    /// `plateau` or `cosine` (the command line's spelling).
+    fn from_str(text: &str) -> std::result::Result<Self, String> {
+        match text {
+            "plateau" => Ok(Self::Plateau),
+            "cosine" => Ok(Self::Cosine),
+            other => Err(format!(
+                "unknown learning-rate schedule '{other}': use plateau or cosine"
+            )),
+        }
+    }
+}
+
+/// The cosine schedule's learning rate at `step` (from 0) of `total_steps`: `base` at the
+/// first step, falling as half a cosine to 0 after the last.
+pub fn cosine_learning_rate(base: f64, step: usize, total_steps: usize) -> f64 {
+    let progress = step as f64 / total_steps.max(1) as f64;
+    base * 0.5 * (1.0 + (std::f64::consts::PI * progress.min(1.0)).cos())
 }
 
 /// One epoch's numbers.
@@ -177,6 +215,13 @@ pub fn train_views(
     let mut history = Vec::new();
     let mut best: Option<(usize, f64, Vec<Tensor>)> = None;
     let mut stalled = 0;
+    // Batches of one sample are skipped (below), so they are not steps.
+    let steps_per_epoch = train_idx
+        .chunks(options.batch.max(1))
+        .filter(|c| c.len() >= 2)
+        .count();
+    let total_steps = steps_per_epoch * options.epochs;
+    let mut step = 0;
     for epoch in 1..=options.epochs {
         shuffle(&mut train_idx, &mut rng);
         let (mut sum, mut batches) = (0.0, 0);
@@ -192,7 +237,15 @@ pub fn train_views(
             let x = view.mirror.frames(&pick(chunk, inputs)?)?;
             let y = pick(chunk, &view.targets)?;
             let loss = loss_of(&net.forward_t(&x, true)?, &y)?;
+            if options.lr_schedule == LrSchedule::Cosine {
+                opt.set_learning_rate(cosine_learning_rate(
+                    options.learning_rate,
+                    step,
+                    total_steps,
+                ));
+            }
             opt.backward_step(&loss)?;
+            step += 1;
             sum += f64::from(loss.to_scalar::<f32>()?);
             batches += 1;
         }
@@ -214,7 +267,10 @@ pub fn train_views(
             break;
         } else {
             stalled += 1;
-            if stalled >= options.lr_patience.max(1) && options.lr_decay < 1.0 {
+            if options.lr_schedule == LrSchedule::Plateau
+                && stalled >= options.lr_patience.max(1)
+                && options.lr_decay < 1.0
+            {
                 opt.set_learning_rate(opt.learning_rate() * options.lr_decay);
                 stalled = 0;
             }
@@ -336,6 +392,38 @@ mod tests {
             "val loss {} vs baseline {baseline}",
             t.best_val_loss
         );
+    }
+
+    #[test]
+    fn the_cosine_rate_falls_from_the_base_to_zero() {
+        assert_eq!(cosine_learning_rate(1e-3, 0, 100), 1e-3);
+        assert!((cosine_learning_rate(1e-3, 50, 100) - 5e-4).abs() < 1e-12);
+        assert!(cosine_learning_rate(1e-3, 99, 100) < 1e-6);
+        assert_eq!(cosine_learning_rate(1e-3, 100, 100), 0.0);
+        assert_eq!(cosine_learning_rate(1e-3, 500, 100), 0.0);
+        let rates: Vec<f64> = (0..=100)
+            .map(|s| cosine_learning_rate(1.0, s, 100))
+            .collect();
+        assert!(rates.windows(2).all(|w| w[1] <= w[0]));
+        assert_eq!("cosine".parse(), Ok(LrSchedule::Cosine));
+        assert!(
+            "linear"
+                .parse::<LrSchedule>()
+                .unwrap_err()
+                .contains("plateau or cosine")
+        );
+    }
+
+    #[test]
+    fn a_small_net_learns_with_the_cosine_schedule() {
+        let (x, y, targets) = squares(96, 32);
+        let (cfg, opts) = tiny_net();
+        let opts = TrainOptions {
+            lr_schedule: LrSchedule::Cosine,
+            ..opts
+        };
+        let t = train(&cfg, Objective::Regression, &x, &y, &opts, |_| {}).unwrap();
+        assert_learned(&t, &targets);
     }
 
     #[test]

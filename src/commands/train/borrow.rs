@@ -1,0 +1,176 @@
+//! Networks taken from another trained model set instead of trained: a finer set's shape
+//! classifier (`--classifier-from`, its classes merged), and regressors that training would
+//! reproduce bit for bit (`--regressors-from`: the same class, network, samples and options —
+//! M1's and M2's `edge` regressors are one network).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use tacpalm_perception::card::{ModelCard, NetworkCard};
+use tacpalm_perception::dataset::Table;
+use tacpalm_perception::model_sets::{Class, ModelSet};
+use tacpalm_perception::net::{NetConfig, TactileNet};
+use tacpalm_perception::train::{Objective, TrainOptions};
+
+use crate::output::write_atomic;
+
+/// The classifier of the trained model set in `from`, checked against `set` and this
+/// training table, with its card rewritten for `set` (outputs merged into `set`'s classes);
+/// and the path of its weights.
+pub(super) fn borrowed_classifier(
+    from: &Path,
+    set: ModelSet,
+    table: &Table,
+    fingerprint: &str,
+    px: usize,
+) -> Result<(NetworkCard, PathBuf)> {
+    let card = ModelCard::load(from)?;
+    let Some(classifier) = card.networks.first().filter(|n| n.name == "classifier") else {
+        bail!(
+            "{}: its model card lists no classifier first",
+            from.display()
+        );
+    };
+    let map = set.merge_map(card.model_set).with_context(|| {
+        format!(
+            "{}: a {:?} classifier cannot serve {set:?}: not every one of its classes falls \
+             inside one of {set:?}'s (M3 serves M2 and M1, M2 serves M1)",
+            from.display(),
+            card.model_set
+        )
+    })?;
+    if card.dataset_fingerprint != fingerprint || card.dataset_samples != table.samples.len() {
+        bail!(
+            "{}: its classifier was trained on other data ({} samples, targets fingerprint {}) \
+             than {} ({} samples, fingerprint {fingerprint}); train both on the same dataset \
+             and --per-object, or drop --classifier-from",
+            from.display(),
+            card.dataset_samples,
+            card.dataset_fingerprint,
+            table.source.display(),
+            table.samples.len()
+        );
+    }
+    if classifier.config.input_px != px {
+        bail!(
+            "{}: its classifier takes {} px frames, this set {px} px; use the same --input",
+            from.display(),
+            classifier.config.input_px
+        );
+    }
+    let weights = from.join(&classifier.file);
+    TactileNet::load(&classifier.config, &weights)
+        .with_context(|| format!("{}: weights do not fit its card", weights.display()))?;
+    // A classifier that was itself borrowed maps its outputs through its own classes first.
+    let merged_into: Vec<usize> = (0..classifier.config.outputs)
+        .map(|o| map[classifier.merged_into.get(o).copied().unwrap_or(o)])
+        .collect();
+    let identity = merged_into.iter().enumerate().all(|(i, &c)| i == c)
+        && merged_into.len() == set.classes().len();
+    Ok((
+        NetworkCard {
+            merged_into: if identity { Vec::new() } else { merged_into },
+            trained_in: Some(
+                classifier
+                    .trained_in
+                    .clone()
+                    .unwrap_or_else(|| from.display().to_string()),
+            ),
+            ..classifier.clone()
+        },
+        weights,
+    ))
+}
+
+/// The trained set in `from` whose regressors this training may reuse, checked to have been
+/// trained on the same data (`fingerprint`, `samples`) with the same `options` and `targets`
+/// (else the reason to drop `--regressors-from`).
+pub(super) fn regressor_source(
+    from: &Path,
+    options: &TrainOptions,
+    targets: &[String],
+    fingerprint: &str,
+    samples: usize,
+) -> Result<ModelCard> {
+    let source = ModelCard::load(from)?;
+    let differs = if source.dataset_fingerprint != fingerprint || source.dataset_samples != samples
+    {
+        Some("another dataset or --per-object")
+    } else if source.options != *options {
+        Some("other training options (epochs, rate, schedule, batch, seed, mirrors …)")
+    } else if source.targets != targets {
+        Some("other --targets")
+    } else {
+        None
+    };
+    if let Some(what) = differs {
+        bail!(
+            "{}: its regressors were trained on {what} than this set; train both the same way \
+             or drop --regressors-from",
+            from.display()
+        );
+    }
+    Ok(source)
+}
+
+/// What fixes a regressor's weights besides the set's data and options: training a network
+/// with the same plan reproduces it bit for bit.
+pub(super) struct RegressorPlan<'a> {
+    /// The class it regresses.
+    pub class: &'a Class,
+    /// Its weights file in the new set.
+    pub file: &'a str,
+    /// Its network.
+    pub config: &'a NetConfig,
+    /// Its outputs (targets), in order.
+    pub outputs: &'a [String],
+    /// The class's samples.
+    pub samples: usize,
+    /// The mirrors its mini-batches are seen through (as the card writes them).
+    pub mirrors: &'a [String],
+    /// Most epochs it may run.
+    pub max_epochs: usize,
+}
+
+/// The regressor of `source` (trained in `from`) that training `plan` would reproduce,
+/// copied into `dir` as `plan.file`; `None` if it has none.
+pub(super) fn reuse_regressor(
+    from: &Path,
+    source: &ModelCard,
+    plan: &RegressorPlan,
+    dir: &Path,
+) -> Result<Option<NetworkCard>> {
+    let class = plan.class;
+    let same_class =
+        source.model_set.classes().iter().any(|c| {
+            c.name == class.name && c.shapes == class.shapes && c.targets == class.targets
+        });
+    let Some(found) = source.networks.iter().find(|n| {
+        same_class
+            && n.name == class.name
+            && n.objective == Objective::Regression
+            && n.config == *plan.config
+            && n.outputs == plan.outputs
+            && n.samples == plan.samples
+            && n.mirrors == plan.mirrors
+            && n.max_epochs == Some(plan.max_epochs)
+    }) else {
+        return Ok(None);
+    };
+    let weights = from.join(&found.file);
+    TactileNet::load(&found.config, &weights)
+        .with_context(|| format!("{}: weights do not fit its card", weights.display()))?;
+    let bytes =
+        std::fs::read(&weights).with_context(|| format!("reading {}", weights.display()))?;
+    write_atomic(&dir.join(plan.file), &bytes)?;
+    Ok(Some(NetworkCard {
+        file: plan.file.to_string(),
+        trained_in: Some(
+            found
+                .trained_in
+                .clone()
+                .unwrap_or_else(|| from.display().to_string()),
+        ),
+        ..found.clone()
+    }))
+}
