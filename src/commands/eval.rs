@@ -9,9 +9,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use tacpalm_perception::PoseModel;
-use tacpalm_perception::dataset::{Dataset, PoseAxis};
+use tacpalm_perception::dataset::{Dataset, PoseAxis, Sample};
 use tacpalm_perception::model_sets::{Shape, angle_error, wrap};
+use tacpalm_perception::{PoseGuess, PoseModel};
 
 use crate::commands::train::load_frames;
 use crate::output::write_atomic;
@@ -160,10 +160,7 @@ pub fn evaluate(args: &EvalArgs) -> Result<Scores> {
 
 /// One row per frame: the image, the object, the true pose, and the class and estimate
 /// (empty where the class estimates no such coordinate).
-fn predictions_csv(
-    samples: &[tacpalm_perception::dataset::Sample],
-    guesses: &[tacpalm_perception::PoseGuess],
-) -> String {
+fn predictions_csv(samples: &[Sample], guesses: &[PoseGuess]) -> String {
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.3}"));
     let mut csv = String::from(
         "image,object,true_x_mm,true_y_mm,true_z_mm,true_yaw_deg,class,flat_top,x_mm,y_mm,yaw_deg\n",

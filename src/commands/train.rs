@@ -24,7 +24,7 @@ use crate::output::write_atomic;
 use crate::progress::progress_bar;
 
 mod borrow;
-use borrow::{RegressorPlan, borrowed_classifier, regressor_source, reuse_regressor};
+use borrow::{RegressorPlan, borrowed_classifier, copy_weights, regressor_source, reuse_regressor};
 
 /// Model set names on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
@@ -259,9 +259,7 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
 
     networks.push(match borrowed {
         Some((card, weights)) => {
-            let bytes = std::fs::read(&weights)
-                .with_context(|| format!("reading {}", weights.display()))?;
-            write_atomic(&dir.join(&card.file), &bytes)?;
+            copy_weights(&weights, &dir.join(&card.file))?;
             card
         }
         // The classifier sees every sample.

@@ -58,9 +58,7 @@ pub(super) fn borrowed_classifier(
             classifier.config.input_px
         );
     }
-    let weights = from.join(&classifier.file);
-    TactileNet::load(&classifier.config, &weights)
-        .with_context(|| format!("{}: weights do not fit its card", weights.display()))?;
+    let weights = checked_weights(from, classifier)?;
     // A classifier that was itself borrowed maps its outputs through its own classes first.
     let merged_into: Vec<usize> = (0..classifier.config.outputs)
         .map(|o| map[classifier.merged_into.get(o).copied().unwrap_or(o)])
@@ -70,12 +68,7 @@ pub(super) fn borrowed_classifier(
     Ok((
         NetworkCard {
             merged_into: if identity { Vec::new() } else { merged_into },
-            trained_in: Some(
-                classifier
-                    .trained_in
-                    .clone()
-                    .unwrap_or_else(|| from.display().to_string()),
-            ),
+            trained_in: Some(origin(from, classifier)),
             ..classifier.clone()
         },
         weights,
@@ -145,9 +138,11 @@ pub(super) fn reuse_regressor(
         source.model_set.classes().iter().any(|c| {
             c.name == class.name && c.shapes == class.shapes && c.targets == class.targets
         });
+    if !same_class {
+        return Ok(None);
+    }
     let Some(found) = source.networks.iter().find(|n| {
-        same_class
-            && n.name == class.name
+        n.name == class.name
             && n.objective == Objective::Regression
             && n.config == *plan.config
             && n.outputs == plan.outputs
@@ -157,20 +152,34 @@ pub(super) fn reuse_regressor(
     }) else {
         return Ok(None);
     };
-    let weights = from.join(&found.file);
-    TactileNet::load(&found.config, &weights)
-        .with_context(|| format!("{}: weights do not fit its card", weights.display()))?;
-    let bytes =
-        std::fs::read(&weights).with_context(|| format!("reading {}", weights.display()))?;
-    write_atomic(&dir.join(plan.file), &bytes)?;
+    copy_weights(&checked_weights(from, found)?, &dir.join(plan.file))?;
     Ok(Some(NetworkCard {
         file: plan.file.to_string(),
-        trained_in: Some(
-            found
-                .trained_in
-                .clone()
-                .unwrap_or_else(|| from.display().to_string()),
-        ),
+        trained_in: Some(origin(from, found)),
         ..found.clone()
     }))
+}
+
+/// The weights file of `network` in the set folder `from`, checked to fit its card.
+fn checked_weights(from: &Path, network: &NetworkCard) -> Result<PathBuf> {
+    let weights = from.join(&network.file);
+    TactileNet::load(&network.config, &weights)
+        .with_context(|| format!("{}: weights do not fit its card", weights.display()))?;
+    Ok(weights)
+}
+
+/// Where `network` of the set in `from` was trained: its own record if it was itself taken
+/// from another set, else `from`.
+fn origin(from: &Path, network: &NetworkCard) -> String {
+    network
+        .trained_in
+        .clone()
+        .unwrap_or_else(|| from.display().to_string())
+}
+
+/// Copies a taken network's weights file to `to`, atomically.
+pub(super) fn copy_weights(weights: &Path, to: &Path) -> Result<()> {
+    let bytes = std::fs::read(weights).with_context(|| format!("reading {}", weights.display()))?;
+    write_atomic(to, &bytes)?;
+    Ok(())
 }
