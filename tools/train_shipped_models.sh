@@ -19,8 +19,8 @@ for set in m3 m2 m1; do
   if [ "$set" != m3 ]; then borrow=(--classifier-from assets/models/m3); fi
   if [ "$set" = m1 ]; then borrow+=(--regressors-from assets/models/m2); fi
   /usr/bin/env time -f "$set: %e s wall" target/release/tacpalm -v train \
-    --model-set "$set" --data data/synthetic --input 64 --channels 16,16,32,32,32 \
-    --epochs 12 --edge-epochs 24 --classifier-epochs 4 --patience 5 \
+    --model-set "$set" --data data/synthetic --input 32 --channels 16,16,32,32,32 \
+    --epochs 30 --edge-epochs 60 --classifier-epochs 4 --patience 5 \
     --learning-rate 1e-3 --lr-decay 0.5 --lr-patience 2 --batch 32 --seed 1 --mirror-augment \
     "${borrow[@]}" --out assets/models 2> "out/train-shipped/$set.log"
 done

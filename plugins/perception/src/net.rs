@@ -31,7 +31,7 @@ impl Activation {
 /// The shape of a network.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct NetConfig {
-    /// Side of the square input, pixels (a multiple of 32: 64 or 128).
+    /// Side of the square input, pixels (a multiple of 32: 32, 64 or 128).
     pub input_px: usize,
     /// Output channels of the five convolutions.
     pub channels: [usize; 5],
