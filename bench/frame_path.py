@@ -7,12 +7,17 @@ cv2.resize INTER_AREA to 128x128 -> cv2.adaptiveThreshold (mean, 61, 5) -> sciki
 (Gaussian, sigma 1.5, population covariance) against the processed reference -> the contact
 decision (threshold compare, the indentation rule's floor) -> on touching frames the CNN
 (the shipped model set's shape: classifier, then one regressor; 5 conv blocks of widths
-16,16,32,32,32 at 64x64 after an area resize; random weights, eval mode, no_grad) -> the servo's
+16,16,32,32,32 at the set's input side -- `cnn_input_px` in tacpalm's JSON, 32x32 since
+2026-12-17 -- after an area resize; random weights, eval mode, no_grad) -> the servo's
 command (a pose correction in the palm frame). Both sides on one thread (run this under
 `taskset -c 0`; the tacpalm side is started by this script).
 
     pip install numpy opencv-python-headless scikit-image torch
-    taskset -c 0 python3 bench/frame_path.py [--frames 300] [--json out.json]
+    taskset -c 0 python3 bench/frame_path.py [--frames 300] [--scene S] [--json out.json]
+
+The Python side makes a single estimate (classifier, then one regressor): compare it with a
+scene whose `perception` has `mirror: false` (the default scene, scenes/grasp_egg.ron, averages
+over the frame's mirror images, four times the regressions).
 
 Prints each stage's median for both and the ratio Python / tacpalm (higher: tacpalm faster).
 """
@@ -28,7 +33,7 @@ import tempfile
 import time
 
 
-def python_path(folder, frames):
+def python_path(folder, frames, px):
     import cv2
     import numpy as np
     import torch
@@ -56,7 +61,7 @@ def python_path(folder, frames):
             layers += [nn.Conv2d(c_in, ch, 3, padding=1), nn.BatchNorm2d(ch), nn.ELU(),
                        nn.MaxPool2d(2)]
             c_in = ch
-        return nn.Sequential(*layers, nn.Flatten(), nn.Linear(c_in * 2 * 2, 64), nn.ELU(),
+        return nn.Sequential(*layers, nn.Flatten(), nn.Linear(c_in * (px // 32) ** 2, 64), nn.ELU(),
                              nn.Linear(64, outputs)).eval()
 
     classifier, regressor = net(7), net(3)
@@ -78,7 +83,7 @@ def python_path(folder, frames):
             floor = max(-95.0, -40.0 - 4.0)
             target = None if contact else (300.0, 0.0, floor, 0.0)
             t3 = time.perf_counter()
-            x = cv2.resize(processed, (64, 64), interpolation=cv2.INTER_AREA)
+            x = cv2.resize(processed, (px, px), interpolation=cv2.INTER_AREA)
             x = torch.from_numpy(x.astype(np.float32) / 255.0)[None, None]
             klass = int(classifier(x).argmax(1))
             out = regressor(x)[0].numpy()
@@ -110,6 +115,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=300)
     ap.add_argument("--binary", default="target/release/tacpalm")
+    ap.add_argument("--scene", help="scene for `tacpalm bench frame` (its default if not given)")
     ap.add_argument("--json", help="write both results here")
     a = ap.parse_args()
     if not os.path.exists(a.binary):
@@ -117,11 +123,14 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "frame.json")
         env = dict(os.environ, RAYON_NUM_THREADS="1")
-        subprocess.run([a.binary, "bench", "frame", "--frames", str(a.frames), "--json", out,
-                        "--frames-out", tmp], check=True, env=env, stdout=subprocess.DEVNULL)
+        cmd = [a.binary, "bench", "frame", "--frames", str(a.frames), "--json", out,
+               "--frames-out", tmp]
+        if a.scene:
+            cmd += ["--scene", a.scene]
+        subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL)
         with open(out) as f:
             ours = json.load(f)
-        theirs = python_path(tmp, a.frames)
+        theirs = python_path(tmp, a.frames, ours["cnn_input_px"])
     print(f"{'stage':<16}{'tacpalm ms':>12}{'Python ms':>12}{'Python / tacpalm':>18}")
     rows = [(s["stage"], s["median_ms"], p["median_ms"])
             for s, p in zip(ours["stages"], theirs["stages"])]
