@@ -7,8 +7,8 @@ cv2.resize INTER_AREA to 128x128 -> cv2.adaptiveThreshold (mean, 61, 5) -> sciki
 (Gaussian, sigma 1.5, population covariance) against the processed reference -> the contact
 decision (threshold compare, the indentation rule's floor) -> on touching frames the CNN
 (the shipped model set's shape: classifier, then one regressor; 5 conv blocks of widths
-16,16,32,32,32 at the set's input side -- `cnn_input_px` in tacpalm's JSON, 32x32 since
-2026-12-17 -- after an area resize; random weights, eval mode, no_grad) -> the servo's
+16,16,32,32,32 at each network's input side -- `cnn_input_px` and `cnn_regressor_input_px`
+in tacpalm's JSON, 32x32 since 2026-12-17 -- after an area resize; random weights, eval mode, no_grad) -> the servo's
 command (a pose correction in the palm frame). Both sides on one thread (run this under
 `taskset -c 0`; the tacpalm side is started by this script).
 
@@ -33,7 +33,7 @@ import tempfile
 import time
 
 
-def python_path(folder, frames, px):
+def python_path(folder, frames, px, regressor_px):
     import cv2
     import numpy as np
     import torch
@@ -54,7 +54,7 @@ def python_path(folder, frames, px):
         return cv2.adaptiveThreshold(small, 255, cv2.ADAPTIVE_THRESH_MEAN_C,
                                      cv2.THRESH_BINARY, t["block"], t["offset"])
 
-    def net(outputs):
+    def net(outputs, px):
         torch.manual_seed(outputs)
         layers, c_in = [], 1
         for ch in (16, 16, 32, 32, 32):
@@ -64,7 +64,7 @@ def python_path(folder, frames, px):
         return nn.Sequential(*layers, nn.Flatten(), nn.Linear(c_in * (px // 32) ** 2, 64), nn.ELU(),
                              nn.Linear(64, outputs)).eval()
 
-    classifier, regressor = net(7), net(3)
+    classifier, regressor = net(7, px), net(3, regressor_px)
     read = lambda name: cv2.imread(os.path.join(folder, name), cv2.IMREAD_GRAYSCALE)
     reference = preprocess(read("reference.png"))
     contacts = [read(f"contact_{i}.png") for i in range(4)]
@@ -83,10 +83,12 @@ def python_path(folder, frames, px):
             floor = max(-95.0, -40.0 - 4.0)
             target = None if contact else (300.0, 0.0, floor, 0.0)
             t3 = time.perf_counter()
-            x = cv2.resize(processed, (px, px), interpolation=cv2.INTER_AREA)
-            x = torch.from_numpy(x.astype(np.float32) / 255.0)[None, None]
+            tensor = lambda side: torch.from_numpy(cv2.resize(
+                processed, (side, side), interpolation=cv2.INTER_AREA).astype(np.float32)
+                / 255.0)[None, None]
+            x = tensor(px)
             klass = int(classifier(x).argmax(1))
-            out = regressor(x)[0].numpy()
+            out = regressor(x if regressor_px == px else tensor(regressor_px))[0].numpy()
             t4 = time.perf_counter()
             yaw = math.degrees(math.atan2(float(out[2]), 1.0))
             s, co = math.sin(math.radians(yaw)), math.cos(math.radians(yaw))
@@ -130,7 +132,8 @@ def main():
         subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL)
         with open(out) as f:
             ours = json.load(f)
-        theirs = python_path(tmp, a.frames, ours["cnn_input_px"])
+        theirs = python_path(tmp, a.frames, ours["cnn_input_px"],
+                             ours.get("cnn_regressor_input_px", ours["cnn_input_px"]))
     print(f"{'stage':<16}{'tacpalm ms':>12}{'Python ms':>12}{'Python / tacpalm':>18}")
     rows = [(s["stage"], s["median_ms"], p["median_ms"])
             for s, p in zip(ours["stages"], theirs["stages"])]

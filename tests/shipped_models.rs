@@ -90,10 +90,10 @@ fn the_mirrored_estimate_of_a_mirrored_frame_is_the_mirrored_estimate() {
     let scene = tacpalm::scene::Scene::load(std::path::Path::new("scenes/default.ron")).unwrap();
     let model = tacpalm_perception::PoseModel::load(std::path::Path::new("assets/models/m2"))
         .expect("the shipped M2 set loads");
-    let frames = tacpalm::commands::train::load_frames(
+    let frames = tacpalm::commands::train::load_inputs(
         &held_out,
         &scene.sensor.preprocessing,
-        model.input_px(),
+        &model.input_sizes(),
     )
     .unwrap();
     let classes = model.card().model_set.classes();
@@ -101,7 +101,7 @@ fn the_mirrored_estimate_of_a_mirrored_frame_is_the_mirrored_estimate() {
     let mut compared = 0;
     for m in [Mirror::X, Mirror::Y, Mirror::Both] {
         let seen = model
-            .estimate_batch_mirrored(&m.frames(&frames).unwrap())
+            .estimate_batch_mirrored(&frames.map(|f| m.frames(f)).unwrap())
             .unwrap();
         for (a, b) in own.iter().zip(&seen) {
             if a.class != b.class {

@@ -17,6 +17,8 @@ fn train_args(data: &std::path::Path, out: &std::path::Path) -> TrainArgs {
         data: data.to_path_buf(),
         targets: vec!["x".into(), "y".into(), "Rz".into()],
         input: 64,
+        edge_input: None,
+        classifier_input: None,
         epochs: 1,
         classifier_epochs: None,
         edge_epochs: None,
@@ -165,6 +167,7 @@ fn a_coarser_set_takes_the_finer_sets_classifier() {
         &candle_core::Device::Cpu,
     )
     .unwrap();
+    let frames = tacpalm_perception::Inputs::single(64, frames);
     for guess in model.estimate_batch(&frames).unwrap() {
         assert!(["curved", "edge"].contains(&guess.class_name), "{guess:?}");
     }
@@ -293,4 +296,61 @@ fn unknown_labels_and_missing_data_are_refused() {
     .unwrap();
     let e = train_model_set(&train_args(&data, &out), "test".into()).unwrap_err();
     assert!(format!("{e:#}").contains("teapot"), "{e:#}");
+}
+
+#[test]
+fn edge_and_classifier_networks_may_take_a_finer_frame_than_the_surfaces() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = egg_and_box(dir.path());
+    let args = |out: &str, input, finer: Option<usize>| TrainArgs {
+        input,
+        edge_input: finer,
+        classifier_input: finer,
+        channels: vec![8, 8, 8, 8, 8],
+        ..train_args(&data, &dir.path().join(out))
+    };
+    train_model_set(&args("coarse", 32, None), "test".into()).unwrap();
+    train_model_set(&args("fine", 64, None), "test".into()).unwrap();
+    let card = train_model_set(&args("mixed", 32, Some(64)), "test".into()).unwrap();
+    let px = |name: &str| {
+        let n = card.networks.iter().find(|n| n.name == name).unwrap();
+        n.config.input_px
+    };
+    assert_eq!(
+        (px("classifier"), px("edge"), px("ellipsoid")),
+        (64, 64, 32)
+    );
+    // Each network is the one a set at its own size trains, byte for byte.
+    let weights =
+        |out: &str, file: &str| std::fs::read(dir.path().join(out).join("m2").join(file)).unwrap();
+    assert_eq!(
+        weights("mixed", "edge.safetensors"),
+        weights("fine", "edge.safetensors")
+    );
+    assert_eq!(
+        weights("mixed", "classifier.safetensors"),
+        weights("fine", "classifier.safetensors")
+    );
+    assert_eq!(
+        weights("mixed", "ellipsoid.safetensors"),
+        weights("coarse", "ellipsoid.safetensors")
+    );
+
+    // The set loads, estimates one frame and evaluates a dataset at both sizes.
+    let mut model = tacpalm_perception::PoseModel::load(&dir.path().join("mixed/m2")).unwrap();
+    assert_eq!(model.input_sizes(), vec![32, 64]);
+    assert_eq!(model.classifier_input_px(), 64);
+    let frame = image::GrayImage::from_pixel(128, 128, image::Luma([255]));
+    model.estimate(&frame).unwrap();
+    model.estimate_mirrored(&frame).unwrap();
+    let eval = EvalArgs {
+        models: vec![dir.path().join("mixed/m2")],
+        data: data.join("train"),
+        scene: "scenes/default.ron".into(),
+        out: dir.path().join("eval"),
+        mirror: true,
+        predictions: false,
+    };
+    let scores = evaluate(&eval).unwrap();
+    assert_eq!(scores["M2"]["cuboid-60"].frames, 24);
 }

@@ -74,8 +74,11 @@ pub struct FrameBench {
     pub crop: (u32, u32, u32, u32),
     /// Processed frame size, pixels.
     pub processed: (u32, u32),
-    /// The network's input side, pixels.
+    /// The classifier's input side, pixels.
     pub cnn_input_px: usize,
+    /// The input side of the regressor the touching frame's class went to, pixels (the
+    /// classifier's when the set has no regressor for it).
+    pub cnn_regressor_input_px: usize,
     /// Cores the process may use.
     pub cores: usize,
     /// Each stage.
@@ -118,6 +121,7 @@ pub fn bench_frame(args: &FrameBenchArgs) -> Result<FrameBench> {
     let palm = Pose::new(300.0, 0.0, -40.0, 0.0);
     let mut times: [Vec<f64>; 5] = Default::default();
     let (mut frame_ms, mut touching_ms) = (Vec::new(), Vec::new());
+    let mut class = 0;
     let ms = |t: Instant| t.elapsed().as_secs_f64() * 1e3;
     for i in 0..args.frames + 20 {
         let raw = &contacts[i % CONTACT_FRAMES];
@@ -130,6 +134,7 @@ pub fn bench_frame(args: &FrameBenchArgs) -> Result<FrameBench> {
         let t3 = Instant::now();
         let guess = path.perceive(&mut model, models.mirror)?;
         let t4 = Instant::now();
+        class = guess.class;
         let estimate = CurvedEstimate {
             x_mm: guess.estimate.x_mm,
             y_mm: guess.estimate.y_mm,
@@ -170,7 +175,10 @@ pub fn bench_frame(args: &FrameBenchArgs) -> Result<FrameBench> {
         frame: (args.width, args.height),
         crop,
         processed: path.processed().dimensions(),
-        cnn_input_px: model.input_px(),
+        cnn_input_px: model.classifier_input_px(),
+        cnn_regressor_input_px: model
+            .regressor_input_px(class)
+            .unwrap_or(model.classifier_input_px()),
         cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
         stages,
         frame_ms: median(frame_ms).unwrap_or(f64::NAN),

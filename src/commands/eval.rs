@@ -13,7 +13,7 @@ use tacpalm_perception::dataset::{Dataset, PoseAxis, Sample};
 use tacpalm_perception::model_sets::{Shape, angle_error, wrap};
 use tacpalm_perception::{PoseGuess, PoseModel};
 
-use crate::commands::train::load_frames;
+use crate::commands::train::load_inputs;
 use crate::output::write_atomic;
 use crate::plot::{Panel, predicted_vs_true};
 
@@ -75,7 +75,7 @@ pub fn evaluate(args: &EvalArgs) -> Result<Scores> {
     let mut scores = Scores::new();
     for dir in &args.models {
         let model = PoseModel::load(dir)?;
-        let frames = load_frames(&table, &preprocessing, model.input_px())?;
+        let frames = load_inputs(&table, &preprocessing, &model.input_sizes())?;
         let guesses = if args.mirror {
             model.estimate_batch_mirrored(&frames)?
         } else {

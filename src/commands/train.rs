@@ -10,21 +10,21 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use candle_core::{Device, Tensor};
-use image::GrayImage;
 use serde::{Deserialize, Serialize};
 use tacpalm_perception::card::{ModelCard, NetworkCard};
-use tacpalm_perception::dataset::{Dataset, PoseAxis, Sample, Table, needs_preprocessing};
+use tacpalm_perception::dataset::{Dataset, PoseAxis};
 use tacpalm_perception::mirror::{Mirror, mirrored_sample};
 use tacpalm_perception::model_sets::{ModelSet, Shape, Target, encode_targets};
 use tacpalm_perception::net::{Activation, NetConfig};
 use tacpalm_perception::train::{LrSchedule, Objective, TrainOptions, View, train_views};
-use tacpalm_sensor::preprocess::{Preprocessing, Preprocessor, Resize};
 
 use crate::output::write_atomic;
 use crate::progress::progress_bar;
 
 mod borrow;
+mod frames;
 use borrow::{RegressorPlan, borrowed_classifier, copy_weights, regressor_source, reuse_regressor};
+pub use frames::{load_frames, load_inputs};
 
 /// Model set names on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
@@ -63,6 +63,13 @@ pub struct TrainArgs {
     /// Network input side, pixels (a multiple of 32).
     #[arg(long, default_value_t = 64)]
     pub input: usize,
+    /// Input side of the edge regressors, pixels, if not `--input` (a curved edge shows its
+    /// curvature in a finer frame than a surface needs: `results/table2.md`).
+    #[arg(long)]
+    pub edge_input: Option<usize>,
+    /// Input side of the shape classifier, pixels, if not `--input`.
+    #[arg(long)]
+    pub classifier_input: Option<usize>,
     /// Most epochs per network.
     #[arg(long, default_value_t = 100)]
     pub epochs: usize,
@@ -102,7 +109,7 @@ pub struct TrainArgs {
     /// Take the shape classifier from this trained model set's folder (e.g. assets/models/m3)
     /// instead of training one: its finer classes are merged into this set's (M3 serves M2
     /// and M1, M2 serves M1; probabilities summed). It must have been trained on the same
-    /// dataset, `--per-object` and `--input`.
+    /// dataset and `--per-object`, at this set's `--classifier-input` (or `--input`).
     #[arg(long)]
     pub classifier_from: Option<PathBuf>,
     /// Take each regressor that training here would reproduce bit for bit from this trained
@@ -166,18 +173,26 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
     }
     let set = args.model_set.set();
     let fingerprint = fingerprint(&table.source)?;
+    let classifier_px = args.classifier_input.unwrap_or(args.input);
+    let edge_px = args.edge_input.unwrap_or(args.input);
     let borrowed = match &args.classifier_from {
         Some(from) => Some(borrowed_classifier(
             from,
             set,
             &table,
             &fingerprint,
-            args.input,
+            classifier_px,
         )?),
         None => None,
     };
     let scene_pre = crate::scene::Scene::load(&args.scene)?.sensor.preprocessing;
-    let frames = load_frames(&table, &scene_pre, args.input)?;
+    let mut sizes = vec![args.input, edge_px];
+    if borrowed.is_none() {
+        sizes.push(classifier_px);
+    }
+    sizes.sort_unstable();
+    sizes.dedup();
+    let frames = load_inputs(&table, &scene_pre, &sizes)?;
     let shapes: Vec<Shape> = table
         .samples
         .iter()
@@ -240,7 +255,6 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         .out
         .join(format!("{:?}", args.model_set).to_lowercase());
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let px = args.input;
     let targets_learned: Vec<String> = axes.iter().map(|a| a.column().to_string()).collect();
     let reusable = match &args.regressors_from {
         Some(from) => Some((
@@ -277,18 +291,18 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
                 .collect::<Result<Vec<_>>>()?;
             let config = NetConfig {
                 channels,
-                ..NetConfig::paper(px, Activation::Elu, class_names.len())
+                ..NetConfig::paper(classifier_px, Activation::Elu, class_names.len())
             };
             fit(
                 &dir,
                 "classifier",
                 &config,
                 Objective::Classification,
-                &frames,
+                frames.at(classifier_px)?,
                 &views,
                 &classifier_options,
                 class_names,
-                frames.dim(0)?,
+                frames.len(),
             )?
         }
     });
@@ -343,12 +357,12 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
             members.len(),
             &Device::Cpu,
         )?;
-        let x = frames.index_select(&ids, 0)?;
-        let activation = if class.is_edge() {
-            Activation::Relu
+        let (activation, px) = if class.is_edge() {
+            (Activation::Relu, edge_px)
         } else {
-            Activation::Elu
+            (Activation::Elu, args.input)
         };
+        let x = frames.at(px)?.index_select(&ids, 0)?;
         let config = NetConfig {
             channels,
             ..NetConfig::paper(px, activation, width)
@@ -484,54 +498,6 @@ fn mirror_names(views: &[View], options: &TrainOptions) -> Vec<String> {
     } else {
         Vec::new()
     }
-}
-
-/// Loads every frame as `[n, 1, px, px]` f32 in [0, 1], preprocessing those that need it.
-pub fn load_frames(table: &Table, scene_pre: &Preprocessing, px: usize) -> Result<Tensor> {
-    let mut raw_pre = Preprocessor::new(scene_pre.clone())?;
-    let side = u32::try_from(px).context("input size too large")?;
-    let mut to_input = Preprocessor::new(Preprocessing {
-        resize: Some(Resize {
-            width: side,
-            height: side,
-        }),
-        ..Preprocessing::default()
-    })?;
-    let bar = progress_bar(table.samples.len() as u64, "loading frames");
-    let (mut processed, mut sized) = (GrayImage::new(1, 1), GrayImage::new(1, 1));
-    let mut data = Vec::with_capacity(table.samples.len() * px * px);
-    for sample in &table.samples {
-        let frame = sample_frame(sample, &mut raw_pre, &mut processed)?;
-        let input = if frame.dimensions() == (side, side) {
-            frame
-        } else {
-            to_input.process(frame, &mut sized)?;
-            &sized
-        };
-        data.extend(input.as_raw().iter().map(|&v| f32::from(v) / 255.0));
-        bar.inc(1);
-    }
-    bar.finish_and_clear();
-    Ok(Tensor::from_vec(
-        data,
-        (table.samples.len(), 1, px, px),
-        &Device::Cpu,
-    )?)
-}
-
-fn sample_frame<'a>(
-    sample: &Sample,
-    pre: &mut Preprocessor,
-    buf: &'a mut GrayImage,
-) -> Result<&'a GrayImage> {
-    let image = sample.load_image()?;
-    if needs_preprocessing(&image) {
-        pre.process(&image, buf)
-            .with_context(|| format!("preprocessing {}", sample.image.display()))?;
-    } else {
-        *buf = image;
-    }
-    Ok(buf)
 }
 
 /// FNV-1a 64 of a file's bytes, hex.

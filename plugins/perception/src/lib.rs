@@ -9,12 +9,14 @@
 //! - [`net`]: the CNN (candle, CPU) with seeded weights.
 //! - [`train`]: training one network with a validation split and early stopping.
 //! - [`pose_model`]: a loaded model set for inference; [`PerceptionPlugin`] runs it at contact.
+//! - [`inputs`]: a batch of frames at each input size a set's networks take.
 //! - [`mirror`]: the palm's mirror symmetries, for estimates averaged over mirrored frames.
 
 #![warn(missing_docs)]
 
 pub mod card;
 pub mod dataset;
+pub mod inputs;
 pub mod mirror;
 pub mod model_sets;
 pub mod net;
@@ -23,5 +25,6 @@ pub mod train;
 
 mod plugin;
 
+pub use inputs::Inputs;
 pub use plugin::PerceptionPlugin;
 pub use pose_model::{PoseGuess, PoseModel};

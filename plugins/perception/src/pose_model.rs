@@ -1,6 +1,7 @@
 //! A trained model set ready for inference: the classifier picks the class, that class's
 //! regressor estimates the pose (palm frame: mm, degrees). A classifier taken from a finer
 //! set (its card's `merged_into`) picks the class whose outputs' probabilities sum highest.
+//! Each network reads the frame at its own input size ([`Inputs`]).
 
 use std::path::Path;
 
@@ -9,6 +10,7 @@ use image::GrayImage;
 use tacpalm_sensor::preprocess::{Preprocessing, Preprocessor, Resize};
 
 use crate::card::{CardError, ModelCard, NetworkCard};
+use crate::inputs::Inputs;
 use crate::mirror::{self, Mirror};
 use crate::model_sets::{Estimate, Target, decode_targets, is_flat_top, merged_class};
 use crate::net::TactileNet;
@@ -30,10 +32,17 @@ pub struct PoseGuess {
 /// A loaded model set.
 pub struct PoseModel {
     card: ModelCard,
-    classifier: TactileNet,
-    regressors: Vec<Option<(TactileNet, Vec<Target>)>>,
-    to_input: Preprocessor,
+    classifier: Network,
+    regressors: Vec<Option<(Network, Vec<Target>)>>,
+    /// A resize to each input size the networks take, pixels.
+    to_input: Vec<(usize, Preprocessor)>,
     resized: GrayImage,
+}
+
+/// A network with the side of the square input it takes, pixels.
+struct Network {
+    net: TactileNet,
+    px: usize,
 }
 
 impl PoseModel {
@@ -47,10 +56,16 @@ impl PoseModel {
             reason,
         };
         let load = |n: &NetworkCard| {
-            TactileNet::load(&n.config, &dir.join(&n.file)).map_err(|e| CardError::Weights {
-                path: path.clone(),
-                file: n.file.clone(),
-                reason: e.to_string(),
+            let net = TactileNet::load(&n.config, &dir.join(&n.file)).map_err(|e| {
+                CardError::Weights {
+                    path: path.clone(),
+                    file: n.file.clone(),
+                    reason: e.to_string(),
+                }
+            })?;
+            Ok::<_, CardError>(Network {
+                net,
+                px: n.config.input_px,
             })
         };
         let Some(first) = card.networks.first().filter(|n| n.name == "classifier") else {
@@ -79,7 +94,7 @@ impl PoseModel {
             )));
         }
         let classifier = load(first)?;
-        let mut regressors: Vec<Option<(TactileNet, Vec<Target>)>> =
+        let mut regressors: Vec<Option<(Network, Vec<Target>)>> =
             classes.iter().map(|_| None).collect();
         for n in &card.networks[1..] {
             let Some(ci) = classes.iter().position(|c| c.name == n.name) else {
@@ -96,15 +111,24 @@ impl PoseModel {
                 .collect();
             regressors[ci] = Some((load(n)?, targets));
         }
-        let side = first.config.input_px as u32;
-        let to_input = Preprocessor::new(Preprocessing {
-            resize: Some(Resize {
-                width: side,
-                height: side,
-            }),
-            ..Preprocessing::default()
-        })
-        .map_err(|e| invalid(e.to_string()))?;
+        let mut sizes: Vec<usize> = card.networks.iter().map(|n| n.config.input_px).collect();
+        sizes.sort_unstable();
+        sizes.dedup();
+        let to_input = sizes
+            .into_iter()
+            .map(|px| {
+                let side = u32::try_from(px).map_err(|e| invalid(e.to_string()))?;
+                let resize = Preprocessor::new(Preprocessing {
+                    resize: Some(Resize {
+                        width: side,
+                        height: side,
+                    }),
+                    ..Preprocessing::default()
+                })
+                .map_err(|e| invalid(e.to_string()))?;
+                Ok((px, resize))
+            })
+            .collect::<Result<_, CardError>>()?;
         Ok(Self {
             card,
             classifier,
@@ -119,19 +143,31 @@ impl PoseModel {
         &self.card
     }
 
-    /// Side of the network input, pixels.
-    pub fn input_px(&self) -> usize {
-        self.card.networks[0].config.input_px
+    /// The input sides the set's networks take, pixels, smallest first: a batch for
+    /// [`Self::estimate_batch`] needs its frames at each.
+    pub fn input_sizes(&self) -> Vec<usize> {
+        self.to_input.iter().map(|(px, _)| *px).collect()
     }
 
-    /// Guesses for a batch `[n, 1, px, px]` of frames (f32 in [0, 1]).
-    pub fn estimate_batch(&self, frames: &Tensor) -> candle_core::Result<Vec<PoseGuess>> {
+    /// Input side of the classifier, pixels.
+    pub fn classifier_input_px(&self) -> usize {
+        self.classifier.px
+    }
+
+    /// Input side of class `class`'s regressor, pixels (`None`: no regressor).
+    pub fn regressor_input_px(&self, class: usize) -> Option<usize> {
+        self.regressors.get(class)?.as_ref().map(|(r, _)| r.px)
+    }
+
+    /// Guesses for a batch of frames (f32 in [0, 1], at each of [`Self::input_sizes`]).
+    pub fn estimate_batch(&self, frames: &Inputs) -> candle_core::Result<Vec<PoseGuess>> {
         let classes = self.classify(frames)?;
         self.guesses_for(frames, &classes)
     }
 
     /// The classifier's class for each frame of a batch.
-    fn classify(&self, frames: &Tensor) -> candle_core::Result<Vec<usize>> {
+    fn classify(&self, frames: &Inputs) -> candle_core::Result<Vec<usize>> {
+        let frames = frames.at(self.classifier.px)?;
         let n = frames.dim(0)?;
         let mut classes = Vec::with_capacity(n);
         let set = self.card.model_set.classes();
@@ -140,6 +176,7 @@ impl PoseModel {
             let len = 256.min(n - start);
             let out = self
                 .classifier
+                .net
                 .forward_t(&frames.narrow(0, start, len)?, false)?;
             if merged_into.is_empty() {
                 classes.extend(predicted_classes(&out)?.into_iter().map(|c| c as usize));
@@ -158,7 +195,7 @@ impl PoseModel {
     /// frames.
     fn guesses_for(
         &self,
-        frames: &Tensor,
+        frames: &Inputs,
         classes: &[usize],
     ) -> candle_core::Result<Vec<PoseGuess>> {
         let set = self.card.model_set.classes();
@@ -189,15 +226,16 @@ impl PoseModel {
     fn regress(
         &self,
         ci: usize,
-        frames: &Tensor,
+        frames: &Inputs,
         members: &[usize],
     ) -> candle_core::Result<Option<Vec<Estimate>>> {
-        let Some((net, targets)) = &self.regressors[ci] else {
+        let Some((regressor, targets)) = &self.regressors[ci] else {
             return Ok(None);
         };
         if members.is_empty() {
             return Ok(None);
         }
+        let frames = frames.at(regressor.px)?;
         let ids = Tensor::from_vec(
             members.iter().map(|&i| i as u32).collect::<Vec<_>>(),
             members.len(),
@@ -208,7 +246,8 @@ impl PoseModel {
         let mut estimates = Vec::with_capacity(members.len());
         for start in (0..members.len()).step_by(256) {
             let len = 256.min(members.len() - start);
-            let outputs = net
+            let outputs = regressor
+                .net
                 .forward_t(&picked.narrow(0, start, len)?, false)?
                 .to_vec2::<f32>()?;
             estimates.extend(outputs.iter().map(|o| decode_targets(targets, yaw_sign, o)));
@@ -240,19 +279,19 @@ impl PoseModel {
     /// own class (a reflection turns `ellipsoid+` into `ellipsoid-`), and left out if that is
     /// of another shape; in the others a mirror image's class is the frame's. Only for a skin
     /// symmetric about both palm axes.
-    pub fn estimate_batch_mirrored(&self, frames: &Tensor) -> candle_core::Result<Vec<PoseGuess>> {
+    pub fn estimate_batch_mirrored(&self, frames: &Inputs) -> candle_core::Result<Vec<PoseGuess>> {
         let set = self.card.model_set.classes();
         let signed = set.iter().any(|c| c.yaw_sign.is_some());
-        let mut guesses = Vec::with_capacity(frames.dim(0)?);
+        let mut guesses = Vec::with_capacity(frames.len());
         // 64 frames and their mirror images in one batch of 256.
-        for start in (0..frames.dim(0)?).step_by(64) {
-            let chunk = frames.narrow(0, start, 64.min(frames.dim(0)? - start))?;
-            let n = chunk.dim(0)?;
+        for start in (0..frames.len()).step_by(64) {
+            let chunk = frames.narrow(start, 64.min(frames.len() - start))?;
+            let n = chunk.len();
             let images = Mirror::ALL
                 .iter()
-                .map(|m| m.frames(&chunk))
+                .map(|m| chunk.map(|f| m.frames(f)))
                 .collect::<candle_core::Result<Vec<_>>>()?;
-            let images = Tensor::cat(&images, 0)?;
+            let images = Inputs::cat(&images)?;
             let classes = if signed {
                 self.classify(&images)?
             } else {
@@ -278,23 +317,26 @@ impl PoseModel {
         Ok(guesses)
     }
 
-    /// The frame, resized to the network's input, as a batch `[1, 1, px, px]` of f32 in
-    /// [0, 1].
-    fn input_tensor(&mut self, frame: &GrayImage) -> candle_core::Result<Tensor> {
-        let px = self.input_px();
-        let input = if frame.dimensions() == (px as u32, px as u32) {
-            frame
-        } else {
-            self.to_input
-                .process(frame, &mut self.resized)
-                .map_err(|e| candle_core::Error::Msg(e.to_string()))?;
-            &self.resized
-        };
-        let data: Vec<f32> = input
-            .as_raw()
-            .iter()
-            .map(|&v| f32::from(v) / 255.0)
-            .collect();
-        Tensor::from_vec(data, (1, 1, px, px), &Device::Cpu)
+    /// The frame, resized to each of the networks' inputs, as a batch of one frame.
+    fn input_tensor(&mut self, frame: &GrayImage) -> candle_core::Result<Inputs> {
+        let mut sizes = Vec::with_capacity(self.to_input.len());
+        for (px, to_input) in &mut self.to_input {
+            let px = *px;
+            let input = if frame.dimensions() == (px as u32, px as u32) {
+                frame
+            } else {
+                to_input
+                    .process(frame, &mut self.resized)
+                    .map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+                &self.resized
+            };
+            let data: Vec<f32> = input
+                .as_raw()
+                .iter()
+                .map(|&v| f32::from(v) / 255.0)
+                .collect();
+            sizes.push((px, Tensor::from_vec(data, (1, 1, px, px), &Device::Cpu)?));
+        }
+        Inputs::new(sizes)
     }
 }

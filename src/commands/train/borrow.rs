@@ -53,7 +53,8 @@ pub(super) fn borrowed_classifier(
     }
     if classifier.config.input_px != px {
         bail!(
-            "{}: its classifier takes {} px frames, this set {px} px; use the same --input",
+            "{}: its classifier takes {} px frames, this set's {px} px; use the same \
+             --classifier-input (or --input)",
             from.display(),
             classifier.config.input_px
         );
