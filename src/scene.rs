@@ -54,7 +54,7 @@ pub struct PerceptionScene {
     /// scene file.
     pub models: PathBuf,
     /// Estimate the pose from the frame and its three mirror images, averaged (with the
-    /// shipped M2, 28–40 % lower errors on the held-out objects, 27–30 % on edge distances,
+    /// shipped M2, 28–43 % lower errors on the held-out objects, 31–34 % on edge distances,
     /// `results/table2.md`; the mirror images go through the networks in one batch with the
     /// frame: ≈ 0.6 ms more per touch, `BENCHMARKS.md`). Only for a skin whose pins and camera
     /// are symmetric about both palm axes, as the synthetic TacTip's are. Default: off (the
