@@ -29,6 +29,8 @@ fn train_args(data: &std::path::Path, out: &std::path::Path) -> TrainArgs {
         lr_patience: 3,
         lr_schedule: LrSchedule::Plateau,
         channels: vec![32, 32, 64, 64, 64],
+        edge_channels: None,
+        classifier_channels: None,
         classifier_from: None,
         regressors_from: None,
         mirror_augment: false,
@@ -299,26 +301,28 @@ fn unknown_labels_and_missing_data_are_refused() {
 }
 
 #[test]
-fn edge_and_classifier_networks_may_take_a_finer_frame_than_the_surfaces() {
+fn edge_and_classifier_networks_may_take_a_finer_frame_and_other_widths_than_the_surfaces() {
     let dir = tempfile::tempdir().unwrap();
     let data = egg_and_box(dir.path());
-    let args = |out: &str, input, finer: Option<usize>| TrainArgs {
+    let args = |out: &str, input, channels: usize, finer: Option<(usize, usize)>| TrainArgs {
         input,
-        edge_input: finer,
-        classifier_input: finer,
-        channels: vec![8, 8, 8, 8, 8],
+        edge_input: finer.map(|f| f.0),
+        classifier_input: finer.map(|f| f.0),
+        channels: vec![channels; 5],
+        edge_channels: finer.map(|f| vec![f.1; 5]),
+        classifier_channels: finer.map(|f| vec![f.1; 5]),
         ..train_args(&data, &dir.path().join(out))
     };
-    train_model_set(&args("coarse", 32, None), "test".into()).unwrap();
-    train_model_set(&args("fine", 64, None), "test".into()).unwrap();
-    let card = train_model_set(&args("mixed", 32, Some(64)), "test".into()).unwrap();
-    let px = |name: &str| {
+    train_model_set(&args("coarse", 32, 8, None), "test".into()).unwrap();
+    train_model_set(&args("fine", 64, 6, None), "test".into()).unwrap();
+    let card = train_model_set(&args("mixed", 32, 8, Some((64, 6))), "test".into()).unwrap();
+    let shape = |name: &str| {
         let n = card.networks.iter().find(|n| n.name == name).unwrap();
-        n.config.input_px
+        (n.config.input_px, n.config.channels[0])
     };
     assert_eq!(
-        (px("classifier"), px("edge"), px("ellipsoid")),
-        (64, 64, 32)
+        (shape("classifier"), shape("edge"), shape("ellipsoid")),
+        ((64, 6), (64, 6), (32, 8))
     );
     // Each network is the one a set at its own size trains, byte for byte.
     let weights =

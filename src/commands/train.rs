@@ -106,6 +106,12 @@ pub struct TrainArgs {
     /// Channels of the five convolutions, comma-separated (the paper's: 32,32,64,64,64).
     #[arg(long, value_delimiter = ',', default_value = "32,32,64,64,64")]
     pub channels: Vec<usize>,
+    /// Channels of the edge regressors' convolutions (default: `--channels`).
+    #[arg(long, value_delimiter = ',')]
+    pub edge_channels: Option<Vec<usize>>,
+    /// Channels of the shape classifier's convolutions (default: `--channels`).
+    #[arg(long, value_delimiter = ',')]
+    pub classifier_channels: Option<Vec<usize>>,
     /// Take the shape classifier from this trained model set's folder (e.g. assets/models/m3)
     /// instead of training one: its finer classes are merged into this set's (M3 serves M2
     /// and M1, M2 serves M1; probabilities summed). It must have been trained on the same
@@ -247,10 +253,15 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         epochs: args.classifier_epochs.unwrap_or(args.epochs),
         ..options
     };
-    let channels: [usize; 5] =
-        args.channels.as_slice().try_into().with_context(|| {
-            format!("--channels needs five numbers, got {}", args.channels.len())
-        })?;
+    let channels = five_channels(&args.channels, "--channels")?;
+    let edge_channels = match &args.edge_channels {
+        Some(c) => five_channels(c, "--edge-channels")?,
+        None => channels,
+    };
+    let classifier_channels = match &args.classifier_channels {
+        Some(c) => five_channels(c, "--classifier-channels")?,
+        None => channels,
+    };
     let dir = args
         .out
         .join(format!("{:?}", args.model_set).to_lowercase());
@@ -290,7 +301,7 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
                 })
                 .collect::<Result<Vec<_>>>()?;
             let config = NetConfig {
-                channels,
+                channels: classifier_channels,
                 ..NetConfig::paper(classifier_px, Activation::Elu, class_names.len())
             };
             fit(
@@ -357,10 +368,10 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
             members.len(),
             &Device::Cpu,
         )?;
-        let (activation, px) = if class.is_edge() {
-            (Activation::Relu, edge_px)
+        let (activation, px, channels) = if class.is_edge() {
+            (Activation::Relu, edge_px, edge_channels)
         } else {
-            (Activation::Elu, args.input)
+            (Activation::Elu, args.input, channels)
         };
         let x = frames.at(px)?.index_select(&ids, 0)?;
         let config = NetConfig {
@@ -498,6 +509,13 @@ fn mirror_names(views: &[View], options: &TrainOptions) -> Vec<String> {
     } else {
         Vec::new()
     }
+}
+
+/// The five convolution widths given to `flag`.
+fn five_channels(channels: &[usize], flag: &str) -> Result<[usize; 5]> {
+    channels
+        .try_into()
+        .with_context(|| format!("{flag} needs five numbers, got {}", channels.len()))
 }
 
 /// FNV-1a 64 of a file's bytes, hex.
