@@ -122,7 +122,7 @@ pub fn collect(args: &CollectArgs, command: String) -> Result<CollectSummary> {
         depth_mm: (args.depth - args.depth_spread, args.depth + args.depth_spread),
         objects: set.objects.iter().map(|o| (format!("{}-{}", o.family.name(), o.size_mm), o.split)).collect(),
         preprocessing,
-        columns: "pose_x, pose_y: the object's feature in the palm frame, mm; pose_z: indentation depth, mm; pose_Rz: yaw, degrees".into(),
+        columns: "pose_x, pose_y: the object's feature in the palm frame, mm (a lateral cylinder's along and across its axis: pose_y is the axis's distance from the palm centre); pose_z: indentation depth, mm; pose_Rz: yaw, degrees".into(),
         scene: args.scene.display().to_string(),
         command,
     };

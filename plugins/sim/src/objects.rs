@@ -214,10 +214,23 @@ impl ObjectSpec {
     }
 
     /// Where the body frame lies, in the palm frame, when the object's feature has the
-    /// relative pose `feature` (palm frame). For curved tops the feature is the top centre
-    /// (same as the body); for edged tops it is the point of the edge nearest the palm centre,
-    /// its x axis the outward edge normal.
+    /// relative pose `feature` (palm frame). For the hemisphere and the ellipsoid the feature
+    /// is the top centre (same as the body); for the lateral cylinder its X and Y are the
+    /// body's position along and across its axis (axes turned by the yaw: the paper's
+    /// protocol, which moves the palm in the object's frame), so Y is the axis's signed
+    /// distance from the palm centre; for edged tops it is the point of the edge nearest the
+    /// palm centre, its x axis the outward edge normal.
     pub fn body_from_feature(&self, feature: Pose2) -> Pose2 {
+        if self.family == Family::LateralCylinder {
+            // X along the axis, Y across it (the paper's protocol moves the palm in the
+            // object's frame): the body lies at (X, Y) in axes turned by the yaw.
+            let (s, c) = feature.yaw_deg.to_radians().sin_cos();
+            return Pose2 {
+                x: feature.x * c - feature.y * s,
+                y: feature.x * s + feature.y * c,
+                yaw_deg: feature.yaw_deg,
+            };
+        }
         if !self.family.is_edged() {
             return feature;
         }
@@ -234,9 +247,10 @@ impl ObjectSpec {
 
     /// The feature's relative pose (palm frame) given where the body lies in the palm frame,
     /// with the family's symmetries folded in (yaw in [−90, 90]° for yawed curved tops, 0 for
-    /// the hemisphere; for edged tops X is the signed distance from the palm centre to the
-    /// nearest edge, positive when the palm centre is over the object, yaw the direction of
-    /// the edge's outward normal in [−180, 180)°, and Y = 0).
+    /// the hemisphere; for the lateral cylinder X and Y along and across its axis, see
+    /// [`Self::body_from_feature`]; for edged tops X is the signed distance from the palm
+    /// centre to the nearest edge, positive when the palm centre is over the object, yaw the
+    /// direction of the edge's outward normal in [−180, 180)°, and Y = 0).
     pub fn feature_from_body(&self, body: Pose2) -> Pose2 {
         let half = self.size_mm / 2.0;
         match self.family {
@@ -244,10 +258,21 @@ impl ObjectSpec {
                 yaw_deg: 0.0,
                 ..body
             },
-            Family::LateralCylinder | Family::Ellipsoid => Pose2 {
+            Family::Ellipsoid => Pose2 {
                 yaw_deg: wrap_half_turn(body.yaw_deg),
                 ..body
             },
+            Family::LateralCylinder => {
+                // The axis's own frame: X along it, Y its signed distance from the palm
+                // centre across it (defined at every yaw, unlike the body's palm-frame y).
+                let yaw = wrap_half_turn(body.yaw_deg);
+                let (s, c) = yaw.to_radians().sin_cos();
+                Pose2 {
+                    x: body.x * c + body.y * s,
+                    y: -body.x * s + body.y * c,
+                    yaw_deg: yaw,
+                }
+            }
             Family::CurvedEdge => {
                 // The outward normal points from the cylinder's axis towards the palm centre.
                 let d = body.x.hypot(body.y);

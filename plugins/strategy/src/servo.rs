@@ -5,9 +5,11 @@
 //!
 //! Conventions (those of the perception crate's targets): the long axis of an ellipsoid or a
 //! lateral cylinder lies along the feature's x axis, so at yaw 0 it lies along the palm's x
-//! axis and a gripper closing along the palm's y axis closes across it. A coordinate the
-//! class does not define (the sphere's yaw, the cylinder's X along its axis) counts as no
-//! error.
+//! axis and a gripper closing along the palm's y axis closes across it. A lateral cylinder's
+//! Y is its axis's signed distance from the palm centre across the axis (the paper's
+//! protocol: the palm moves in the object's frame), so the palm moves by Y along the axis's
+//! normal. A coordinate the class does not define (the sphere's yaw, the cylinder's X along
+//! its axis) counts as no error.
 
 use serde::{Deserialize, Serialize};
 use tacpalm_core::{Pose, wrap_deg};
@@ -57,9 +59,11 @@ impl ServoConfig {
 /// A curved-top estimate: the top centre and long-axis yaw in the palm frame.
 #[derive(Debug, Default, Clone, Copy, PartialEq)]
 pub struct CurvedEstimate {
-    /// X of the top centre, palm frame, mm (`None`: undefined for the class).
+    /// X of the top centre, palm frame, mm (`None`: undefined for the class, as a lateral
+    /// cylinder's along its axis).
     pub x_mm: Option<f64>,
-    /// Y of the top centre, palm frame, mm.
+    /// Y of the top centre, palm frame, mm; with `x_mm` undefined and a yaw, the long axis's
+    /// signed distance from the palm centre across it (a lateral cylinder's).
     pub y_mm: Option<f64>,
     /// Yaw of the long axis relative to the palm's x axis, degrees, in [−90, 90).
     pub yaw_deg: Option<f64>,
@@ -68,7 +72,22 @@ pub struct CurvedEstimate {
 impl CurvedEstimate {
     /// The estimated offset from the palm centre, mm.
     pub fn offset_mm(&self) -> f64 {
-        self.x_mm.unwrap_or(0.0).hypot(self.y_mm.unwrap_or(0.0))
+        let (dx, dy) = self.offset_in_palm_frame();
+        dx.hypot(dy)
+    }
+
+    /// Where the palm centre should move, palm frame (x, y), mm: to the top centre, or for a
+    /// long axis without X (a lateral cylinder) by Y along the axis's normal (−sin, cos of
+    /// the yaw), onto the axis.
+    pub fn offset_in_palm_frame(&self) -> (f64, f64) {
+        let y = self.y_mm.unwrap_or(0.0);
+        match (self.x_mm, self.yaw_deg) {
+            (None, Some(yaw)) => {
+                let (s, c) = yaw.to_radians().sin_cos();
+                (-y * s, y * c)
+            }
+            (x, _) => (x.unwrap_or(0.0), y),
+        }
     }
 
     /// The estimated yaw error, degrees (≥ 0; the long axis is an axis, period 180°).
@@ -80,8 +99,8 @@ impl CurvedEstimate {
     /// along the palm's x axis, from the palm pose `arm` the estimate was made at (robot base
     /// frame; z unchanged).
     pub fn corrected(&self, arm: &Pose) -> Pose {
-        let moved =
-            arm.moved_in_palm_frame(self.x_mm.unwrap_or(0.0), self.y_mm.unwrap_or(0.0), 0.0);
+        let (dx, dy) = self.offset_in_palm_frame();
+        let moved = arm.moved_in_palm_frame(dx, dy, 0.0);
         Pose {
             yaw: wrap_deg(
                 arm.yaw + wrap_deg(self.yaw_deg.unwrap_or(0.0), 180.0),
@@ -185,6 +204,31 @@ mod tests {
         assert_eq!(sphere.offset_mm(), 5.0);
         assert_eq!(sphere.yaw_error_deg(), 0.0);
         assert_eq!(sphere.corrected(&Pose::new(0.0, 0.0, 0.0, 20.0)).yaw, 20.0);
+    }
+
+    #[test]
+    fn a_cylinder_is_approached_across_its_axis() {
+        // Axis at 90° (along the palm's y), 4 mm away across it: the palm moves along its x
+        // axis (the axis's normal points along −x), then turns by the yaw.
+        let cylinder = CurvedEstimate {
+            x_mm: None,
+            y_mm: Some(4.0),
+            yaw_deg: Some(90.0),
+        };
+        let (dx, dy) = cylinder.offset_in_palm_frame();
+        assert!((dx + 4.0).abs() < 1e-9 && dy.abs() < 1e-9, "{dx} {dy}");
+        assert_eq!(cylinder.offset_mm(), 4.0);
+        let moved = cylinder.corrected(&Pose::new(250.0, 0.0, 30.0, 0.0));
+        assert!(
+            (moved.x - 246.0).abs() < 1e-9 && moved.y.abs() < 1e-9,
+            "{moved:?}"
+        );
+        // At yaw 0 the normal is the palm's y axis, as for a top centre.
+        let level = CurvedEstimate {
+            yaw_deg: Some(0.0),
+            ..cylinder
+        };
+        assert_eq!(level.offset_in_palm_frame(), (0.0, 4.0));
     }
 
     #[test]
