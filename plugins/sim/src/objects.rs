@@ -221,26 +221,21 @@ impl ObjectSpec {
     /// distance from the palm centre; for edged tops it is the point of the edge nearest the
     /// palm centre, its x axis the outward edge normal.
     pub fn body_from_feature(&self, feature: Pose2) -> Pose2 {
-        if self.family == Family::LateralCylinder {
-            // X along the axis, Y across it (the paper's protocol moves the palm in the
-            // object's frame): the body lies at (X, Y) in axes turned by the yaw.
-            let (s, c) = feature.yaw_deg.to_radians().sin_cos();
-            return Pose2 {
-                x: feature.x * c - feature.y * s,
-                y: feature.x * s + feature.y * c,
-                yaw_deg: feature.yaw_deg,
-            };
-        }
-        if !self.family.is_edged() {
-            return feature;
-        }
-        // Edge feature: X is the signed distance to the edge along its outward normal (yaw),
-        // Y the position along it; the body centre lies half the size behind the edge.
+        // A lying cylinder's and an edge's feature are (X, Y) in axes turned by the yaw. The
+        // cylinder's X runs along its axis and Y across it (the paper's protocol moves the
+        // palm in the object's frame), the body at (X, Y). An edge's X is the signed distance
+        // to the edge along its outward normal (yaw) and Y the position along the edge; the
+        // body centre lies half the size behind the edge.
+        let behind_mm = match self.family {
+            Family::LateralCylinder => 0.0,
+            family if family.is_edged() => self.size_mm / 2.0,
+            _ => return feature,
+        };
         let (s, c) = feature.yaw_deg.to_radians().sin_cos();
-        let along_normal = feature.x - self.size_mm / 2.0;
+        let along_x = feature.x - behind_mm;
         Pose2 {
-            x: along_normal * c - feature.y * s,
-            y: along_normal * s + feature.y * c,
+            x: along_x * c - feature.y * s,
+            y: along_x * s + feature.y * c,
             yaw_deg: feature.yaw_deg,
         }
     }
