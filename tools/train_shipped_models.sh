@@ -4,8 +4,9 @@
 # and trains M3, M2 and M1 on the training objects only; M2 and M1 take M3's classifier, its
 # classes merged into theirs (one classifier trained instead of three). The settings come
 # from the accuracy-vs-cost table in results/model-cost.md and results/table2.md: the surface
-# regressors read a 32×32 frame and train up to 30 epochs, the edge regressors and the
-# classifier read 64×64 (a curved edge needs the finer frame); every network sees its
+# regressors read a 32×32 frame with the paper's widths (32, 32, 64, 64, 64) and train up to
+# 20 epochs, the edge regressors and the classifier read 64×64 (a curved edge needs the finer
+# frame) with half those widths and their own epoch limits; every network sees its
 # mini-batches through the palm's mirrors (--mirror-augment, results/table2.md). Logs go to
 # out/train-shipped/.
 set -euo pipefail
@@ -21,7 +22,8 @@ for set in m3 m2 m1; do
   if [ "$set" = m1 ]; then borrow+=(--regressors-from assets/models/m2); fi
   /usr/bin/env time -f "$set: %e s wall" target/release/tacpalm -v train \
     --model-set "$set" --data data/synthetic --input 32 --edge-input 64 --classifier-input 64 \
-    --channels 16,16,32,32,32 --epochs 30 --edge-epochs 24 --classifier-epochs 4 --patience 5 \
+    --channels 32,32,64,64,64 --edge-channels 16,16,32,32,32 --classifier-channels 16,16,32,32,32 \
+    --epochs 20 --edge-epochs 24 --classifier-epochs 4 --patience 5 \
     --learning-rate 1e-3 --lr-decay 0.5 --lr-patience 2 --batch 32 --seed 1 --mirror-augment \
     "${borrow[@]}" --out assets/models 2> "out/train-shipped/$set.log"
 done
