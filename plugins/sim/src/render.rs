@@ -97,6 +97,8 @@ pub struct Renderer {
     canvas: Vec<f32>,
     /// The [`IndentationField::version`] whose pins `canvas` holds, if any.
     canvas_for: Option<u64>,
+    /// The index ranges of `canvas` the pins drew on; everywhere else it equals `base`.
+    drawn: Vec<std::ops::Range<usize>>,
     rng: SimRng,
     drift_phase: f64,
     disc_radius_px: f64,
@@ -125,6 +127,7 @@ impl Renderer {
             base: Vec::new(),
             canvas: vec![0.0; (camera.width * camera.height) as usize],
             canvas_for: None,
+            drawn: Vec::new(),
             rng,
             drift_phase,
             disc_radius_px: 0.0,
@@ -168,7 +171,7 @@ impl Renderer {
         }
         // The pins only move when the field does; noise and drift are new every frame.
         if self.canvas_for != Some(field.version()) {
-            self.canvas.copy_from_slice(&self.base);
+            self.clear_pins();
             for p in 0..self.pins.len() {
                 let [x, y] = self.pins[p];
                 let (defl, gx, gy) = field.sample(x, y);
@@ -189,6 +192,19 @@ impl Renderer {
             &mut self.rng,
             &mut out.as_mut()[..pixels],
         );
+    }
+
+    /// Puts the background back under the pins drawn last (the whole canvas when it holds no
+    /// known frame); a frame's pins cover a few percent of it.
+    fn clear_pins(&mut self) {
+        if self.canvas_for.is_none() {
+            self.canvas.copy_from_slice(&self.base);
+        } else {
+            for span in &self.drawn {
+                self.canvas[span.clone()].copy_from_slice(&self.base[span.clone()]);
+            }
+        }
+        self.drawn.clear();
     }
 
     /// View angle from the lens axis to a point `rho` mm off-axis at `rise` mm above the apex
@@ -265,7 +281,9 @@ impl Renderer {
                 continue;
             }
             let start = (row * w + x0) as usize;
-            let dst = &mut self.canvas[start + cols_lo..start + cols_hi];
+            let span = start + cols_lo..start + cols_hi;
+            self.drawn.push(span.clone());
+            let dst = &mut self.canvas[span];
             for (d, &gx) in dst.iter_mut().zip(&wx[cols_lo..cols_hi]) {
                 *d += gy * gx;
             }
@@ -316,6 +334,30 @@ mod tests {
         c.render(&field, 0.5, &mut fc);
         assert_eq!(fa, fb);
         assert_ne!(fa, fc);
+    }
+
+    #[test]
+    fn redrawn_pins_leave_the_canvas_a_fresh_renderer_draws() {
+        let skin = SkinModel::default();
+        let dome = |cx: f64| {
+            let mut f = IndentationField::default();
+            f.compute(&skin, |x, y| Some(2.0 - ((x - cx).powi(2) + y * y) / 40.0));
+            f
+        };
+        let (pressed, moved) = (dome(0.0), dome(6.0));
+        let cam = CameraModel::default();
+        let mut frame = GrayImage::new(1, 1);
+        let mut reused = Renderer::new(cam, skin, 1).unwrap();
+        reused.render(&pressed, 0.0, &mut frame);
+        let first = reused.canvas.clone();
+        reused.render(&moved, 0.0, &mut frame);
+        let mut fresh = Renderer::new(cam, skin, 1).unwrap();
+        fresh.render(&moved, 0.0, &mut frame);
+        assert_ne!(first, fresh.canvas, "the two contacts draw different pins");
+        assert!(
+            reused.canvas == fresh.canvas,
+            "no trace of the earlier pins"
+        );
     }
 
     #[test]
