@@ -140,7 +140,7 @@ pub fn squeeze(
         let Some((along, point_b, normal_b)) = section.first_hit(origin, to_body(u)) else {
             continue;
         };
-        if along >= model.root_radius_mm {
+        if along >= model.root_radius_mm && lands_on_top(model, spec, origin, to_body(u), tip_mm) {
             out.on_top += 1;
             continue;
         }
@@ -169,6 +169,49 @@ pub fn squeeze(
         });
     }
     out
+}
+
+/// Whether a finger whose root lies over the object (the section along its line reaches
+/// past the root at the depth it is blocked) lands on the object's top: its tip comes down at
+/// the root radius and meets the object where the section first reaches that far. It stays on
+/// top where the surface there is no steeper than the friction angle, `atan(friction)`, or is
+/// the flat top itself; on a steeper round side it slides down outside and closes on the side
+/// bent outwards. `origin` and `dir` are the finger's line in the body frame, `blocked_mm` the
+/// depth below the top where it is blocked.
+fn lands_on_top(
+    model: &FingerModel,
+    spec: &ObjectSpec,
+    origin: [f64; 2],
+    dir: [f64; 2],
+    blocked_mm: f64,
+) -> bool {
+    let reach = |depth_mm: f64| {
+        section_at(spec, depth_mm)
+            .and_then(|s| s.first_hit(origin, dir))
+            .filter(|&(along, _, _)| along >= model.root_radius_mm)
+    };
+    // Reached just below the top: the finger meets the top face or the crown.
+    let (mut above, mut below) = (1e-3_f64, blocked_mm.min(widest_depth_mm(spec) - 1e-6));
+    if above >= below || reach(above).is_some() {
+        return true;
+    }
+    let Some(mut hit) = reach(below) else {
+        return true;
+    };
+    // The section widens with depth down to the widest one: bisect for where it reaches the
+    // root radius.
+    for _ in 0..40 {
+        let mid = 0.5 * (above + below);
+        match reach(mid) {
+            Some(h) => {
+                below = mid;
+                hit = h;
+            }
+            None => above = mid,
+        }
+    }
+    let steepest_deg = 90.0 - model.friction.atan().to_degrees();
+    normal_elevation_deg(spec, hit.1, below) >= steepest_deg
 }
 
 #[cfg(test)]
@@ -226,5 +269,30 @@ mod tests {
         assert_eq!(s.on_top, 0);
         let s = squeeze(&m, &spec, centred(), &[90.0, 270.0], &[30.0, 30.0], 20.0);
         assert_eq!((s.on_top, s.contacts.len()), (2, 0));
+    }
+
+    #[test]
+    fn a_finger_over_a_steep_round_side_slides_down_it_and_one_over_a_crown_lands_on_top() {
+        let m = FingerModel::default();
+        // Three fingers (90°, 210°, 330°) on a 45 mm lying cylinder across the closing axis,
+        // 0.3 mm towards the pair: the pair's roots lie just inside its widest line, over a
+        // side steeper than the friction angle, so they slide down it and push.
+        let cyl = ObjectSpec::new(Family::LateralCylinder, 45.0).unwrap();
+        let off = Pose2 {
+            y: -0.3,
+            ..centred()
+        };
+        let slots = [90.0, 210.0, 330.0];
+        let s = squeeze(&m, &cyl, off, &slots, &[30.0; 3], 30.0);
+        assert_eq!((s.on_top, s.pushing().count()), (0, 3));
+        // A 90 mm dome 30 mm off towards a finger: its root lies 15 mm from the dome's
+        // centre, where the dome slopes at 19.5°, flatter than the friction angle (38.7°).
+        let dome = ObjectSpec::new(Family::Hemisphere, 90.0).unwrap();
+        let off = Pose2 {
+            y: 30.0,
+            ..centred()
+        };
+        let s = squeeze(&m, &dome, off, &[90.0, 270.0], &[30.0; 2], 30.0);
+        assert_eq!((s.on_top, s.contacts.len()), (1, 1));
     }
 }
