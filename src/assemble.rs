@@ -5,7 +5,7 @@ use bevy_ecs::schedule::IntoScheduleConfigs;
 use tacpalm_capture::ReplayPlugin;
 use tacpalm_contact::ContactPlugin;
 use tacpalm_core::{Clock, CorePlugin};
-use tacpalm_gripper::{CLOSING_AXIS_DEG, GripperPlugin};
+use tacpalm_gripper::GripperPlugin;
 use tacpalm_mg400::{Mg400Plugin, RobotActuation};
 use tacpalm_perception::{PerceptionPlugin, PoseModel};
 use tacpalm_record::PlaybackPlugin;
@@ -65,14 +65,17 @@ fn build(scene: &Scene, origin: &str, world: World) -> Result<App, SceneError> {
         let model = PoseModel::load(&p.models).map_err(|e| invalid(format!("perception: {e}")))?;
         app.add_plugins(PerceptionPlugin::new(model, p.mirror));
     }
+    let mut closing_axis_deg = None;
     if let Some(config) = scene.gripper {
         let plugin = GripperPlugin::new(config).map_err(|e| invalid(format!("gripper: {e}")))?;
+        closing_axis_deg = Some(plugin.morphology().closing_axis_deg());
         app.add_plugins(plugin);
     }
     if let Some(mut config) = scene.strategy {
-        if scene.gripper.is_some() {
-            // The fingers close along the gripper's axis, whatever their count.
-            config.tapping.closing_axis_deg = CLOSING_AXIS_DEG;
+        if let Some(axis) = closing_axis_deg {
+            // The fingers close along their morphology's axis, whatever their count.
+            config.tapping.closing_axis_deg = axis;
+            config.servo.closing_axis_deg = axis;
         }
         let plugin = StrategyPlugin::new(config).map_err(|e| invalid(format!("strategy: {e}")))?;
         app.add_plugins(plugin);

@@ -18,7 +18,7 @@ pub mod pneumatics;
 
 mod plugin;
 
-pub use morphology::{CLOSING_AXIS_DEG, Morphology, SLOT_PITCH_DEG};
+pub use morphology::{FIRST_SLOT_DEG, Morphology, SLOT_PITCH_DEG};
 pub use plugin::{GripperConfig, GripperPlugin};
 pub use pneumatics::Pneumatics;
 

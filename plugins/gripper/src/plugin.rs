@@ -9,7 +9,7 @@ use tacpalm_core::{
     Clock, FingerLayout, FingerState, GripCommand, Gripper, PumpCommand, SafeStop, TacPalmSet,
 };
 
-use crate::{CLOSING_AXIS_DEG, GripperError, Morphology, Pneumatics};
+use crate::{GripperError, Morphology, Pneumatics};
 
 /// Gripper settings, as written in a scene file.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -80,6 +80,11 @@ impl GripperPlugin {
         let morphology = config.validate()?;
         Ok(Self { config, morphology })
     }
+
+    /// The finger layout it drives.
+    pub fn morphology(&self) -> Morphology {
+        self.morphology
+    }
 }
 
 #[derive(Resource, Debug, Clone, Copy)]
@@ -104,7 +109,7 @@ fn spawn_gripper(mut commands: Commands, settings: Res<Settings>) {
         Gripper,
         FingerLayout {
             slots_deg: morphology.slots_deg(),
-            closing_axis_deg: CLOSING_AXIS_DEG,
+            closing_axis_deg: morphology.closing_axis_deg(),
         },
         FingerState {
             count: morphology.fingers(),

@@ -5,7 +5,9 @@
 //!
 //! Conventions (those of the perception crate's targets): the long axis of an ellipsoid or a
 //! lateral cylinder lies along the feature's x axis, so at yaw 0 it lies along the palm's x
-//! axis and a gripper closing along the palm's y axis closes across it. A lateral cylinder's
+//! axis and a gripper closing along the palm's y axis closes across it; the servo turns the
+//! long axis to lie across the gripper's closing axis (yaw 0 for two or three fingers, ±90°
+//! for four, which squeeze along the palm's x axis). A lateral cylinder's
 //! Y is its axis's signed distance from the palm centre across the axis (the paper's
 //! protocol: the palm moves in the object's frame), so the palm moves by Y along the axis's
 //! normal. A coordinate the class does not define (the sphere's yaw, the cylinder's X along
@@ -31,6 +33,9 @@ pub struct ServoConfig {
     /// At the adjustment limit, make the last correction and grasp there instead of failing
     /// (a grasp strategy would rather grasp at its best estimate than not at all).
     pub grasp_at_limit: bool,
+    /// Direction the fingers close along, palm frame, degrees from the palm's x axis; the
+    /// servo turns a long axis across it (the app sets it from the gripper's morphology).
+    pub closing_axis_deg: f64,
 }
 
 impl Default for ServoConfig {
@@ -41,6 +46,7 @@ impl Default for ServoConfig {
             max_adjustments: 5,
             lift_mm: 8.0,
             grasp_at_limit: false,
+            closing_axis_deg: 90.0,
         }
     }
 }
@@ -90,22 +96,21 @@ impl CurvedEstimate {
         }
     }
 
-    /// The estimated yaw error, degrees (≥ 0; the long axis is an axis, period 180°).
-    pub fn yaw_error_deg(&self) -> f64 {
-        self.yaw_deg.map_or(0.0, |y| wrap_deg(y, 180.0).abs())
+    /// The turn that puts the long axis across a closing axis at `closing_axis_deg` (palm
+    /// frame), degrees in [−90, 90) (the long axis is an axis, period 180°); 0 without a yaw.
+    pub fn yaw_turn_deg(&self, closing_axis_deg: f64) -> f64 {
+        self.yaw_deg
+            .map_or(0.0, |y| wrap_deg(y - (closing_axis_deg - 90.0), 180.0))
     }
 
     /// The palm pose that would put the palm centre over the top centre with the long axis
-    /// along the palm's x axis, from the palm pose `arm` the estimate was made at (robot base
-    /// frame; z unchanged).
-    pub fn corrected(&self, arm: &Pose) -> Pose {
+    /// across the closing axis at `closing_axis_deg` (palm frame), from the palm pose `arm`
+    /// the estimate was made at (robot base frame; z unchanged).
+    pub fn corrected(&self, arm: &Pose, closing_axis_deg: f64) -> Pose {
         let (dx, dy) = self.offset_in_palm_frame();
         let moved = arm.moved_in_palm_frame(dx, dy, 0.0);
         Pose {
-            yaw: wrap_deg(
-                arm.yaw + wrap_deg(self.yaw_deg.unwrap_or(0.0), 180.0),
-                360.0,
-            ),
+            yaw: wrap_deg(arm.yaw + self.yaw_turn_deg(closing_axis_deg), 360.0),
             ..moved
         }
     }
@@ -131,14 +136,15 @@ pub fn servo_step(
     adjustments: u32,
     config: &ServoConfig,
 ) -> Result<ServoStep, StrategyError> {
-    let (offset, yaw) = (estimate.offset_mm(), estimate.yaw_error_deg());
+    let axis = config.closing_axis_deg;
+    let (offset, yaw) = (estimate.offset_mm(), estimate.yaw_turn_deg(axis).abs());
     if offset < config.tolerance_mm && yaw < config.tolerance_deg {
         return Ok(ServoStep::Converged);
     }
     if adjustments >= config.max_adjustments && config.grasp_at_limit {
         return Ok(ServoStep::Last(retouch(
             arm,
-            &estimate.corrected(arm),
+            &estimate.corrected(arm, axis),
             config.lift_mm,
         )));
     }
@@ -151,7 +157,7 @@ pub fn servo_step(
     }
     Ok(ServoStep::Adjust(retouch(
         arm,
-        &estimate.corrected(arm),
+        &estimate.corrected(arm, axis),
         config.lift_mm,
     )))
 }
@@ -195,6 +201,30 @@ mod tests {
     }
 
     #[test]
+    fn a_long_axis_is_turned_across_the_closing_axis() {
+        // Four fingers squeeze along the palm's x axis: the long axis goes to ±90°.
+        let config = ServoConfig {
+            closing_axis_deg: 0.0,
+            ..ServoConfig::default()
+        };
+        let arm = Pose::new(250.0, 0.0, 30.0, 0.0);
+        let Ok(ServoStep::Adjust([_, across])) =
+            servo_step(&arm, &estimate(0.0, 0.0, 10.0), 0, &config)
+        else {
+            panic!("expected an adjustment");
+        };
+        assert!((across.yaw + 80.0).abs() < 1e-9, "{across:?}");
+        // An axis 0.5° off the palm's y axis, either side, is across x already.
+        for yaw in [89.5, -89.5] {
+            let step = servo_step(&arm, &estimate(0.2, 0.1, yaw), 0, &config);
+            assert_eq!(step, Ok(ServoStep::Converged), "{yaw}");
+        }
+        // With the default axis (the palm's y) the same estimate is 89.5° off.
+        let step = servo_step(&arm, &estimate(0.2, 0.1, 89.5), 0, &ServoConfig::default());
+        assert!(matches!(step, Ok(ServoStep::Adjust(_))), "{step:?}");
+    }
+
+    #[test]
     fn undefined_coordinates_count_as_no_error() {
         let sphere = CurvedEstimate {
             x_mm: Some(3.0),
@@ -202,8 +232,11 @@ mod tests {
             yaw_deg: None,
         };
         assert_eq!(sphere.offset_mm(), 5.0);
-        assert_eq!(sphere.yaw_error_deg(), 0.0);
-        assert_eq!(sphere.corrected(&Pose::new(0.0, 0.0, 0.0, 20.0)).yaw, 20.0);
+        assert_eq!(sphere.yaw_turn_deg(90.0), 0.0);
+        assert_eq!(
+            sphere.corrected(&Pose::new(0.0, 0.0, 0.0, 20.0), 90.0).yaw,
+            20.0
+        );
     }
 
     #[test]
@@ -218,7 +251,7 @@ mod tests {
         let (dx, dy) = cylinder.offset_in_palm_frame();
         assert!((dx + 4.0).abs() < 1e-9 && dy.abs() < 1e-9, "{dx} {dy}");
         assert_eq!(cylinder.offset_mm(), 4.0);
-        let moved = cylinder.corrected(&Pose::new(250.0, 0.0, 30.0, 0.0));
+        let moved = cylinder.corrected(&Pose::new(250.0, 0.0, 30.0, 0.0), 90.0);
         assert!(
             (moved.x - 246.0).abs() < 1e-9 && moved.y.abs() < 1e-9,
             "{moved:?}"
