@@ -18,7 +18,6 @@
 
 use image::{GrayImage, RgbImage};
 use serde::{Deserialize, Serialize};
-#[cfg(target_arch = "x86_64")]
 use tacpalm_core::VectorUnit;
 
 mod area;
@@ -279,10 +278,10 @@ impl Preprocessor {
             VectorUnit::Avx512 => unsafe { self.run_avx512(raw, out) },
             // SAFETY: the CPU has AVX2 (`VectorUnit::Avx2Fma`).
             VectorUnit::Avx2Fma => unsafe { self.run_avx2(raw, out) },
-            VectorUnit::Portable => self.run(raw, out),
+            VectorUnit::Portable => self.run(raw, out, VectorUnit::Portable),
         }
         #[cfg(not(target_arch = "x86_64"))]
-        self.run(raw, out);
+        self.run(raw, out, VectorUnit::Portable);
         Ok(())
     }
 
@@ -293,7 +292,7 @@ impl Preprocessor {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx512bw,avx512dq,avx512vl")]
     unsafe fn run_avx512(&mut self, raw: &GrayImage, out: &mut GrayImage) {
-        self.run(raw, out);
+        self.run(raw, out, VectorUnit::Avx512);
     }
 
     /// [`Preprocessor::run`] compiled for AVX2.
@@ -303,14 +302,14 @@ impl Preprocessor {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn run_avx2(&mut self, raw: &GrayImage, out: &mut GrayImage) {
-        self.run(raw, out);
+        self.run(raw, out, VectorUnit::Avx2Fma);
     }
 
     /// The steps of [`Preprocessor::process`] on a checked frame and a sized `out`; inlined
-    /// into each of its vector-unit variants (integer and unfused f32 arithmetic only, so
-    /// every variant gives the same bytes).
+    /// into each of its vector-unit variants, `unit` the one it runs on (integer and unfused
+    /// f32 arithmetic only, so every variant gives the same bytes).
     #[inline(always)]
-    fn run(&mut self, raw: &GrayImage, out: &mut GrayImage) {
+    fn run(&mut self, raw: &GrayImage, out: &mut GrayImage, unit: VectorUnit) {
         let (out_w, out_h) = out.dimensions();
         // (an image's container may be longer than its pixels)
         let dst = &mut out.as_mut()[..out_w as usize * out_h as usize];
@@ -339,7 +338,7 @@ impl Preprocessor {
         if let Some(r) = self.cfg.resize {
             let (rw, rh) = (r.width as usize, r.height as usize);
             self.resize_buf.resize(rw * rh, 0);
-            resize_area(src, &mut self.resize_buf, rw, rh, &mut self.area);
+            resize_area(src, &mut self.resize_buf, (rw, rh), &mut self.area, unit);
             src = Rows {
                 data: &self.resize_buf,
                 width: rw,

@@ -1,7 +1,13 @@
 //! The area resize of the Bristol preprocessing, bit-identical to OpenCV's `INTER_AREA`
-//! (coverage weights in f32, horizontal pass first, OpenCV's summation order).
+//! (coverage weights in f32, horizontal pass first, OpenCV's summation order). On AVX2 the
+//! horizontal pass computes eight destination columns at once, their source pixels picked out
+//! of two loaded registers by lane permutes: the same products summed in the same order.
 
 use super::Rows;
+use tacpalm_core::VectorUnit;
+
+/// Zero pixels after a converted source row, so that a group's two 8-lane loads stay inside it.
+const ROW_PADDING: usize = 16;
 
 /// One source contribution of an area resize along one axis.
 #[derive(Debug, Clone, Copy, Default)]
@@ -22,6 +28,20 @@ struct RowTaps {
     k: usize,
     start: Vec<usize>,
     weight: Vec<f32>,
+    /// The same taps for whole groups of eight destination columns, for the vector pass.
+    groups: Vec<TapGroup>,
+}
+
+/// Eight consecutive destination columns whose taps all lie within 16 source columns of the
+/// first one's window start: `k` weights per column, stored tap-major.
+#[derive(Debug, Clone, Default)]
+struct TapGroup {
+    /// Source column of the group's first window start.
+    base: usize,
+    /// Each column's window start, from `base`.
+    offset: [i32; 8],
+    /// `weight[j][lane]`: tap `j` of each column (`k` rows).
+    weight: Vec<[f32; 8]>,
 }
 
 impl RowTaps {
@@ -46,37 +66,125 @@ impl RowTaps {
         for t in taps {
             self.weight[t.dst * self.k + (t.src - self.start[t.dst])] += t.alpha;
         }
+        self.build_groups(dsize);
     }
 
-    /// `out[d] = Σ_k line[start[d] + k] · weight[d][k]`, summed left to right in f32.
-    #[inline(always)]
-    fn apply(&self, line: &[f32], out: &mut [f32]) {
-        match self.k {
-            1 => self.apply_k::<1>(line, out),
-            2 => self.apply_k::<2>(line, out),
-            3 => self.apply_k::<3>(line, out),
-            4 => self.apply_k::<4>(line, out),
-            5 => self.apply_k::<5>(line, out),
-            6 => self.apply_k::<6>(line, out),
-            _ => self.apply_k::<0>(line, out),
-        }
-    }
-
-    /// [`RowTaps::apply`] for `K` taps, fully unrolled; `K = 0` means `self.k`.
-    #[inline(always)]
-    fn apply_k<const K: usize>(&self, line: &[f32], out: &mut [f32]) {
-        let k = if K == 0 { self.k } else { K };
-        let rows = out
-            .iter_mut()
-            .zip(&self.start)
-            .zip(self.weight.chunks_exact(k));
-        for ((o, &st), w) in rows {
-            let mut acc = 0.0f32;
-            for (&v, &wt) in line[st..st + k].iter().zip(w) {
-                acc += v * wt;
+    /// Groups of eight destination columns for the vector pass, from the first column on, for
+    /// as long as each group's taps fit in 16 source columns (the columns after them are left
+    /// to the scalar pass).
+    fn build_groups(&mut self, dsize: usize) {
+        self.groups.clear();
+        for first in (0..dsize / 8).map(|g| 8 * g) {
+            let base = self.start[first];
+            let reach = self.start[first + 7] - base + self.k;
+            if reach > ROW_PADDING {
+                break;
             }
-            *o = acc;
+            let mut group = TapGroup {
+                base,
+                weight: vec![[0.0; 8]; self.k],
+                ..TapGroup::default()
+            };
+            for lane in 0..8 {
+                let d = first + lane;
+                group.offset[lane] = (self.start[d] - base) as i32;
+                for (j, w) in group.weight.iter_mut().enumerate() {
+                    w[lane] = self.weight[d * self.k + j];
+                }
+            }
+            self.groups.push(group);
         }
+    }
+
+    /// `out[d] = Σ_k line[start[d] + k] · weight[d][k]`, summed left to right in f32;
+    /// `line` is the source row followed by [`ROW_PADDING`] zeros.
+    #[inline(always)]
+    fn apply(&self, line: &[f32], out: &mut [f32], unit: VectorUnit) {
+        let mut done = 0;
+        #[cfg(target_arch = "x86_64")]
+        if unit != VectorUnit::Portable {
+            // SAFETY: the CPU has AVX2 (`unit` is not portable), and `line` has the padding.
+            done = unsafe { self.apply_groups_avx2(line, out) };
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = unit;
+        self.apply_from(done, line, out);
+    }
+
+    /// The vector pass over [`RowTaps::groups`]: per group, the 16 source pixels from its
+    /// `base` in two registers, and per tap each lane's pixel permuted out of them; products
+    /// and sums rounded one by one as in the scalar pass. Returns the columns done.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn apply_groups_avx2(&self, line: &[f32], out: &mut [f32]) -> usize {
+        use std::arch::x86_64::{
+            __m256i, _mm256_add_epi32, _mm256_add_ps, _mm256_blendv_ps, _mm256_castsi256_ps,
+            _mm256_cmpgt_epi32, _mm256_loadu_ps, _mm256_loadu_si256, _mm256_mul_ps,
+            _mm256_permutevar8x32_ps, _mm256_set1_epi32, _mm256_setzero_ps, _mm256_storeu_ps,
+        };
+        let seven = _mm256_set1_epi32(7);
+        for (g, group) in self.groups.iter().enumerate() {
+            let (pixels, lanes) = (&line[group.base..][..ROW_PADDING], &mut out[8 * g..][..8]);
+            // SAFETY: the loads and the store are within the slices just taken (16 and 8
+            // lanes); the rest are register operations on AVX2, which the caller guarantees.
+            unsafe {
+                let lo = _mm256_loadu_ps(pixels.as_ptr());
+                let hi = _mm256_loadu_ps(pixels[8..].as_ptr());
+                let offset = _mm256_loadu_si256(group.offset.as_ptr().cast::<__m256i>());
+                let mut acc = _mm256_setzero_ps();
+                for (j, w) in group.weight.iter().enumerate() {
+                    let at = _mm256_add_epi32(offset, _mm256_set1_epi32(j as i32));
+                    // `permutevar` reads the low three bits of each index
+                    let high = _mm256_castsi256_ps(_mm256_cmpgt_epi32(at, seven));
+                    let v = _mm256_blendv_ps(
+                        _mm256_permutevar8x32_ps(lo, at),
+                        _mm256_permutevar8x32_ps(hi, at),
+                        high,
+                    );
+                    acc = _mm256_add_ps(acc, _mm256_mul_ps(v, _mm256_loadu_ps(w.as_ptr())));
+                }
+                _mm256_storeu_ps(lanes.as_mut_ptr(), acc);
+            }
+        }
+        8 * self.groups.len()
+    }
+
+    /// The columns from `first` on, one at a time.
+    #[inline(always)]
+    fn apply_from(&self, first: usize, line: &[f32], out: &mut [f32]) {
+        let (start, weight) = (&self.start[first..], &self.weight[first * self.k..]);
+        let out = &mut out[first..];
+        match self.k {
+            1 => apply_k::<1>(1, start, weight, line, out),
+            2 => apply_k::<2>(2, start, weight, line, out),
+            3 => apply_k::<3>(3, start, weight, line, out),
+            4 => apply_k::<4>(4, start, weight, line, out),
+            5 => apply_k::<5>(5, start, weight, line, out),
+            6 => apply_k::<6>(6, start, weight, line, out),
+            k => apply_k::<0>(k, start, weight, line, out),
+        }
+    }
+}
+
+/// [`RowTaps::apply_from`] for `K` taps, fully unrolled; `K = 0` means `k`.
+#[inline(always)]
+fn apply_k<const K: usize>(
+    k: usize,
+    start: &[usize],
+    weight: &[f32],
+    line: &[f32],
+    out: &mut [f32],
+) {
+    let k = if K == 0 { k } else { K };
+    for ((o, &st), w) in out.iter_mut().zip(start).zip(weight.chunks_exact(k)) {
+        let mut acc = 0.0f32;
+        for (&v, &wt) in line[st..st + k].iter().zip(w) {
+            acc += v * wt;
+        }
+        *o = acc;
     }
 }
 
@@ -131,9 +239,9 @@ fn area_taps(ssize: usize, dsize: usize, tab: &mut Vec<Tap>) {
 pub(super) fn resize_area(
     src: Rows<'_>,
     dst: &mut [u8],
-    dw: usize,
-    dh: usize,
+    (dw, dh): (usize, usize),
     s: &mut AreaScratch,
+    unit: VectorUnit,
 ) {
     let (sw, sh) = (src.width, src.height);
     if (sw, sh) == (dw, dh) {
@@ -153,7 +261,8 @@ pub(super) fn resize_area(
         area_taps(sh, dh, &mut s.ytab);
         s.key = (sw, sh, dw, dh);
     }
-    s.line.resize(sw, 0.0);
+    // (the padding stays zero: only the first `sw` values are overwritten)
+    s.line.resize(sw + ROW_PADDING, 0.0);
     s.hrow.resize(dw, 0.0);
     s.acc.resize(dw, 0.0);
     s.acc.fill(0.0);
@@ -169,7 +278,7 @@ pub(super) fn resize_area(
             for (f, &v) in s.line.iter_mut().zip(src.row(t.src)) {
                 *f = f32::from(v);
             }
-            s.xtaps.apply(&s.line, &mut s.hrow);
+            s.xtaps.apply(&s.line, &mut s.hrow, unit);
             hrow_src = t.src;
         }
         for (a, &v) in s.acc.iter_mut().zip(&s.hrow) {
@@ -227,6 +336,43 @@ fn resize_area_int(src: Rows<'_>, dst: &mut [u8], dw: usize, dh: usize, fx: usiz
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_vector_pass_gives_the_scalar_pass_bits() {
+        if VectorUnit::detect() == VectorUnit::Portable {
+            return; // nothing to compare on this CPU
+        }
+        let mut seed = 7u32;
+        for (ssize, dsize) in [
+            (222, 128),
+            (480, 128),
+            (100, 37),
+            (90, 29),
+            (256, 128),
+            (40, 33),
+        ] {
+            let mut tab = Vec::new();
+            area_taps(ssize, dsize, &mut tab);
+            let mut taps = RowTaps::default();
+            taps.build(&tab, ssize, dsize);
+            // (a reduction by more than about 1.8 leaves its columns to the scalar pass)
+            let vectorised = 8 * taps.groups.len();
+            assert!(
+                ssize > 2 * dsize || vectorised == dsize / 8 * 8,
+                "{ssize}->{dsize}"
+            );
+            let mut line = vec![0.0f32; ssize + ROW_PADDING];
+            for v in &mut line[..ssize] {
+                seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                *v = f32::from((seed >> 24) as u8);
+            }
+            let (mut scalar, mut vector) = (vec![0.0; dsize], vec![0.0; dsize]);
+            taps.apply(&line, &mut scalar, VectorUnit::Portable);
+            taps.apply(&line, &mut vector, VectorUnit::Avx2Fma);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&scalar), bits(&vector), "{ssize}->{dsize}");
+        }
+    }
 
     #[test]
     fn area_weights_cover_each_destination_once() {

@@ -128,15 +128,21 @@ fn ssim_sum_with<M: MulAdd>(
         // vertical pass: one look-up a column and map (`B` only when not kept)
         let (va, rest) = s.vertical.split_at_mut(width);
         let (vb, vp) = rest.split_at_mut(width);
-        for j in 0..width {
-            let (ma, mb) = (usize::from(wa[j]), usize::from(wb[j]));
-            va[j] = s.table[ma];
-            vp[j] = s.table[ma & mb];
+        // (a fixed-size table and masked indices: no bounds checks in the loops)
+        let table: &[f64; PATTERNS] = s.table[..].try_into().expect("sized above");
+        let look_up = |m: u16| table[usize::from(m) & (PATTERNS - 1)];
+        for ((a, p), (&ma, &mb)) in va
+            .iter_mut()
+            .zip(vp.iter_mut())
+            .zip(wa.iter().zip(wb.iter()))
+        {
+            *a = look_up(ma);
+            *p = look_up(ma & mb);
         }
         let second = &mut s.second_filtered[o * out_w..(o + 1) * out_w];
         if !kept {
             for (v, &mb) in vb.iter_mut().zip(wb.iter()) {
-                *v = s.table[usize::from(mb)];
+                *v = look_up(mb);
             }
             filter_row::<M>(vb, second, &half);
         }
