@@ -86,6 +86,33 @@ fn two_three_and_four_fingers_all_lift_a_centred_egg() {
 }
 
 #[test]
+fn four_fingers_squeeze_a_long_box_across_where_three_land_on_its_top() {
+    // 50 × 100 mm: longer than the 90 mm between opposite finger roots. Four fingers squeeze
+    // along the palm's x axis, each 30° off it, and come down beside the long sides; three
+    // (a pair 60° off their axis) have the pair come down over its length, onto its top.
+    let spec = ObjectSpec::new(Family::Cuboid, 50.0).expect("a box");
+    let grasp = |fingers: u8| {
+        let scene = grasp_scene(fingers, Approach::Adjust, true);
+        run_placed(
+            &scene,
+            "long box",
+            spec,
+            None,
+            feature(9.0, 0.0, 25.0),
+            3,
+            4.0,
+        )
+        .expect("the trial runs")
+        .0
+    };
+    let four = grasp(4);
+    assert_eq!(four.outcome, Outcome::Grasped, "{four:?}");
+    assert!(held(&four), "{:?}", four.hold);
+    let three = grasp(3);
+    assert!(!held(&three), "{:?}", three.hold);
+}
+
+#[test]
 fn a_finger_count_without_a_layout_is_refused_with_the_valid_ones() {
     let scene = grasp_scene(5, Approach::Touch, false);
     let Err(err) = build_app(&scene, "five fingers") else {
