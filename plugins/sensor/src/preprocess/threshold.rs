@@ -1,11 +1,15 @@
 //! The adaptive mean threshold of the Bristol preprocessing (OpenCV
 //! `adaptiveThreshold(ADAPTIVE_THRESH_MEAN_C, THRESH_BINARY)`), in exact integer arithmetic.
 
+use std::ops::{Add, Mul, Sub};
+
 use super::{AdaptiveThreshold, Rows};
 
 /// Adaptive mean threshold of `src` into `dst` (`width × height`, packed), O(1) per pixel:
 /// running column sums over `block` rows, then per row a prefix sum over the
-/// edge-replicated column sums gives every `block`-wide box sum by one subtraction.
+/// edge-replicated column sums gives every `block`-wide box sum by one subtraction. The sums
+/// are kept in 32-bit integers when every one of them fits (twice the lanes per vector
+/// instruction), else in 64-bit ones: the same integers either way.
 #[inline(always)]
 pub(super) fn adaptive_threshold(
     src: Rows<'_>,
@@ -13,17 +17,92 @@ pub(super) fn adaptive_threshold(
     t: AdaptiveThreshold,
     sc: &mut ThresholdScratch,
 ) {
-    let (w, h) = (src.width, src.height);
-    let r = (t.block / 2) as usize;
-    let n = i64::from(t.block) * i64::from(t.block);
+    let block = i64::from(t.block);
+    let n = block * block;
     // src − round(sum/n) > −idelta  ⇔  round(sum/n) < s + idelta  ⇔  sum/n < s + idelta − ½
     // (n is odd: no ties)  ⇔  2·sum < (2·(s + idelta) − 1)·n, all in integers
     let idelta = i64::from(f64::from(t.offset).ceil().clamp(-1024.0, 1024.0) as i32);
-    let clamp = |i: isize, len: usize| i.clamp(0, len as isize - 1) as usize;
     // white where 2·sum < (2·(s + idelta) − 1)·n = 2n·s + k0 (a multiply, not a table
     // look-up, so that it vectorises)
     let (two_n, k0) = (2 * n, (2 * idelta - 1) * n);
-    let col = &mut sc.col;
+    let widest_prefix = (src.width as i64 + block) * block * 255;
+    let fits_32 = [widest_prefix, 2 * n * 255, two_n * 255 + k0.abs()]
+        .iter()
+        .all(|&v| v <= i64::from(i32::MAX));
+    if fits_32 {
+        threshold_with(
+            src,
+            dst,
+            t.block,
+            (two_n, k0),
+            &mut sc.col,
+            &mut sc.prefix32,
+        );
+    } else {
+        threshold_with(
+            src,
+            dst,
+            t.block,
+            (two_n, k0),
+            &mut sc.col,
+            &mut sc.prefix64,
+        );
+    }
+}
+
+/// An unsigned integer type for the prefix sums, with the signed one its comparisons use.
+trait BoxSum: Copy + Default + Add<Output = Self> + Sub<Output = Self> + From<u32> {
+    /// The signed type of the same width.
+    type Signed: Copy + Add<Output = Self::Signed> + Mul<Output = Self::Signed> + PartialOrd;
+    /// `self` as signed (the caller keeps it in range).
+    fn signed(self) -> Self::Signed;
+    /// `v` as signed (the caller keeps it in range).
+    fn signed_from(v: i64) -> Self::Signed;
+    /// A grey level as signed.
+    fn level(v: u8) -> Self::Signed;
+}
+
+impl BoxSum for u32 {
+    type Signed = i32;
+    fn signed(self) -> i32 {
+        self as i32
+    }
+    fn signed_from(v: i64) -> i32 {
+        v as i32
+    }
+    fn level(v: u8) -> i32 {
+        i32::from(v)
+    }
+}
+
+impl BoxSum for u64 {
+    type Signed = i64;
+    fn signed(self) -> i64 {
+        self as i64
+    }
+    fn signed_from(v: i64) -> i64 {
+        v
+    }
+    fn level(v: u8) -> i64 {
+        i64::from(v)
+    }
+}
+
+/// [`adaptive_threshold`] with its prefix sums in `P`; white where `2·sum < two_n·s + k0`.
+/// `col` and `prefix` are the scratch buffers.
+#[inline(always)]
+fn threshold_with<P: BoxSum>(
+    src: Rows<'_>,
+    dst: &mut [u8],
+    block: u32,
+    (two_n, k0): (i64, i64),
+    col: &mut Vec<u32>,
+    prefix: &mut Vec<P>,
+) {
+    let (w, h) = (src.width, src.height);
+    let r = (block / 2) as usize;
+    let clamp = |i: isize, len: usize| i.clamp(0, len as isize - 1) as usize;
+    let (two, two_n, k0) = (P::signed_from(2), P::signed_from(two_n), P::signed_from(k0));
     col.clear();
     col.resize(w, 0);
     for dy in -(r as isize)..=(r as isize) {
@@ -32,9 +111,8 @@ pub(super) fn adaptive_threshold(
             *c += u32::from(v);
         }
     }
-    let prefix = &mut sc.prefix;
     prefix.clear();
-    prefix.resize(w + 2 * r + 1, 0);
+    prefix.resize(w + 2 * r + 1, P::default());
     for y in 0..h {
         if y > 0 {
             let add = src.row(clamp(y as isize + r as isize, h));
@@ -47,25 +125,25 @@ pub(super) fn adaptive_threshold(
         // the last column r times
         let (head, rest) = prefix[1..].split_at_mut(r);
         let (body, tail) = rest.split_at_mut(w);
-        let mut acc = 0u64;
+        let mut acc = P::default();
         for p in head {
-            acc += u64::from(col[0]);
+            acc = acc + P::from(col[0]);
             *p = acc;
         }
         for (p, &c) in body.iter_mut().zip(col.iter()) {
-            acc += u64::from(c);
+            acc = acc + P::from(c);
             *p = acc;
         }
         for p in tail {
-            acc += u64::from(col[w - 1]);
+            acc = acc + P::from(col[w - 1]);
             *p = acc;
         }
         let line = src.row(y);
         let out = &mut dst[y * w..][..w];
         let (lo, hi) = (&prefix[..w], &prefix[2 * r + 1..2 * r + 1 + w]);
-        for x in 0..w {
-            let sum = (hi[x] - lo[x]) as i64;
-            out[x] = if 2 * sum < two_n * i64::from(line[x]) + k0 {
+        for (((o, &s), &l), &u) in out.iter_mut().zip(line).zip(lo).zip(hi) {
+            let sum = (u - l).signed();
+            *o = if two * sum < two_n * P::level(s) + k0 {
                 255
             } else {
                 0
@@ -79,6 +157,42 @@ pub(super) fn adaptive_threshold(
 pub(super) struct ThresholdScratch {
     /// Column sums over the current `block` rows.
     col: Vec<u32>,
-    /// Prefix sums of the edge-replicated column sums of one row.
-    prefix: Vec<u64>,
+    /// Prefix sums of the edge-replicated column sums of one row, when they fit 32 bits.
+    prefix32: Vec<u32>,
+    /// The same when they do not.
+    prefix64: Vec<u64>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_32_and_64_bit_sums_give_the_same_image() {
+        let (w, h) = (97, 83);
+        let mut seed = 11u32;
+        let pixels: Vec<u8> = (0..w * h)
+            .map(|_| {
+                seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                (seed >> 24) as u8
+            })
+            .collect();
+        let src = Rows {
+            data: &pixels,
+            width: w,
+            height: h,
+            stride: w,
+        };
+        for (block, offset) in [(3, 0.0), (11, 5.0), (61, 5.0), (61, -7.5), (201, 2.0)] {
+            let n = i64::from(block) * i64::from(block);
+            let idelta = f64::from(offset).ceil() as i64;
+            let k = (2 * n, (2 * idelta - 1) * n);
+            let (mut narrow, mut wide) = (vec![0; w * h], vec![0; w * h]);
+            let (mut col, mut p32, mut p64) = (Vec::new(), Vec::new(), Vec::new());
+            threshold_with::<u32>(src, &mut narrow, block, k, &mut col, &mut p32);
+            threshold_with::<u64>(src, &mut wide, block, k, &mut col, &mut p64);
+            assert_eq!(narrow, wide, "block {block}, offset {offset}");
+            assert!(narrow.contains(&0) && narrow.contains(&255));
+        }
+    }
 }

@@ -140,7 +140,9 @@ pub fn squeeze(
         let Some((along, point_b, normal_b)) = section.first_hit(origin, to_body(u)) else {
             continue;
         };
-        if along >= model.root_radius_mm && lands_on_top(model, spec, origin, to_body(u), tip_mm) {
+        if along >= model.root_radius_mm
+            && lands_on_top(model, spec, origin, to_body(u), blocked_mm)
+        {
             out.on_top += 1;
             continue;
         }
@@ -191,7 +193,7 @@ fn lands_on_top(
             .filter(|&(along, _, _)| along >= model.root_radius_mm)
     };
     // Reached just below the top: the finger meets the top face or the crown.
-    let (mut above, mut below) = (1e-3_f64, blocked_mm.min(widest_depth_mm(spec) - 1e-6));
+    let (mut above, mut below) = (1e-3_f64, blocked_mm);
     if above >= below || reach(above).is_some() {
         return true;
     }
