@@ -29,24 +29,11 @@ pub(super) fn adaptive_threshold(
     let fits_32 = [widest_prefix, 2 * n * 255, two_n * 255 + k0.abs()]
         .iter()
         .all(|&v| v <= i64::from(i32::MAX));
+    let (sums, col) = ((two_n, k0), &mut sc.col);
     if fits_32 {
-        threshold_with(
-            src,
-            dst,
-            t.block,
-            (two_n, k0),
-            &mut sc.col,
-            &mut sc.prefix32,
-        );
+        threshold_with(src, dst, t.block, sums, col, &mut sc.prefix32);
     } else {
-        threshold_with(
-            src,
-            dst,
-            t.block,
-            (two_n, k0),
-            &mut sc.col,
-            &mut sc.prefix64,
-        );
+        threshold_with(src, dst, t.block, sums, col, &mut sc.prefix64);
     }
 }
 
