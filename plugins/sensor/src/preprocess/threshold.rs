@@ -172,7 +172,7 @@ mod tests {
         };
         for (block, offset) in [(3, 0.0), (11, 5.0), (61, 5.0), (61, -7.5), (201, 2.0)] {
             let n = i64::from(block) * i64::from(block);
-            let idelta = f64::from(offset).ceil() as i64;
+            let idelta = f64::ceil(offset) as i64;
             let k = (2 * n, (2 * idelta - 1) * n);
             let (mut narrow, mut wide) = (vec![0; w * h], vec![0; w * h]);
             let (mut col, mut p32, mut p64) = (Vec::new(), Vec::new(), Vec::new());
