@@ -65,18 +65,11 @@ fn build(scene: &Scene, origin: &str, world: World) -> Result<App, SceneError> {
         let model = PoseModel::load(&p.models).map_err(|e| invalid(format!("perception: {e}")))?;
         app.add_plugins(PerceptionPlugin::new(model, p.mirror));
     }
-    let mut closing_axis_deg = None;
     if let Some(config) = scene.gripper {
         let plugin = GripperPlugin::new(config).map_err(|e| invalid(format!("gripper: {e}")))?;
-        closing_axis_deg = Some(plugin.morphology().closing_axis_deg());
         app.add_plugins(plugin);
     }
-    if let Some(mut config) = scene.strategy {
-        if let Some(axis) = closing_axis_deg {
-            // The fingers close along their morphology's axis, whatever their count.
-            config.tapping.closing_axis_deg = axis;
-            config.servo.closing_axis_deg = axis;
-        }
+    if let Some(config) = scene.strategy {
         let plugin = StrategyPlugin::new(config).map_err(|e| invalid(format!("strategy: {e}")))?;
         app.add_plugins(plugin);
     }

@@ -21,6 +21,7 @@ pub struct FramePath {
     processed: GrayImage,
     contact: ContactConfig,
     strategy: StrategyConfig,
+    closing_axis_deg: f64,
 }
 
 /// What one frame decided.
@@ -48,12 +49,14 @@ pub enum FramePathError {
 impl FramePath {
     /// A path with `preprocessing`, the reference taken from `reference_raw` (a free-palm
     /// frame), the scene's contact settings (threshold, z floor, indentation limit) and its
-    /// strategy (servo, move speed).
+    /// strategy (servo, move speed), for fingers closing along `closing_axis_deg` (palm
+    /// frame, degrees from the palm's x axis: the scene's gripper's).
     pub fn new(
         preprocessing: Preprocessing,
         reference_raw: &GrayImage,
         contact: ContactConfig,
         strategy: StrategyConfig,
+        closing_axis_deg: f64,
     ) -> Result<Self, FramePathError> {
         let mut preprocessor = Preprocessor::new(preprocessing)?;
         let mut reference = GrayImage::new(0, 0);
@@ -65,6 +68,7 @@ impl FramePath {
             processed: GrayImage::new(0, 0),
             contact,
             strategy,
+            closing_axis_deg,
         })
     }
 
@@ -117,7 +121,13 @@ impl FramePath {
 
     /// Stage 5 (touching frames): the servo's command for an estimate made at `palm`.
     pub fn command(&self, palm: &Pose, estimate: &CurvedEstimate) -> ArmCommand {
-        match servo_step(palm, estimate, 0, &self.strategy.servo) {
+        match servo_step(
+            palm,
+            estimate,
+            0,
+            self.closing_axis_deg,
+            &self.strategy.servo,
+        ) {
             Ok(ServoStep::Adjust([lift, _]) | ServoStep::Last([lift, _])) => {
                 ArmCommand::move_to(lift, self.strategy.move_speed_mm_s)
             }

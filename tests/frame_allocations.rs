@@ -106,7 +106,14 @@ fn the_warm_per_frame_path_allocates_nothing() {
     let mut contact = scene.contact_config("grasp_egg").unwrap();
     contact.threshold = tacpalm_contact::Threshold::new(0.9).unwrap();
     let strategy = scene.strategy.expect("a strategy");
-    let mut path = FramePath::new(preprocessing, &reference, contact, strategy).unwrap();
+    let mut path = FramePath::new(
+        preprocessing,
+        &reference,
+        contact,
+        strategy,
+        tacpalm_core::DEFAULT_CLOSING_AXIS_DEG,
+    )
+    .unwrap();
     let estimate = CurvedEstimate {
         x_mm: Some(1.2),
         y_mm: Some(-0.4),

@@ -4,7 +4,7 @@
 //! measures every test box and rim exactly and stops in the middle of it (with or without
 //! the cross pass).
 
-use tacpalm_core::{Pose, wrap_deg};
+use tacpalm_core::{DEFAULT_CLOSING_AXIS_DEG, Pose, wrap_deg};
 use tacpalm_sim::objects::{Family, ObjectSpec, Pose2};
 use tacpalm_sim::{PlacedObject, SimConfig, World};
 use tacpalm_strategy::{
@@ -68,7 +68,9 @@ fn the_servo_lands_on_curved_tops_in_one_adjustment() {
             yaw_deg: (family != Family::Hemisphere).then_some(seen.yaw_deg),
         };
         let config = ServoConfig::default();
-        let Ok(ServoStep::Adjust(moves)) = servo_step(&palm, &estimate, 0, &config) else {
+        let Ok(ServoStep::Adjust(moves)) =
+            servo_step(&palm, &estimate, 0, DEFAULT_CLOSING_AXIS_DEG, &config)
+        else {
             panic!("{family:?}: expected an adjustment");
         };
         let after = truth(&mut world, &moves[1]);
@@ -127,7 +129,7 @@ fn tapping_measures_test_boxes_and_rims_and_centres_the_palm() {
             }
             let palm = Pose::new(260.0, 10.0, 60.0, -15.0);
             let mut world = world_with(spec, &palm, feature);
-            let mut explorer = EdgeExplorer::new(config);
+            let mut explorer = EdgeExplorer::new(config, DEFAULT_CLOSING_AXIS_DEG);
             let mut arm = palm;
             let (grasp, width) = loop {
                 let seen = truth(&mut world, &arm);

@@ -14,7 +14,8 @@ use anyhow::{Context, Result, bail};
 use image::GrayImage;
 use serde::Serialize;
 use tacpalm_contact::Threshold;
-use tacpalm_core::Pose;
+use tacpalm_core::{DEFAULT_CLOSING_AXIS_DEG, Pose};
+use tacpalm_gripper::GripperPlugin;
 use tacpalm_perception::PoseModel;
 use tacpalm_sensor::preprocess::{Crop, Preprocessing};
 use tacpalm_sim::World;
@@ -113,7 +114,20 @@ pub fn bench_frame(args: &FrameBenchArgs) -> Result<FrameBench> {
         .as_ref()
         .with_context(|| format!("{origin} has no perception section to take the models from"))?;
     let mut model = PoseModel::load(&models.models)?;
-    let mut path = FramePath::new(preprocessing.clone(), &reference, contact, strategy)?;
+    let closing_axis_deg = match scene.gripper {
+        Some(gripper) => GripperPlugin::new(gripper)
+            .with_context(|| format!("{origin}: gripper"))?
+            .morphology()
+            .closing_axis_deg(),
+        None => DEFAULT_CLOSING_AXIS_DEG,
+    };
+    let mut path = FramePath::new(
+        preprocessing.clone(),
+        &reference,
+        contact,
+        strategy,
+        closing_axis_deg,
+    )?;
     if let Some(dir) = &args.frames_out {
         write_frames(dir, &reference, &contacts, &preprocessing, threshold)?;
     }

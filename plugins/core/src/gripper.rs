@@ -7,14 +7,19 @@ use serde::{Deserialize, Serialize};
 #[derive(Component, Debug, Default, Clone, Copy)]
 pub struct Gripper;
 
+/// The closing axis where no gripper says otherwise, palm frame, degrees from the palm's x
+/// axis: two fingers on the palm's ±y sides squeeze along its y axis.
+pub const DEFAULT_CLOSING_AXIS_DEG: f64 = 90.0;
+
 /// Where the fingers sit on the palm's base: one angle per finger, palm frame, degrees from
 /// the palm's x axis (slots are 60° apart; the fingers close towards the palm axis).
 #[derive(Component, Debug, Default, Clone, PartialEq)]
 pub struct FingerLayout {
     /// Slot angle of each finger, palm frame, degrees.
     pub slots_deg: Vec<f64>,
-    /// The direction the fingers squeeze along, palm frame, degrees (the strategy turns the
-    /// palm so that this axis lies across the object).
+    /// The direction the fingers squeeze along, palm frame, degrees from the palm's x axis
+    /// (the morphology's; the strategy turns the palm so that this axis lies across the
+    /// object).
     pub closing_axis_deg: f64,
 }
 

@@ -27,7 +27,9 @@ pub use arm::{Arm, ArmCommand, ArmPose, Pose};
 pub use clock::Clock;
 pub use contact::{ContactState, ContactStatus, PoseEstimate, Similarity};
 pub use cpu::VectorUnit;
-pub use gripper::{FingerLayout, FingerState, GripCommand, Gripper, PumpCommand};
+pub use gripper::{
+    DEFAULT_CLOSING_AXIS_DEG, FingerLayout, FingerState, GripCommand, Gripper, PumpCommand,
+};
 pub use messages::{
     ContactDetected, ContactLost, ContactRegained, ContactSettled, Fault, FrameCaptured,
     MotionDone, PoseEstimated, TouchRequested,

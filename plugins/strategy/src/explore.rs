@@ -40,9 +40,6 @@ pub struct TapConfig {
     pub max_taps: u32,
     /// Direction of the first-edge search, palm frame, degrees from the palm's x axis.
     pub search_direction_deg: f64,
-    /// Direction the fingers close along, palm frame, degrees from the palm's x axis
-    /// (two fingers on the palm's ±y sides: 90).
-    pub closing_axis_deg: f64,
     /// After the paper's pass, find a rim's centre: the pass crossed the rim on a chord, off
     /// its centre by (R − D1)·sin δ (δ the first normal's error); one tap or two along the
     /// line at right angles through the chord's middle find another edge, and the chord and
@@ -63,7 +60,6 @@ impl Default for TapConfig {
             across_mm: 24.0,
             max_taps: 8,
             search_direction_deg: 0.0,
-            closing_axis_deg: 90.0,
             cross_pass: true,
             round_tolerance_mm: 5.0,
         }
@@ -155,16 +151,21 @@ enum Stage {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EdgeExplorer {
     config: TapConfig,
+    /// The fingers' closing axis, palm frame, degrees from the palm's x axis.
+    closing_axis_deg: f64,
     stage: Stage,
     /// Set once the first pass is done and the cross pass runs.
     first_pass: Option<FirstPass>,
 }
 
 impl EdgeExplorer {
-    /// A new exploration, before the first touch.
-    pub fn new(config: TapConfig) -> Self {
+    /// A new exploration, before the first touch, for fingers that close along
+    /// `closing_axis_deg` (palm frame, degrees from the palm's x axis: the gripper's
+    /// [`tacpalm_core::FingerLayout::closing_axis_deg`]).
+    pub fn new(config: TapConfig, closing_axis_deg: f64) -> Self {
         Self {
             config,
+            closing_axis_deg,
             stage: Stage::FindFirst { taps: 0 },
             first_pass: None,
         }
@@ -356,7 +357,7 @@ impl EdgeExplorer {
         width_mm: f64,
         chord_mm: Option<f64>,
     ) -> ExploreStep {
-        let turn = wrap_deg(fingers_deg - self.config.closing_axis_deg - arm.yaw, 180.0);
+        let turn = wrap_deg(fingers_deg - self.closing_axis_deg - arm.yaw, 180.0);
         let to = Pose {
             yaw: wrap_deg(arm.yaw + turn, 360.0),
             ..middle

@@ -9,8 +9,8 @@ use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
 use tacpalm_core::{
-    Arm, ArmCommand, ArmPose, ContactSettled, Fault, Palm, Pose, PoseEstimate, PoseEstimated,
-    TacPalmSet, TouchRequested, wrap_deg,
+    Arm, ArmCommand, ArmPose, ContactSettled, DEFAULT_CLOSING_AXIS_DEG, Fault, FingerLayout,
+    Gripper, Palm, Pose, PoseEstimate, PoseEstimated, TacPalmSet, TouchRequested, wrap_deg,
 };
 
 use crate::grasp::GraspConfig;
@@ -273,7 +273,10 @@ fn note_settled(
     };
 }
 
-/// Turns the estimate of a settled touch into the next waypoints, or ends the adjustment.
+/// Turns the estimate of a settled touch into the next waypoints, or ends the adjustment. The
+/// long axis or the edge normal goes across the gripper's closing axis (two fingers' without
+/// a gripper).
+#[allow(clippy::too_many_arguments)]
 fn plan_next_move(
     settings: Res<Settings>,
     mut estimated: MessageReader<PoseEstimated>,
@@ -282,6 +285,7 @@ fn plan_next_move(
     mut log: ResMut<StrategyLog>,
     estimate: Single<&PoseEstimate, With<Palm>>,
     arm: Single<&ArmPose, With<Arm>>,
+    fingers: Option<Single<&FingerLayout, With<Gripper>>>,
 ) {
     if estimated.read().last().is_none() || *phase != GraspPhase::Perceiving {
         return;
@@ -289,12 +293,13 @@ fn plan_next_move(
     log.touches += 1;
     let kind = *log.kind.get_or_insert(TopKind::of_class(&estimate.class));
     let config = settings.0;
+    let axis = fingers.map_or(DEFAULT_CLOSING_AXIS_DEG, |f| f.closing_axis_deg);
     let decided = match kind {
-        TopKind::Curved => curved_step(&arm.0, &estimate, log.moves, &config.servo),
+        TopKind::Curved => curved_step(&arm.0, &estimate, log.moves, axis, &config.servo),
         TopKind::Edged => {
             let explorer = plan
                 .explorer
-                .get_or_insert_with(|| EdgeExplorer::new(config.tapping));
+                .get_or_insert_with(|| EdgeExplorer::new(config.tapping, axis));
             edge_step(explorer, &arm.0, &estimate)
         }
     };
@@ -341,6 +346,7 @@ fn curved_step(
     arm: &Pose,
     estimate: &PoseEstimate,
     adjustments: u32,
+    axis: f64,
     config: &ServoConfig,
 ) -> Result<Decision, String> {
     if TopKind::of_class(&estimate.class) != TopKind::Curved {
@@ -354,7 +360,7 @@ fn curved_step(
         y_mm: estimate.y_mm,
         yaw_deg: estimate.yaw_deg,
     };
-    match servo_step(arm, &curved, adjustments, config).map_err(|e| e.to_string())? {
+    match servo_step(arm, &curved, adjustments, axis, config).map_err(|e| e.to_string())? {
         ServoStep::Converged => Ok(Decision::GraspHere),
         ServoStep::Adjust(waypoints) => Ok(Decision::Move {
             waypoints,

@@ -33,9 +33,6 @@ pub struct ServoConfig {
     /// At the adjustment limit, make the last correction and grasp there instead of failing
     /// (a grasp strategy would rather grasp at its best estimate than not at all).
     pub grasp_at_limit: bool,
-    /// Direction the fingers close along, palm frame, degrees from the palm's x axis; the
-    /// servo turns a long axis across it (the app sets it from the gripper's morphology).
-    pub closing_axis_deg: f64,
 }
 
 impl Default for ServoConfig {
@@ -46,7 +43,6 @@ impl Default for ServoConfig {
             max_adjustments: 5,
             lift_mm: 8.0,
             grasp_at_limit: false,
-            closing_axis_deg: 90.0,
         }
     }
 }
@@ -129,14 +125,15 @@ pub enum ServoStep {
 }
 
 /// The servo's decision for an estimate made at palm pose `arm`, after `adjustments` earlier
-/// adjustments in this trial.
+/// adjustments in this trial, for fingers that close along `axis` (palm frame, degrees from
+/// the palm's x axis: the gripper's [`tacpalm_core::FingerLayout::closing_axis_deg`]).
 pub fn servo_step(
     arm: &Pose,
     estimate: &CurvedEstimate,
     adjustments: u32,
+    axis: f64,
     config: &ServoConfig,
 ) -> Result<ServoStep, StrategyError> {
-    let axis = config.closing_axis_deg;
     let (offset, yaw) = (estimate.offset_mm(), estimate.yaw_turn_deg(axis).abs());
     if offset < config.tolerance_mm && yaw < config.tolerance_deg {
         return Ok(ServoStep::Converged);
@@ -165,6 +162,7 @@ pub fn servo_step(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use tacpalm_core::DEFAULT_CLOSING_AXIS_DEG as AXIS;
 
     fn estimate(x: f64, y: f64, yaw: f64) -> CurvedEstimate {
         CurvedEstimate {
@@ -180,6 +178,7 @@ mod tests {
             &Pose::default(),
             &estimate(0.6, -0.5, 0.9),
             0,
+            AXIS,
             &ServoConfig::default(),
         );
         assert_eq!(step, Ok(ServoStep::Converged));
@@ -189,9 +188,13 @@ mod tests {
     fn the_correction_moves_by_the_offset_in_the_palm_frame_and_turns_by_the_yaw() {
         // Palm turned 90°: palm x is base y, palm y is base −x.
         let arm = Pose::new(250.0, 0.0, 30.0, 90.0);
-        let Ok(ServoStep::Adjust([up, across])) =
-            servo_step(&arm, &estimate(5.0, 2.0, -30.0), 0, &ServoConfig::default())
-        else {
+        let Ok(ServoStep::Adjust([up, across])) = servo_step(
+            &arm,
+            &estimate(5.0, 2.0, -30.0),
+            0,
+            AXIS,
+            &ServoConfig::default(),
+        ) else {
             panic!("expected an adjustment");
         };
         assert_eq!(up.z, 38.0);
@@ -203,24 +206,21 @@ mod tests {
     #[test]
     fn a_long_axis_is_turned_across_the_closing_axis() {
         // Four fingers squeeze along the palm's x axis: the long axis goes to ±90°.
-        let config = ServoConfig {
-            closing_axis_deg: 0.0,
-            ..ServoConfig::default()
-        };
+        let config = ServoConfig::default();
         let arm = Pose::new(250.0, 0.0, 30.0, 0.0);
         let Ok(ServoStep::Adjust([_, across])) =
-            servo_step(&arm, &estimate(0.0, 0.0, 10.0), 0, &config)
+            servo_step(&arm, &estimate(0.0, 0.0, 10.0), 0, 0.0, &config)
         else {
             panic!("expected an adjustment");
         };
         assert!((across.yaw + 80.0).abs() < 1e-9, "{across:?}");
         // An axis 0.5° off the palm's y axis, either side, is across x already.
         for yaw in [89.5, -89.5] {
-            let step = servo_step(&arm, &estimate(0.2, 0.1, yaw), 0, &config);
+            let step = servo_step(&arm, &estimate(0.2, 0.1, yaw), 0, 0.0, &config);
             assert_eq!(step, Ok(ServoStep::Converged), "{yaw}");
         }
         // With the default axis (the palm's y) the same estimate is 89.5° off.
-        let step = servo_step(&arm, &estimate(0.2, 0.1, 89.5), 0, &ServoConfig::default());
+        let step = servo_step(&arm, &estimate(0.2, 0.1, 89.5), 0, AXIS, &config);
         assert!(matches!(step, Ok(ServoStep::Adjust(_))), "{step:?}");
     }
 
@@ -270,7 +270,8 @@ mod tests {
             max_adjustments: 2,
             ..ServoConfig::default()
         };
-        let err = servo_step(&Pose::default(), &estimate(3.0, 4.0, 0.0), 2, &config).unwrap_err();
+        let err =
+            servo_step(&Pose::default(), &estimate(3.0, 4.0, 0.0), 2, AXIS, &config).unwrap_err();
         assert!(
             matches!(err, StrategyError::NotConverged { adjustments: 2, offset_mm, .. } if offset_mm == 5.0)
         );
@@ -285,7 +286,7 @@ mod tests {
             ..ServoConfig::default()
         };
         let arm = Pose::new(300.0, 0.0, -40.0, 0.0);
-        let step = servo_step(&arm, &estimate(3.0, 4.0, 0.0), 2, &config).unwrap();
+        let step = servo_step(&arm, &estimate(3.0, 4.0, 0.0), 2, AXIS, &config).unwrap();
         let ServoStep::Last([_, across]) = step else {
             panic!("{step:?}")
         };

@@ -1,4 +1,5 @@
 use super::*;
+use tacpalm_core::DEFAULT_CLOSING_AXIS_DEG as AXIS;
 
 /// A long box seen from above: the strip between two parallel edges `width` apart; edge A at
 /// p·n = `a` with outward normal n (at `normal_deg`, robot base frame), edge B at p·n = a − W.
@@ -49,7 +50,7 @@ fn explore_with(
     start: Pose,
     seen: impl Fn(&Pose) -> EdgeEstimate,
 ) -> Result<Ended, StrategyError> {
-    let mut explorer = EdgeExplorer::new(config);
+    let mut explorer = EdgeExplorer::new(config, AXIS);
     let mut arm = start;
     for touches in 1..=40 {
         match explorer.on_estimate(&arm, &seen(&arm))? {
@@ -123,7 +124,7 @@ fn finds_both_edges_measures_the_width_and_centres_the_palm() {
         );
         assert_eq!(grasp.z, 48.0, "above the top by `up_mm`");
         // The fingers close along the edge normal (either way round).
-        let closing = grasp.yaw + config.closing_axis_deg;
+        let closing = grasp.yaw + AXIS;
         assert!(
             wrap_deg(closing - normal_deg, 180.0).abs() < 1e-9,
             "closing at {closing}°"
@@ -138,7 +139,7 @@ fn the_first_turn_is_at_most_a_quarter_turn() {
         a: 0.0,
         width: 60.0,
     };
-    let mut explorer = EdgeExplorer::new(TapConfig::default());
+    let mut explorer = EdgeExplorer::new(TapConfig::default(), AXIS);
     // Just outside edge A, whose normal is at 170° in the palm frame.
     let arm = Pose::new(-5.0, 0.0, 20.0, 0.0);
     let estimate = strip.estimate(&arm);
@@ -159,7 +160,7 @@ fn gives_up_when_no_edge_comes() {
         max_taps: 3,
         ..TapConfig::default()
     };
-    let mut explorer = EdgeExplorer::new(config);
+    let mut explorer = EdgeExplorer::new(config, AXIS);
     let flat = EdgeEstimate {
         x_mm: 30.0,
         yaw_deg: 0.0,
