@@ -51,7 +51,7 @@ enum Command {
     /// Collect a tactile dataset on the synthetic world (Bristol layout, resumable).
     Collect(CollectArgs),
     /// Train a model set (shape classifier + per-class pose regressors) on a dataset.
-    Train(TrainArgs),
+    Train(Box<TrainArgs>),
     /// Evaluate trained model sets on held-out frames: a Table-2-style MAE table.
     Eval(EvalArgs),
     /// Run one of the paper's experiments on the synthetic world.

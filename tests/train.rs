@@ -34,6 +34,8 @@ fn train_args(data: &std::path::Path, out: &std::path::Path) -> TrainArgs {
         classifier_from: None,
         regressors_from: None,
         mirror_augment: false,
+        sign_margin: 0.0,
+        edge_sign_margin: None,
         per_object: None,
         seed: 2,
         scene: "scenes/default.ron".into(),
@@ -266,6 +268,45 @@ fn mirror_augmentation_sees_each_network_through_the_mirrors_that_keep_its_class
     assert_eq!(mirrors("edge-"), "None,X");
     let text = std::fs::read_to_string(out.join("m3").join("model_card.ron")).unwrap();
     assert!(text.contains("mirror_augment: true"), "{text}");
+
+    // With a sign margin a signed regressor also learns from the other sign's frames near
+    // its range's ends (here the surfaces' only).
+    let margined = TrainArgs {
+        sign_margin: 30.0,
+        edge_sign_margin: Some(0.0),
+        out: dir.path().join("margined"),
+        ..args.clone()
+    };
+    let with = train_model_set(&margined, "test".into()).unwrap();
+    let network = |card: &tacpalm_perception::card::ModelCard, name: &str| {
+        card.networks
+            .iter()
+            .find(|n| n.name == name)
+            .unwrap()
+            .clone()
+    };
+    let (alone, wider) = (network(&card, "ellipsoid+"), network(&with, "ellipsoid+"));
+    assert_eq!(
+        (alone.sign_margin_deg, wider.sign_margin_deg),
+        (None, Some(30.0))
+    );
+    let eggs = alone.samples + network(&card, "ellipsoid-").samples;
+    assert!(
+        wider.samples > alone.samples && wider.samples < eggs,
+        "{}",
+        wider.samples
+    );
+    assert_eq!(network(&with, "edge+").sign_margin_deg, None);
+    assert_eq!(
+        network(&with, "edge+").samples,
+        network(&card, "edge+").samples
+    );
+    let too_wide = TrainArgs {
+        sign_margin: 50.0,
+        ..margined
+    };
+    let e = train_model_set(&too_wide, "test".into()).unwrap_err();
+    assert!(format!("{e:#}").contains("--sign-margin"), "{e:#}");
 
     let tilted = TrainArgs {
         targets: vec!["x".into(), "Rx".into()],

@@ -12,9 +12,11 @@ use anyhow::{Context, Result, bail};
 use candle_core::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 use tacpalm_perception::card::{ModelCard, NetworkCard};
-use tacpalm_perception::dataset::{Dataset, PoseAxis};
+use tacpalm_perception::dataset::{Dataset, PoseAxis, Sample};
 use tacpalm_perception::mirror::{Mirror, mirrored_sample};
-use tacpalm_perception::model_sets::{ModelSet, Shape, Target, encode_targets};
+use tacpalm_perception::model_sets::{
+    Class, ModelSet, Shape, Target, continued_magnitude_deg, continued_sample, encode_for_sign,
+};
 use tacpalm_perception::net::{Activation, NetConfig};
 use tacpalm_perception::train::{LrSchedule, Objective, TrainOptions, View, train_views};
 
@@ -130,6 +132,15 @@ pub struct TrainArgs {
     /// only.
     #[arg(long)]
     pub mirror_augment: bool,
+    /// A surface regressor of a class split by yaw sign (M3's) also learns from the other
+    /// sign's frames within this many degrees of its range's ends (0 and ±90° for curved
+    /// tops), their |yaw| target continued past the range (below 0, above 90), so that the
+    /// range's ends are no edge of its data; 0: its own frames only.
+    #[arg(long, default_value_t = 0.0)]
+    pub sign_margin: f64,
+    /// [`Self::sign_margin`] for the edge regressors (ends 0 and ±180°; default: the same).
+    #[arg(long)]
+    pub edge_sign_margin: Option<f64>,
     /// Use at most this many training frames per object (file order); default: all.
     #[arg(long)]
     pub per_object: Option<usize>,
@@ -161,6 +172,15 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
             "--mirror-augment maps x, y, z and Rz only, not {}; drop it or the target",
             axis.column()
         );
+    }
+    let edge_sign_margin = args.edge_sign_margin.unwrap_or(args.sign_margin);
+    for (flag, margin) in [
+        ("--sign-margin", args.sign_margin),
+        ("--edge-sign-margin", edge_sign_margin),
+    ] {
+        if !(0.0..=45.0).contains(&margin) {
+            bail!("{flag} must be between 0 and 45 degrees, got {margin}");
+        }
     }
     let mut table = match Dataset::open(&args.data)? {
         Dataset::Single(t) => t,
@@ -337,37 +357,51 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         }
         // A regressor sees its class's frames through the mirrors that keep most of them in
         // the class (M3's signed classes: those that keep the yaw's sign).
+        // With a sign margin, also the other sign's frames near the class's range's ends,
+        // their |yaw| continued past it.
+        let margin = match class.is_edge() {
+            true => edge_sign_margin,
+            false => args.sign_margin,
+        };
+        let beyond = match class.yaw_sign {
+            Some(sign) if margin > 0.0 => {
+                within_margin(class, sign, margin, &shapes, &table.samples, &classes, ci)
+            }
+            _ => Vec::new(),
+        };
+        let rows_of = |m: Mirror, i: usize, sign: Option<i8>| {
+            let sample = match sign {
+                Some(sign) => continued_sample(shapes[i], &mirrored(m, i), sign),
+                None => mirrored(m, i),
+            };
+            encode_for_sign(&targets, sign, &sample).with_context(|| {
+                format!(
+                    "{} lacks a target of class {}",
+                    table.samples[i].image.display(),
+                    class.name
+                )
+            })
+        };
         let mut views = Vec::new();
         for (&m, seen_as) in mirrors.iter().zip(&mirrored_classes) {
             let kept = members.iter().filter(|&&i| seen_as[i] == ci).count();
             if kept * 10 < members.len() * 9 {
                 continue;
             }
-            let rows: Vec<Vec<f32>> = members
-                .iter()
-                .map(|&i| {
-                    encode_targets(&targets, &mirrored(m, i)).with_context(|| {
-                        format!(
-                            "{} lacks a target of class {}",
-                            table.samples[i].image.display(),
-                            class.name
-                        )
-                    })
-                })
-                .collect::<Result<_>>()?;
-            let width = rows[0].len();
-            let y = Tensor::from_vec(rows.concat(), (members.len(), width), &Device::Cpu)?;
+            let own = members.iter().map(|&i| rows_of(m, i, None));
+            let other = beyond.iter().map(|&i| rows_of(m, i, class.yaw_sign));
+            let rows: Vec<Vec<f32>> = own.chain(other).collect::<Result<_>>()?;
+            let (n, width) = (rows.len(), rows[0].len());
+            let y = Tensor::from_vec(rows.concat(), (n, width), &Device::Cpu)?;
             views.push(View {
                 mirror: m,
                 targets: y,
             });
         }
         let width = views[0].targets.dim(1)?;
-        let ids = Tensor::from_vec(
-            members.iter().map(|&i| i as u32).collect::<Vec<_>>(),
-            members.len(),
-            &Device::Cpu,
-        )?;
+        let rows: Vec<u32> = members.iter().chain(&beyond).map(|&i| i as u32).collect();
+        let samples = rows.len();
+        let ids = Tensor::from_vec(rows, samples, &Device::Cpu)?;
         let (activation, px, channels) = if class.is_edge() {
             (Activation::Relu, edge_px, edge_channels)
         } else {
@@ -391,8 +425,9 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
             file: &weights_file(class.name),
             config: &config,
             outputs: &outputs,
-            samples: members.len(),
+            samples,
             mirrors: &mirror_names(&views, &options),
+            sign_margin_deg: (!beyond.is_empty()).then_some(margin),
             max_epochs: class_options.epochs,
         };
         let reused = match &reusable {
@@ -404,17 +439,20 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
                 tracing::info!(class = class.name, from = ?card.trained_in, "regressor reused");
                 card
             }
-            None => fit(
-                &dir,
-                class.name,
-                &config,
-                Objective::Regression,
-                &x,
-                &views,
-                &class_options,
-                outputs,
-                members.len(),
-            )?,
+            None => NetworkCard {
+                sign_margin_deg: plan.sign_margin_deg,
+                ..fit(
+                    &dir,
+                    class.name,
+                    &config,
+                    Objective::Regression,
+                    &x,
+                    &views,
+                    &class_options,
+                    outputs.clone(),
+                    samples,
+                )?
+            },
         });
     }
 
@@ -431,6 +469,29 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
     let text = ron::ser::to_string_pretty(&card, ron::ser::PrettyConfig::default())?;
     write_atomic(&dir.join("model_card.ron"), text.as_bytes())?;
     Ok(card)
+}
+
+/// The samples of `class`'s shapes but the other yaw sign (not class `ci`, of sign `sign`)
+/// whose yaw lies within `margin_deg` of the class's range: its |yaw| continued past the range
+/// ([`continued_magnitude_deg`]) is below 0 or above the half period by less than that.
+fn within_margin(
+    class: &Class,
+    sign: i8,
+    margin_deg: f64,
+    shapes: &[Shape],
+    samples: &[Sample],
+    classes: &[usize],
+    ci: usize,
+) -> Vec<usize> {
+    let period = class.yaw_period_deg();
+    (0..samples.len())
+        .filter(|&i| classes[i] != ci && class.shapes.contains(&shapes[i]))
+        .filter(|&i| {
+            let yaw = samples[i].get(PoseAxis::Rz).unwrap_or(0.0);
+            let m = continued_magnitude_deg(yaw, period, sign);
+            m > -margin_deg && m < period / 2.0 + margin_deg
+        })
+        .collect()
 }
 
 fn axis_of(t: Target) -> PoseAxis {
@@ -490,6 +551,7 @@ fn fit(
         merged_into: Vec::new(),
         trained_in: None,
         mirrors: mirror_names(views, options),
+        sign_margin_deg: None,
     })
 }
 

@@ -52,6 +52,10 @@ pub struct NetworkCard {
     /// `None`, `X`, `Y`, `Both`); empty: the frames as they are only.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub mirrors: Vec<String>,
+    /// A yaw-signed class's regressor that also learned from the other sign's frames within
+    /// this many degrees of its range's ends (`train --sign-margin`); `None`: its own only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sign_margin_deg: Option<f64>,
 }
 
 /// The model card of a trained model set.

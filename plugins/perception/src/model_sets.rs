@@ -54,6 +54,13 @@ impl Shape {
             Shape::Edge => Some(360.0),
         }
     }
+
+    /// Whether its X and Y lie in its long axis's frame (the lying cylinder's: along and
+    /// across the axis), so that reading its yaw half a turn further negates them; the other
+    /// shapes' X and Y are the palm frame's (an edge's X its distance).
+    pub fn xy_in_axis_frame(self) -> bool {
+        self == Shape::LateralCylinder
+    }
 }
 
 /// One regression target of a class.
@@ -302,6 +309,17 @@ pub fn encode(class: &Class, sample: &Sample) -> Option<Vec<f32>> {
 
 /// [`encode`] for a chosen subset of a class's targets.
 pub fn encode_targets(targets: &[Target], sample: &Sample) -> Option<Vec<f32>> {
+    encode_for_sign(targets, None, sample)
+}
+
+/// [`encode_targets`] as the regressor of the class with `yaw_sign` sees it: a frame of its
+/// own sign has the target |yaw|, one of the other sign (`train --sign-margin`) the
+/// continuation of |yaw| past the class's range ([`continued_magnitude_deg`]). `None`: |yaw|.
+pub fn encode_for_sign(
+    targets: &[Target],
+    yaw_sign: Option<i8>,
+    sample: &Sample,
+) -> Option<Vec<f32>> {
     let mut out = Vec::new();
     for t in targets {
         match *t {
@@ -314,12 +332,50 @@ pub fn encode_targets(targets: &[Target], sample: &Sample) -> Option<Vec<f32>> {
             }
             Target::YawMagnitude { period_deg } => {
                 let half = period_deg / 2.0;
-                let m = wrap(sample.get(PoseAxis::Rz)?, period_deg).abs();
+                let yaw = sample.get(PoseAxis::Rz)?;
+                let m = match yaw_sign {
+                    Some(sign) => continued_magnitude_deg(yaw, period_deg, sign),
+                    None => wrap(yaw, period_deg).abs(),
+                };
                 out.push((2.0 * m / half - 1.0) as f32);
             }
         }
     }
     Some(out)
+}
+
+/// The |yaw| a class of sign `sign` regresses, continued past its range [0, period/2]: |yaw|
+/// for a yaw of that sign; for one of the other sign, −|yaw| near 0 and period − |yaw|
+/// near ±period/2 (where the two signs meet again), whichever is nearer the range — so the
+/// target runs on smoothly across both ends of the range. Degrees.
+pub fn continued_magnitude_deg(yaw_deg: f64, period_deg: f64, sign: i8) -> f64 {
+    let w = wrap(yaw_deg, period_deg);
+    let own = if sign < 0 { -w } else { w };
+    if own >= 0.0 {
+        w.abs()
+    } else if own > -period_deg / 4.0 {
+        own
+    } else {
+        own + period_deg
+    }
+}
+
+/// `sample` (of `shape`, of the yaw sign other than `sign`) as the regressor of the class with
+/// `sign` sees it past the end of its range where the two signs meet again at ±period/2
+/// ([`continued_magnitude_deg`] above the half period): its yaw read half a period further,
+/// which negates X and Y where they lie in the shape's axis frame
+/// ([`Shape::xy_in_axis_frame`]). Any other sample is returned as it is.
+pub fn continued_sample(shape: Shape, sample: &Sample, sign: i8) -> Sample {
+    let mut out = sample.clone();
+    let (Some(period), Some(yaw)) = (shape.yaw_period_deg(), sample.get(PoseAxis::Rz)) else {
+        return out;
+    };
+    if shape.xy_in_axis_frame() && continued_magnitude_deg(yaw, period, sign) > period / 2.0 {
+        for axis in [PoseAxis::X, PoseAxis::Y] {
+            out.pose[axis as usize] = out.pose[axis as usize].map(|v| -v);
+        }
+    }
+    out
 }
 
 /// A decoded pose estimate (palm frame); `None` for what the class does not estimate.
@@ -481,6 +537,43 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn a_signed_class_continues_its_magnitude_past_both_ends_of_its_range() {
+        // Its own sign: |yaw|, the same bits as the unsigned encoding.
+        assert_eq!(continued_magnitude_deg(30.0, 180.0, 1), 30.0);
+        assert_eq!(continued_magnitude_deg(-30.0, 180.0, -1), 30.0);
+        assert_eq!(continued_magnitude_deg(0.0, 180.0, -1), 0.0);
+        // The other sign: below 0 near 0, past the half period near the wrap.
+        assert_eq!(continued_magnitude_deg(-3.0, 180.0, 1), -3.0);
+        assert_eq!(continued_magnitude_deg(3.0, 180.0, -1), -3.0);
+        assert_eq!(continued_magnitude_deg(-88.0, 180.0, 1), 92.0);
+        assert_eq!(continued_magnitude_deg(88.0, 180.0, -1), 92.0);
+        assert_eq!(continued_magnitude_deg(-175.0, 360.0, 1), 185.0);
+        let class = &ModelSet::M3.classes()[ModelSet::M3.class_of(Shape::Ellipsoid, 40.0)];
+        let own = sample(1.0, 2.0, 40.0);
+        assert_eq!(
+            encode_for_sign(class.targets, class.yaw_sign, &own),
+            encode(class, &own)
+        );
+        // Across the wrap a lying cylinder's axis-frame Y is read half a turn on: negated
+        // (the same line at −89° and 91°); an ellipsoid's palm-frame Y is not.
+        let near_wrap = sample(1.0, 2.0, -88.0);
+        let y = |shape| continued_sample(shape, &near_wrap, 1).get(PoseAxis::Y);
+        assert_eq!(
+            (y(Shape::LateralCylinder), y(Shape::Ellipsoid)),
+            (Some(-2.0), Some(2.0))
+        );
+        let near_zero = sample(1.0, 2.0, -3.0);
+        assert_eq!(
+            continued_sample(Shape::LateralCylinder, &near_zero, 1),
+            near_zero
+        );
+        // Decoded by the class, a continued target clamps to the nearer end of its range.
+        let past = encode_for_sign(class.targets, class.yaw_sign, &sample(1.0, 2.0, -85.0));
+        let yaw = decode(class, &past.unwrap()).yaw_deg.unwrap();
+        assert!(angle_error(yaw, 90.0, 180.0) < 1e-9, "{yaw}");
     }
 
     #[test]

@@ -122,6 +122,8 @@ pub(super) struct RegressorPlan<'a> {
     pub samples: usize,
     /// The mirrors its mini-batches are seen through (as the card writes them).
     pub mirrors: &'a [String],
+    /// The other yaw sign's margin it also learns from, degrees (`--sign-margin`).
+    pub sign_margin_deg: Option<f64>,
     /// Most epochs it may run.
     pub max_epochs: usize,
 }
@@ -149,6 +151,7 @@ pub(super) fn reuse_regressor(
             && n.outputs == plan.outputs
             && n.samples == plan.samples
             && n.mirrors == plan.mirrors
+            && n.sign_margin_deg == plan.sign_margin_deg
             && n.max_epochs == Some(plan.max_epochs)
     }) else {
         return Ok(None);
