@@ -7,7 +7,9 @@
 # regressors read a 32×32 frame with the paper's widths (32, 32, 64, 64, 64) and train up to
 # 20 epochs, the edge regressors and the classifier read 64×64 (a curved edge needs the finer
 # frame) with half those widths and their own epoch limits; every network sees its
-# mini-batches through the palm's mirrors (--mirror-augment, results/table2.md). Logs go to
+# mini-batches through the palm's mirrors (--mirror-augment, results/table2.md); M3's signed
+# surface regressors also learn from the other yaw sign's frames within 15° of their range's
+# ends (--sign-margin; the edges' show no edge effect: --edge-sign-margin 0). Logs go to
 # out/train-shipped/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -25,6 +27,7 @@ for set in m3 m2 m1; do
     --channels 32,32,64,64,64 --edge-channels 16,16,32,32,32 --classifier-channels 16,16,32,32,32 \
     --epochs 20 --edge-epochs 24 --classifier-epochs 4 --patience 5 \
     --learning-rate 1e-3 --lr-decay 0.5 --lr-patience 2 --batch 32 --seed 1 --mirror-augment \
+    --sign-margin 15 --edge-sign-margin 0 \
     "${borrow[@]}" --out assets/models 2> "out/train-shipped/$set.log"
 done
 target/release/tacpalm eval --models assets/models/m1 --models assets/models/m2 \
