@@ -355,8 +355,6 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
             );
             continue;
         }
-        // A regressor sees its class's frames through the mirrors that keep most of them in
-        // the class (M3's signed classes: those that keep the yaw's sign).
         // With a sign margin, also the other sign's frames near the class's range's ends,
         // their |yaw| continued past it.
         let margin = match class.is_edge() {
@@ -382,6 +380,8 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
                 )
             })
         };
+        // A regressor sees its frames through the mirrors that keep most of its class's in
+        // the class (M3's signed classes: those that keep the yaw's sign).
         let mut views = Vec::new();
         for (&m, seen_as) in mirrors.iter().zip(&mirrored_classes) {
             let kept = members.iter().filter(|&&i| seen_as[i] == ci).count();
