@@ -7,6 +7,7 @@ use tacpalm::commands::eval::{EvalArgs, evaluate};
 use tacpalm::commands::train::{ModelSetName, TrainArgs, train_model_set};
 use tacpalm::scene::{PerceptionScene, Scene};
 use tacpalm_core::{Palm, PoseEstimate};
+use tacpalm_perception::model_sets::YawEncoding;
 use tacpalm_perception::train::LrSchedule;
 
 mod common;
@@ -36,6 +37,7 @@ fn train_args(data: &std::path::Path, out: &std::path::Path) -> TrainArgs {
         mirror_augment: false,
         sign_margin: 0.0,
         edge_sign_margin: None,
+        yaw_encoding: YawEncoding::SinCos,
         per_object: None,
         seed: 2,
         scene: "scenes/default.ron".into(),
@@ -238,6 +240,24 @@ fn a_regressor_that_training_would_reproduce_is_taken_from_the_other_set() {
     let curved = card.networks.iter().find(|n| n.name == "curved").unwrap();
     assert_eq!(curved.max_epochs, Some(1));
 
+    // Only the set's epoch limit differing, the edge regressor keeping its own: reused.
+    let longer_surfaces = TrainArgs {
+        epochs: 2,
+        edge_epochs: Some(1),
+        regressors_from: Some(m2.clone()),
+        ..small(ModelSetName::M1, "e")
+    };
+    let card = train_model_set(&longer_surfaces, "test".into()).unwrap();
+    let network = |name: &str| card.networks.iter().find(|n| n.name == name).unwrap();
+    assert_eq!(network("edge").trained_in, Some(m2.display().to_string()));
+    assert_eq!(
+        (
+            network("curved").trained_in.as_deref(),
+            network("curved").max_epochs
+        ),
+        (None, Some(2))
+    );
+
     // Refused: a set trained with other options.
     let other_seed = TrainArgs { seed: 3, ..reusing };
     let e = train_model_set(&other_seed, "test".into()).unwrap_err();
@@ -314,6 +334,43 @@ fn mirror_augmentation_sees_each_network_through_the_mirrors_that_keep_its_class
     };
     let e = train_model_set(&tilted, "test".into()).unwrap_err();
     assert!(format!("{e:#}").contains("pose_Rx"), "{e:#}");
+}
+
+#[test]
+fn m1_and_m2_may_learn_yaw_in_degrees_for_the_aliasing_comparison() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = egg_and_box(dir.path());
+    let args = TrainArgs {
+        yaw_encoding: YawEncoding::Degrees,
+        ..train_args(&data, &dir.path().join("models"))
+    };
+    let card = train_model_set(&args, "test".into()).unwrap();
+    let outputs = |name: &str| {
+        let n = card.networks.iter().find(|n| n.name == name).unwrap();
+        n.outputs.join(",")
+    };
+    assert_eq!(outputs("ellipsoid"), "X,Y,YawDegrees { period_deg: 180.0 }");
+    assert_eq!(outputs("edge"), "X,YawDegrees { period_deg: 360.0 }");
+    // The set loads, its one yaw output decoded as degrees, and estimates yaw.
+    let eval = EvalArgs {
+        models: vec![dir.path().join("models").join("m2")],
+        data: data.join("train"),
+        scene: "scenes/default.ron".into(),
+        out: dir.path().join("eval"),
+        mirror: false,
+        predictions: false,
+    };
+    let scores = evaluate(&eval).unwrap();
+    let egg = &scores["M2"]["ellipsoid-80"];
+    assert!(egg.yaw_mae_deg.is_some_and(|e| e <= 90.0) || egg.shape_correct == 0);
+
+    // M3 learns |yaw| either way: the option is refused there.
+    let m3 = TrainArgs {
+        model_set: ModelSetName::M3,
+        ..args
+    };
+    let e = train_model_set(&m3, "test".into()).unwrap_err();
+    assert!(format!("{e:#}").contains("--yaw-encoding"), "{e:#}");
 }
 
 #[test]

@@ -15,7 +15,8 @@ use tacpalm_perception::card::{ModelCard, NetworkCard};
 use tacpalm_perception::dataset::{Dataset, PoseAxis, Sample};
 use tacpalm_perception::mirror::{Mirror, mirrored_sample};
 use tacpalm_perception::model_sets::{
-    Class, ModelSet, Shape, Target, continued_magnitude_deg, continued_sample, encode_for_sign,
+    Class, ModelSet, Shape, Target, YawEncoding, continued_magnitude_deg, continued_sample,
+    encode_for_sign,
 };
 use tacpalm_perception::net::{Activation, NetConfig};
 use tacpalm_perception::train::{LrSchedule, Objective, TrainOptions, View, train_views};
@@ -141,6 +142,11 @@ pub struct TrainArgs {
     /// [`Self::sign_margin`] for the edge regressors (ends 0 and ±180°; default: the same).
     #[arg(long)]
     pub edge_sign_margin: Option<f64>,
+    /// How M1's and M2's regressors learn yaw: `sin-cos` (of its phase; the shipped sets) or
+    /// `degrees` (wrapped into its period, one output: the paper's target, which aliases
+    /// across the wrap; for the comparison with M3, `results/table2.md`). M3 learns |yaw|.
+    #[arg(long, default_value = "sin-cos")]
+    pub yaw_encoding: YawEncoding,
     /// Use at most this many training frames per object (file order); default: all.
     #[arg(long)]
     pub per_object: Option<usize>,
@@ -171,6 +177,12 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         bail!(
             "--mirror-augment maps x, y, z and Rz only, not {}; drop it or the target",
             axis.column()
+        );
+    }
+    if args.yaw_encoding != YawEncoding::SinCos && args.model_set == ModelSetName::M3 {
+        bail!(
+            "--yaw-encoding applies to M1 and M2: M3's regressors learn |yaw| in degrees, its \
+             sign from the class; drop it"
         );
     }
     let edge_sign_margin = args.edge_sign_margin.unwrap_or(args.sign_margin);
@@ -344,8 +356,8 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         let targets: Vec<Target> = class
             .targets
             .iter()
-            .copied()
-            .filter(|t| axes.contains(&axis_of(*t)))
+            .filter(|t| axes.contains(&axis_of(**t)))
+            .map(|t| t.encoded(args.yaw_encoding))
             .collect();
         if members.len() < 4 || targets.is_empty() {
             tracing::warn!(
@@ -498,7 +510,9 @@ fn axis_of(t: Target) -> PoseAxis {
     match t {
         Target::X => PoseAxis::X,
         Target::Y => PoseAxis::Y,
-        Target::Yaw { .. } | Target::YawMagnitude { .. } => PoseAxis::Rz,
+        Target::Yaw { .. } | Target::YawMagnitude { .. } | Target::YawDegrees { .. } => {
+            PoseAxis::Rz
+        }
     }
 }
 

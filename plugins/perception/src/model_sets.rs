@@ -80,6 +80,12 @@ pub enum Target {
         /// 180 for curved tops, 360 for edges.
         period_deg: f64,
     },
+    /// Yaw with this period in degrees, wrapped into [−period/2, period/2): one output, the
+    /// paper's M1/M2 target (`train --yaw-encoding degrees`), which aliases across the wrap.
+    YawDegrees {
+        /// 180 for curved tops, 360 for edges.
+        period_deg: f64,
+    },
 }
 
 impl Target {
@@ -88,6 +94,41 @@ impl Target {
         match self {
             Target::Yaw { .. } => 2,
             _ => 1,
+        }
+    }
+
+    /// This target as `encoding` writes it: (sin, cos) yaw in degrees for
+    /// [`YawEncoding::Degrees`]; every other target as it is.
+    pub fn encoded(self, encoding: YawEncoding) -> Target {
+        match (self, encoding) {
+            (Target::Yaw { period_deg }, YawEncoding::Degrees) => Target::YawDegrees { period_deg },
+            _ => self,
+        }
+    }
+}
+
+/// How M1's and M2's regressors learn yaw (`train --yaw-encoding`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum YawEncoding {
+    /// (sin, cos) of its phase: no wrap-around to alias (the shipped sets).
+    #[default]
+    SinCos,
+    /// Degrees, wrapped into the period ([`Target::YawDegrees`]): the paper's target, whose
+    /// wrap-around M3's split by yaw sign avoids. For the aliasing comparison only.
+    Degrees,
+}
+
+impl std::str::FromStr for YawEncoding {
+    type Err = String;
+
+    /// `sin-cos` or `degrees` (the command line's spelling).
+    fn from_str(text: &str) -> Result<Self, String> {
+        match text {
+            "sin-cos" => Ok(Self::SinCos),
+            "degrees" => Ok(Self::Degrees),
+            other => Err(format!(
+                "unknown yaw encoding '{other}': use sin-cos or degrees"
+            )),
         }
     }
 }
@@ -116,9 +157,9 @@ impl Class {
         self.targets
             .iter()
             .find_map(|t| match *t {
-                Target::Yaw { period_deg } | Target::YawMagnitude { period_deg } => {
-                    Some(period_deg)
-                }
+                Target::Yaw { period_deg }
+                | Target::YawMagnitude { period_deg }
+                | Target::YawDegrees { period_deg } => Some(period_deg),
                 _ => None,
             })
             .unwrap_or(360.0)
@@ -339,6 +380,10 @@ pub fn encode_for_sign(
                 };
                 out.push((2.0 * m / half - 1.0) as f32);
             }
+            Target::YawDegrees { period_deg } => {
+                let yaw = wrap(sample.get(PoseAxis::Rz)?, period_deg);
+                out.push((yaw / (period_deg / 2.0)) as f32);
+            }
         }
     }
     Some(out)
@@ -412,6 +457,10 @@ pub fn decode_targets(targets: &[Target], yaw_sign: Option<i8>, outputs: &[f32])
                 let m = ((at(i) + 1.0) / 2.0 * half).clamp(0.0, half);
                 let sign = f64::from(yaw_sign.unwrap_or(1));
                 e.yaw_deg = Some(wrap(sign * m, period_deg));
+            }
+            Target::YawDegrees { period_deg } => {
+                let half = period_deg / 2.0;
+                e.yaw_deg = Some(wrap(at(i).clamp(-1.0, 1.0) * half, period_deg));
             }
         }
         i += t.width();
@@ -574,6 +623,30 @@ mod tests {
         let past = encode_for_sign(class.targets, class.yaw_sign, &sample(1.0, 2.0, -85.0));
         let yaw = decode(class, &past.unwrap()).yaw_deg.unwrap();
         assert!(angle_error(yaw, 90.0, 180.0) < 1e-9, "{yaw}");
+    }
+
+    #[test]
+    fn yaw_in_degrees_is_one_output_that_jumps_at_the_wrap() {
+        let degrees = YAW_180.encoded(YawEncoding::Degrees);
+        assert_eq!(degrees, Target::YawDegrees { period_deg: 180.0 });
+        assert_eq!(Target::X.encoded(YawEncoding::Degrees), Target::X);
+        assert_eq!(YAW_180.encoded(YawEncoding::SinCos), YAW_180);
+        let targets = [Target::X, degrees];
+        let near = |yaw| encode_targets(&targets, &sample(0.0, 0.0, yaw)).unwrap()[1];
+        // 89° and −89° are 2° apart, their targets nearly the whole range apart.
+        assert!((near(89.0) - near(-89.0) - 2.0 * 89.0 / 90.0).abs() < 1e-6);
+        for yaw in [-90.0, -30.0, 0.0, 45.0, 89.5, 100.0] {
+            let out = encode_targets(&targets, &sample(2.0, 0.0, yaw)).unwrap();
+            let e = decode_targets(&targets, None, &out);
+            assert!(
+                angle_error(e.yaw_deg.unwrap(), yaw, 180.0) < 1e-4,
+                "{yaw} {e:?}"
+            );
+        }
+        // The mean of two targets either side of the wrap decodes far from both.
+        let mean = (near(88.0) + near(-88.0)) / 2.0;
+        let e = decode_targets(&targets, None, &[0.0, mean]);
+        assert!(angle_error(e.yaw_deg.unwrap(), 90.0, 180.0) > 80.0);
     }
 
     #[test]

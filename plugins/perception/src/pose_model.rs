@@ -12,7 +12,7 @@ use tacpalm_sensor::preprocess::{Preprocessing, Preprocessor, Resize};
 use crate::card::{CardError, ModelCard, NetworkCard};
 use crate::inputs::Inputs;
 use crate::mirror::{self, Mirror};
-use crate::model_sets::{Estimate, Target, decode_targets, is_flat_top, merged_class};
+use crate::model_sets::{Estimate, Target, YawEncoding, decode_targets, is_flat_top, merged_class};
 use crate::net::TactileNet;
 use crate::train::predicted_classes;
 
@@ -103,11 +103,12 @@ impl PoseModel {
                     n.name, card.model_set
                 )));
             };
+            // The class's targets its card names, each as it was encoded (`--yaw-encoding`).
+            let named = |t: Target| n.outputs.contains(&format!("{t:?}")).then_some(t);
             let targets: Vec<Target> = classes[ci]
                 .targets
                 .iter()
-                .copied()
-                .filter(|t| n.outputs.contains(&format!("{t:?}")))
+                .filter_map(|&t| named(t).or_else(|| named(t.encoded(YawEncoding::Degrees))))
                 .collect();
             regressors[ci] = Some((load(n)?, targets));
         }

@@ -78,7 +78,8 @@ pub(super) fn borrowed_classifier(
 
 /// The trained set in `from` whose regressors this training may reuse, checked to have been
 /// trained on the same data (`fingerprint`, `samples`) with the same `options` and `targets`
-/// (else the reason to drop `--regressors-from`).
+/// (else the reason to drop `--regressors-from`). The set's epoch limit is left out: each
+/// network's own limit is part of its [`RegressorPlan`].
 pub(super) fn regressor_source(
     from: &Path,
     options: &TrainOptions,
@@ -90,8 +91,8 @@ pub(super) fn regressor_source(
     let differs = if source.dataset_fingerprint != fingerprint || source.dataset_samples != samples
     {
         Some("another dataset or --per-object")
-    } else if source.options != *options {
-        Some("other training options (epochs, rate, schedule, batch, seed, mirrors …)")
+    } else if !same_but_epochs(&source.options, options) {
+        Some("other training options (rate, schedule, batch, seed, patience, mirrors …)")
     } else if source.targets != targets {
         Some("other --targets")
     } else {
@@ -105,6 +106,11 @@ pub(super) fn regressor_source(
         );
     }
     Ok(source)
+}
+
+/// Whether `a` and `b` differ at most in their epoch limit.
+fn same_but_epochs(a: &TrainOptions, b: &TrainOptions) -> bool {
+    TrainOptions { epochs: 0, ..*a } == TrainOptions { epochs: 0, ..*b }
 }
 
 /// What fixes a regressor's weights besides the set's data and options: training a network
