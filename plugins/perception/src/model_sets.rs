@@ -343,7 +343,8 @@ pub fn angle_error(a_deg: f64, b_deg: f64, period_deg: f64) -> f64 {
 }
 
 /// The network targets of `sample` for `class`: linear targets scaled to [−1, 1], periodic yaw
-/// as (sin, cos). `None` if the sample lacks a coordinate the class needs.
+/// as its [`Target`] says ((sin, cos), |yaw| or degrees, each within [−1, 1]). `None` if the
+/// sample lacks a coordinate the class needs.
 pub fn encode(class: &Class, sample: &Sample) -> Option<Vec<f32>> {
     encode_targets(class.targets, sample)
 }
