@@ -97,8 +97,8 @@ impl Target {
         }
     }
 
-    /// This target as `encoding` writes it: (sin, cos) yaw in degrees for
-    /// [`YawEncoding::Degrees`]; every other target as it is.
+    /// This target as `encoding` writes it: a (sin, cos) yaw becomes [`Target::YawDegrees`]
+    /// under [`YawEncoding::Degrees`]; every other target stays as it is.
     pub fn encoded(self, encoding: YawEncoding) -> Target {
         match (self, encoding) {
             (Target::Yaw { period_deg }, YawEncoding::Degrees) => Target::YawDegrees { period_deg },
