@@ -7,6 +7,7 @@ use tacpalm::commands::eval::{EvalArgs, evaluate};
 use tacpalm::commands::train::{ModelSetName, TrainArgs, train_model_set};
 use tacpalm::scene::{PerceptionScene, Scene};
 use tacpalm_core::{Palm, PoseEstimate};
+use tacpalm_perception::dataset::Dataset;
 use tacpalm_perception::model_sets::YawEncoding;
 use tacpalm_perception::train::LrSchedule;
 
@@ -37,6 +38,7 @@ fn train_args(data: &std::path::Path, out: &std::path::Path) -> TrainArgs {
         mirror_augment: false,
         sign_margin: 0.0,
         edge_sign_margin: None,
+        shared_trunk: false,
         yaw_encoding: YawEncoding::SinCos,
         per_object: None,
         seed: 2,
@@ -334,6 +336,90 @@ fn mirror_augmentation_sees_each_network_through_the_mirrors_that_keep_its_class
     };
     let e = train_model_set(&tilted, "test".into()).unwrap_err();
     assert!(format!("{e:#}").contains("pose_Rx"), "{e:#}");
+}
+
+#[test]
+fn m3_may_share_one_trunk_among_its_surface_classes_each_a_head() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = egg_and_box(dir.path());
+    let models = dir.path().join("models");
+    let args = TrainArgs {
+        model_set: ModelSetName::M3,
+        channels: vec![8, 8, 8, 8, 8],
+        mirror_augment: true,
+        sign_margin: 30.0,
+        edge_sign_margin: Some(0.0),
+        shared_trunk: true,
+        ..train_args(&data, &models)
+    };
+    let card = train_model_set(&args, "test".into()).unwrap();
+    let network = |name: &str| card.networks.iter().find(|n| n.name == name).unwrap();
+    let (plus, minus) = (network("ellipsoid+"), network("ellipsoid-"));
+    let (edge_plus, edge_minus) = (network("edge+"), network("edge-"));
+    // Both ellipsoid classes are heads of one network (the only surface classes with frames
+    // here: X, Y, |yaw| each), seen through every mirror; both edge classes of another.
+    let files = [&plus, &minus, &edge_plus, &edge_minus].map(|n| n.file.as_str());
+    assert_eq!(
+        files,
+        [
+            "surfaces.safetensors",
+            "surfaces.safetensors",
+            "edges.safetensors",
+            "edges.safetensors"
+        ]
+    );
+    assert_eq!((plus.head_offset, minus.head_offset), (Some(0), Some(3)));
+    assert_eq!(plus.config.outputs, 6);
+    assert_eq!(plus.outputs.len(), 3);
+    assert_eq!(plus.mirrors.join(","), "None,X,Y,Both");
+    assert_eq!(
+        (edge_plus.head_offset, edge_minus.head_offset),
+        (Some(0), Some(edge_plus.outputs.len()))
+    );
+    assert_eq!(edge_plus.config.outputs, 2 * edge_plus.outputs.len());
+    // Each head counts its own frames and the other sign's within the margin.
+    let table = match Dataset::open(&data).unwrap() {
+        Dataset::Single(t) => t,
+        Dataset::Split { train, .. } => train,
+    };
+    let eggs = table
+        .samples
+        .iter()
+        .filter(|s| s.label.starts_with("ellipsoid"))
+        .count();
+    assert_eq!(plus.sign_margin_deg, Some(30.0));
+    let heads = (plus.samples, minus.samples);
+    assert!(
+        heads.0 < eggs && heads.1 < eggs && heads.0 + heads.1 > eggs,
+        "{heads:?} of {eggs}"
+    );
+
+    // The set loads and estimates the ellipsoid's pose through its head.
+    let eval = EvalArgs {
+        models: vec![models.join("m3")],
+        data: data.join("train"),
+        scene: "scenes/default.ron".into(),
+        out: dir.path().join("eval"),
+        mirror: true,
+        predictions: false,
+    };
+    let scores = evaluate(&eval).unwrap();
+    let egg = &scores["M3"]["ellipsoid-80"];
+    assert!(egg.x_mae_mm.is_some() || egg.shape_correct == 0);
+
+    // A head said to lie beyond its network's outputs is refused, naming the class.
+    let card_path = models.join("m3").join("model_card.ron");
+    let text = std::fs::read_to_string(&card_path).unwrap();
+    assert!(text.contains("head_offset: Some(3)"), "{text}");
+    std::fs::write(
+        &card_path,
+        text.replace("head_offset: Some(3)", "head_offset: Some(5)"),
+    )
+    .unwrap();
+    let e = tacpalm_perception::pose_model::PoseModel::load(&models.join("m3"))
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("ellipsoid-"), "{e}");
 }
 
 #[test]

@@ -15,8 +15,7 @@ use tacpalm_perception::card::{ModelCard, NetworkCard};
 use tacpalm_perception::dataset::{Dataset, PoseAxis, Sample};
 use tacpalm_perception::mirror::{Mirror, mirrored_sample};
 use tacpalm_perception::model_sets::{
-    Class, ModelSet, Shape, Target, YawEncoding, continued_magnitude_deg, continued_sample,
-    encode_for_sign,
+    Class, ModelSet, Shape, Target, YawEncoding, continued_sample, encode_for_sign,
 };
 use tacpalm_perception::net::{Activation, NetConfig};
 use tacpalm_perception::train::{LrSchedule, Objective, TrainOptions, View, train_views};
@@ -26,6 +25,7 @@ use crate::progress::progress_bar;
 
 mod borrow;
 mod frames;
+mod shared;
 use borrow::{RegressorPlan, borrowed_classifier, copy_weights, regressor_source, reuse_regressor};
 pub use frames::{load_frames, load_inputs};
 
@@ -142,6 +142,13 @@ pub struct TrainArgs {
     /// [`Self::sign_margin`] for the edge regressors (ends 0 and ±180°; default: the same).
     #[arg(long)]
     pub edge_sign_margin: Option<f64>,
+    /// One network for the regressors of every surface class and one for the edge classes',
+    /// each class a head of its last layer: every frame of the kind trains the shared layers,
+    /// a frame's loss counts only its class's outputs (and, with `--sign-margin`, the other
+    /// sign's class's within the margin). A kind with one class (M1's, M2's edge) keeps its
+    /// own network. Default: one network per class (the paper's).
+    #[arg(long)]
+    pub shared_trunk: bool,
     /// How M1's and M2's regressors learn yaw: `sin-cos` (of its phase; the shipped sets) or
     /// `degrees` (wrapped into its period, one output: the paper's target, which aliases
     /// across the wrap; for the comparison with M3, `results/table2.md`). M3 learns |yaw|.
@@ -329,7 +336,11 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
                 .map(|(&m, labels)| {
                     let labels: Vec<u32> = labels.iter().map(|&c| c as u32).collect();
                     let targets = Tensor::from_vec(labels, classes.len(), &Device::Cpu)?;
-                    Ok(View { mirror: m, targets })
+                    Ok(View {
+                        mirror: m,
+                        targets,
+                        weights: None,
+                    })
                 })
                 .collect::<Result<Vec<_>>>()?;
             let config = NetConfig {
@@ -350,29 +361,96 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         }
     });
 
-    // One regressor per class, on that class's samples and the targets asked for.
-    for (ci, class) in set.classes().iter().enumerate() {
-        let members: Vec<usize> = (0..classes.len()).filter(|&i| classes[i] == ci).collect();
-        let targets: Vec<Target> = class
-            .targets
+    // The targets asked for of each class, encoded; `None`: too few samples or no target.
+    let class_targets: Vec<Option<Vec<Target>>> = set
+        .classes()
+        .iter()
+        .enumerate()
+        .map(|(ci, class)| {
+            let members = classes.iter().filter(|&&c| c == ci).count();
+            let targets: Vec<Target> = class
+                .targets
+                .iter()
+                .filter(|t| axes.contains(&axis_of(**t)))
+                .map(|t| t.encoded(args.yaw_encoding))
+                .collect();
+            if members < 4 || targets.is_empty() {
+                tracing::warn!(
+                    class = class.name,
+                    samples = members,
+                    "not enough samples or no targets; no regressor trained"
+                );
+                return None;
+            }
+            Some(targets)
+        })
+        .collect();
+    let margin_of = |class: &Class| match class.is_edge() {
+        true => edge_sign_margin,
+        false => args.sign_margin,
+    };
+    // A regressor's network shape and epoch limit: the edges' or the surfaces'.
+    let kind_of = |edge: bool| match edge {
+        true => (Activation::Relu, edge_px, edge_channels, args.edge_epochs),
+        false => (Activation::Elu, args.input, channels, None),
+    };
+    // With `--shared-trunk`, the surface classes' heads on one network and the edge classes'
+    // on another, trained first (a kind with one class keeps its own network).
+    let mut shared_cards = Vec::new();
+    for edge in [false, true].into_iter().filter(|_| args.shared_trunk) {
+        let heads: Vec<shared::Head> = set
+            .classes()
             .iter()
-            .filter(|t| axes.contains(&axis_of(**t)))
-            .map(|t| t.encoded(args.yaw_encoding))
+            .enumerate()
+            .filter(|(_, class)| class.is_edge() == edge)
+            .filter_map(|(ci, class)| {
+                Some(shared::Head {
+                    ci,
+                    class,
+                    targets: class_targets[ci].clone()?,
+                    margin_deg: margin_of(class),
+                })
+            })
             .collect();
-        if members.len() < 4 || targets.is_empty() {
-            tracing::warn!(
-                class = class.name,
-                samples = members.len(),
-                "not enough samples or no targets; no regressor trained"
-            );
+        if heads.len() < 2 {
             continue;
         }
+        let (activation, px, channels, epochs) = kind_of(edge);
+        let width = heads.iter().map(|h| h.width()).sum();
+        let config = NetConfig {
+            channels,
+            ..NetConfig::paper(px, activation, width)
+        };
+        let frames = shared::Frames {
+            samples: &table.samples,
+            shapes: &shapes,
+            mirrors,
+            mirrored_classes: &mirrored_classes,
+            inputs: frames.at(px)?,
+        };
+        let options = TrainOptions {
+            epochs: epochs.unwrap_or(options.epochs),
+            ..options
+        };
+        let name = if edge { "edges" } else { "surfaces" };
+        shared_cards.extend(shared::fit_shared(
+            &dir, name, &heads, &frames, &config, &options,
+        )?);
+    }
+
+    // One regressor per class, on that class's samples and the targets asked for.
+    for (ci, class) in set.classes().iter().enumerate() {
+        if let Some((_, card)) = shared_cards.iter().find(|(c, _)| *c == ci) {
+            networks.push(card.clone());
+            continue;
+        }
+        let Some(targets) = &class_targets[ci] else {
+            continue;
+        };
+        let members: Vec<usize> = (0..classes.len()).filter(|&i| classes[i] == ci).collect();
         // With a sign margin, also the other sign's frames near the class's range's ends,
         // their |yaw| continued past it.
-        let margin = match class.is_edge() {
-            true => edge_sign_margin,
-            false => args.sign_margin,
-        };
+        let margin = margin_of(class);
         let beyond = match class.yaw_sign {
             Some(sign) if margin > 0.0 => {
                 within_margin(class, sign, margin, &shapes, &table.samples, &classes, ci)
@@ -384,7 +462,7 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
                 Some(sign) => continued_sample(shapes[i], &mirrored(m, i), sign),
                 None => mirrored(m, i),
             };
-            encode_for_sign(&targets, sign, &sample).with_context(|| {
+            encode_for_sign(targets, sign, &sample).with_context(|| {
                 format!(
                     "{} lacks a target of class {}",
                     table.samples[i].image.display(),
@@ -408,17 +486,14 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
             views.push(View {
                 mirror: m,
                 targets: y,
+                weights: None,
             });
         }
         let width = views[0].targets.dim(1)?;
         let rows: Vec<u32> = members.iter().chain(&beyond).map(|&i| i as u32).collect();
         let samples = rows.len();
         let ids = Tensor::from_vec(rows, samples, &Device::Cpu)?;
-        let (activation, px, channels) = if class.is_edge() {
-            (Activation::Relu, edge_px, edge_channels)
-        } else {
-            (Activation::Elu, args.input, channels)
-        };
+        let (activation, px, channels, epochs) = kind_of(class.is_edge());
         let x = frames.at(px)?.index_select(&ids, 0)?;
         let config = NetConfig {
             channels,
@@ -426,10 +501,7 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         };
         let outputs: Vec<String> = targets.iter().map(|t| format!("{t:?}")).collect();
         let class_options = TrainOptions {
-            epochs: match (class.is_edge(), args.edge_epochs) {
-                (true, Some(epochs)) => epochs,
-                _ => options.epochs,
-            },
+            epochs: epochs.unwrap_or(options.epochs),
             ..options
         };
         let plan = RegressorPlan {
@@ -484,8 +556,7 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
 }
 
 /// The samples of `class`'s shapes but the other yaw sign (not class `ci`, of sign `sign`)
-/// whose yaw lies within `margin_deg` of the class's range: its |yaw| continued past the range
-/// ([`continued_magnitude_deg`]) is below 0 or above the half period by less than that.
+/// whose yaw lies within `margin_deg` of the class's range ([`shared::within_sign_margin`]).
 fn within_margin(
     class: &Class,
     sign: i8,
@@ -495,13 +566,11 @@ fn within_margin(
     classes: &[usize],
     ci: usize,
 ) -> Vec<usize> {
-    let period = class.yaw_period_deg();
     (0..samples.len())
         .filter(|&i| classes[i] != ci && class.shapes.contains(&shapes[i]))
         .filter(|&i| {
             let yaw = samples[i].get(PoseAxis::Rz).unwrap_or(0.0);
-            let m = continued_magnitude_deg(yaw, period, sign);
-            m > -margin_deg && m < period / 2.0 + margin_deg
+            shared::within_sign_margin(class, sign, margin_deg, yaw)
         })
         .collect()
 }
@@ -566,6 +635,7 @@ fn fit(
         trained_in: None,
         mirrors: mirror_names(views, options),
         sign_margin_deg: None,
+        head_offset: None,
     })
 }
 

@@ -56,6 +56,12 @@ pub struct NetworkCard {
     /// this many degrees of its range's ends (`train --sign-margin`); `None`: its own only.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sign_margin_deg: Option<f64>,
+    /// A head of a network whose trunk several classes share (`train --shared-trunk`): the
+    /// class's outputs are the network's from this one on (`config.outputs` counts every
+    /// head's; the other fields but `outputs` and `samples` are the shared network's). `None`:
+    /// the network is the class's own.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub head_offset: Option<usize>,
 }
 
 /// The model card of a trained model set.

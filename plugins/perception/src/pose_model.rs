@@ -33,7 +33,7 @@ pub struct PoseGuess {
 pub struct PoseModel {
     card: ModelCard,
     classifier: Network,
-    regressors: Vec<Option<(Network, Vec<Target>)>>,
+    regressors: Vec<Option<Regressor>>,
     /// A resize to each input size the networks take, pixels.
     to_input: Vec<(usize, Preprocessor)>,
     resized: GrayImage,
@@ -43,6 +43,14 @@ pub struct PoseModel {
 struct Network {
     net: TactileNet,
     px: usize,
+}
+
+/// A class's regressor: its network, the targets it estimates, and where they start among
+/// the network's outputs (0 unless the network's trunk is shared with other classes).
+struct Regressor {
+    network: Network,
+    targets: Vec<Target>,
+    offset: usize,
 }
 
 impl PoseModel {
@@ -94,8 +102,7 @@ impl PoseModel {
             )));
         }
         let classifier = load(first)?;
-        let mut regressors: Vec<Option<(Network, Vec<Target>)>> =
-            classes.iter().map(|_| None).collect();
+        let mut regressors: Vec<Option<Regressor>> = classes.iter().map(|_| None).collect();
         for n in &card.networks[1..] {
             let Some(ci) = classes.iter().position(|c| c.name == n.name) else {
                 return Err(invalid(format!(
@@ -110,7 +117,21 @@ impl PoseModel {
                 .iter()
                 .filter_map(|&t| named(t).or_else(|| named(t.encoded(YawEncoding::Degrees))))
                 .collect();
-            regressors[ci] = Some((load(n)?, targets));
+            let offset = n.head_offset.unwrap_or(0);
+            let width: usize = targets.iter().map(|t| t.width()).sum();
+            if offset + width > n.config.outputs {
+                return Err(invalid(format!(
+                    "{}'s outputs {offset}..{} lie beyond its network's {}",
+                    n.name,
+                    offset + width,
+                    n.config.outputs
+                )));
+            }
+            regressors[ci] = Some(Regressor {
+                network: load(n)?,
+                targets,
+                offset,
+            });
         }
         let mut sizes: Vec<usize> = card.networks.iter().map(|n| n.config.input_px).collect();
         sizes.sort_unstable();
@@ -157,7 +178,7 @@ impl PoseModel {
 
     /// Input side of class `class`'s regressor, pixels (`None`: no regressor).
     pub fn regressor_input_px(&self, class: usize) -> Option<usize> {
-        self.regressors.get(class)?.as_ref().map(|(r, _)| r.px)
+        self.regressors.get(class)?.as_ref().map(|r| r.network.px)
     }
 
     /// Guesses for a batch of frames (f32 in [0, 1], at each of [`Self::input_sizes`]).
@@ -230,13 +251,18 @@ impl PoseModel {
         frames: &Inputs,
         members: &[usize],
     ) -> candle_core::Result<Option<Vec<Estimate>>> {
-        let Some((regressor, targets)) = &self.regressors[ci] else {
+        let Some(Regressor {
+            network,
+            targets,
+            offset,
+        }) = &self.regressors[ci]
+        else {
             return Ok(None);
         };
         if members.is_empty() {
             return Ok(None);
         }
-        let frames = frames.at(regressor.px)?;
+        let frames = frames.at(network.px)?;
         let ids = Tensor::from_vec(
             members.iter().map(|&i| i as u32).collect::<Vec<_>>(),
             members.len(),
@@ -247,11 +273,15 @@ impl PoseModel {
         let mut estimates = Vec::with_capacity(members.len());
         for start in (0..members.len()).step_by(256) {
             let len = 256.min(members.len() - start);
-            let outputs = regressor
+            let outputs = network
                 .net
                 .forward_t(&picked.narrow(0, start, len)?, false)?
                 .to_vec2::<f32>()?;
-            estimates.extend(outputs.iter().map(|o| decode_targets(targets, yaw_sign, o)));
+            estimates.extend(
+                outputs
+                    .iter()
+                    .map(|o| decode_targets(targets, yaw_sign, &o[*offset..])),
+            );
         }
         Ok(Some(estimates))
     }

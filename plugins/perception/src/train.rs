@@ -140,6 +140,7 @@ pub fn train(
     let views = [View {
         mirror: Mirror::None,
         targets: targets.clone(),
+        weights: None,
     }];
     train_views(config, objective, inputs, &views, options, on_epoch)
 }
@@ -152,6 +153,10 @@ pub struct View {
     pub mirror: Mirror,
     /// The targets of the mirrored frames, as [`train`] takes them.
     pub targets: Tensor,
+    /// Regression only: which targets count towards the loss (1) and which do not (0), the
+    /// shape of `targets` — a network whose heads serve several classes learns each frame's
+    /// through its own class's outputs only ([`masked_mse`]). `None`: every target counts.
+    pub weights: Option<Tensor>,
 }
 
 /// [`train`] with mirror augmentation: each mini-batch is seen through one of `views`, drawn
@@ -177,6 +182,15 @@ pub fn train_views(
                 view.targets.dim(0)?
             );
         }
+        if let Some(w) = &view.weights
+            && (objective != Objective::Regression || w.dims() != view.targets.dims())
+        {
+            candle_core::bail!(
+                "target weights are for regression, one per target (got {:?} for targets {:?})",
+                w.dims(),
+                view.targets.dims()
+            );
+        }
     }
     let targets = &first.targets;
     if n < 2 {
@@ -198,6 +212,10 @@ pub fn train_views(
         t.index_select(&ids, 0)
     };
     let (val_x, val_y) = (pick(&val_idx, inputs)?, pick(&val_idx, targets)?);
+    let val_w = match &first.weights {
+        Some(w) => Some(pick(&val_idx, w)?),
+        None => None,
+    };
 
     let (vars, net) = seeded_net(config, options.seed)?;
     let mut opt = AdamW::new(
@@ -208,9 +226,10 @@ pub fn train_views(
             ..Default::default()
         },
     )?;
-    let loss_of = |out: &Tensor, y: &Tensor| match objective {
-        Objective::Regression => candle_nn::loss::mse(out, y),
-        Objective::Classification => candle_nn::loss::cross_entropy(out, y),
+    let loss_of = |out: &Tensor, y: &Tensor, w: Option<&Tensor>| match (objective, w) {
+        (Objective::Regression, None) => candle_nn::loss::mse(out, y),
+        (Objective::Regression, Some(w)) => masked_mse(out, y, w),
+        (Objective::Classification, _) => candle_nn::loss::cross_entropy(out, y),
     };
     let mut history = Vec::new();
     let mut best: Option<(usize, f64, Vec<Tensor>)> = None;
@@ -236,7 +255,11 @@ pub fn train_views(
             };
             let x = view.mirror.frames(&pick(chunk, inputs)?)?;
             let y = pick(chunk, &view.targets)?;
-            let loss = loss_of(&net.forward_t(&x, true)?, &y)?;
+            let w = match &view.weights {
+                Some(w) => Some(pick(chunk, w)?),
+                None => None,
+            };
+            let loss = loss_of(&net.forward_t(&x, true)?, &y, w.as_ref())?;
             if options.lr_schedule == LrSchedule::Cosine {
                 opt.set_learning_rate(cosine_learning_rate(
                     options.learning_rate,
@@ -249,7 +272,8 @@ pub fn train_views(
             sum += f64::from(loss.to_scalar::<f32>()?);
             batches += 1;
         }
-        let val_loss = f64::from(loss_of(&predict(&net, &val_x)?, &val_y)?.to_scalar::<f32>()?);
+        let val_out = predict(&net, &val_x)?;
+        let val_loss = f64::from(loss_of(&val_out, &val_y, val_w.as_ref())?.to_scalar::<f32>()?);
         let report = EpochReport {
             epoch,
             train_loss: sum / batches.max(1) as f64,
@@ -287,6 +311,15 @@ pub fn train_views(
         best_val_loss,
         val_indices: val_idx,
     })
+}
+
+/// Mean squared error of `outputs` against `targets` over the entries `weights` marks with 1
+/// (those with 0 left out): for a network with one head per class, each frame learning
+/// through its class's outputs only. Every tensor `[n, k]`; an all-zero `weights` gives 0.
+pub fn masked_mse(outputs: &Tensor, targets: &Tensor, weights: &Tensor) -> Result<Tensor> {
+    let squared = (outputs - targets)?.sqr()?.mul(weights)?.sum_all()?;
+    let counted = weights.sum_all()?.maximum(1f64)?;
+    squared.div(&counted)
 }
 
 /// Inference-mode outputs for `inputs` `[n, 1, px, px]`, in chunks that bound the memory.
@@ -436,6 +469,80 @@ mod tests {
     }
 
     #[test]
+    fn masked_mse_counts_only_the_weighted_outputs() {
+        let t = |rows: [[f32; 2]; 2]| Tensor::new(&rows, &Device::Cpu).unwrap();
+        let (out, y) = (t([[1.0, 5.0], [2.0, -1.0]]), t([[0.0, 0.0], [0.0, 3.0]]));
+        let mse = |w: &Tensor| masked_mse(&out, &y, w).unwrap().to_scalar::<f32>().unwrap();
+        // (1² + (−1 − 3)²) / 2.
+        assert_eq!(mse(&t([[1.0, 0.0], [0.0, 1.0]])), 8.5);
+        assert_eq!(mse(&t([[0.0, 0.0], [0.0, 0.0]])), 0.0);
+        let all = t([[1.0, 1.0], [1.0, 1.0]]);
+        let plain = candle_nn::loss::mse(&out, &y).unwrap();
+        assert_eq!(mse(&all), plain.to_scalar::<f32>().unwrap());
+    }
+
+    #[test]
+    fn each_head_learns_from_the_frames_weighted_for_it() {
+        // Two heads: the first learns the square's column on the even frames, the second its
+        // negation on the odd ones; each head's other entries hold the other head's target.
+        // With the weights both learn; counted everywhere, the two contradict each other.
+        let (x, _, targets) = squares(96, 32);
+        let (cfg, opts) = tiny_net();
+        let cfg = NetConfig { outputs: 2, ..cfg };
+        let (mut rows, mut marks) = (Vec::new(), Vec::new());
+        for (i, &t) in targets.iter().enumerate() {
+            let even = i % 2 == 0;
+            rows.extend(if even { [t, t] } else { [-t, -t] });
+            marks.extend(if even { [1f32, 0.0] } else { [0.0, 1.0] });
+        }
+        let y = Tensor::from_vec(rows, (96, 2), &Device::Cpu).unwrap();
+        let w = Tensor::from_vec(marks, (96, 2), &Device::Cpu).unwrap();
+        let view = |weights| View {
+            mirror: Mirror::None,
+            targets: y.clone(),
+            weights,
+        };
+        let headed = train_views(
+            &cfg,
+            Objective::Regression,
+            &x,
+            &[view(Some(w))],
+            &opts,
+            |_| {},
+        );
+        let headed = headed.unwrap();
+        assert_learned(&headed, &targets);
+        let mixed = train_views(
+            &cfg,
+            Objective::Regression,
+            &x,
+            &[view(None)],
+            &opts,
+            |_| {},
+        );
+        let mixed = mixed.unwrap();
+        assert!(
+            mixed.best_val_loss > 2.0 * headed.best_val_loss,
+            "{} vs {}",
+            mixed.best_val_loss,
+            headed.best_val_loss
+        );
+        // Weights of another shape are refused.
+        let bad = Tensor::ones((96, 1), DType::F32, &Device::Cpu).unwrap();
+        assert!(
+            train_views(
+                &cfg,
+                Objective::Regression,
+                &x,
+                &[view(Some(bad))],
+                &opts,
+                |_| {}
+            )
+            .is_err()
+        );
+    }
+
+    #[test]
     fn mirrored_views_teach_the_mirrored_targets() {
         // The square's column, mirrored across the frame, is at the negated target: a net that
         // sees half its batches mirrored with negated targets still learns where the square is
@@ -446,6 +553,7 @@ mod tests {
         let view = |mirror, targets: &Tensor| View {
             mirror,
             targets: targets.clone(),
+            weights: None,
         };
         let right = [view(Mirror::None, &y), view(Mirror::X, &y.neg().unwrap())];
         let wrong = [view(Mirror::None, &y), view(Mirror::X, &y)];

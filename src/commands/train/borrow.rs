@@ -159,6 +159,7 @@ pub(super) fn reuse_regressor(
             && n.mirrors == plan.mirrors
             && n.sign_margin_deg == plan.sign_margin_deg
             && n.max_epochs == Some(plan.max_epochs)
+            && n.head_offset.is_none()
     }) else {
         return Ok(None);
     };
