@@ -1,0 +1,147 @@
+//! `train`'s command line: the model set to train and every option of its networks.
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+use tacpalm_perception::model_sets::{ModelSet, YawEncoding};
+use tacpalm_perception::train::LrSchedule;
+
+/// Model set names on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
+pub enum ModelSetName {
+    /// 2 classes.
+    M1,
+    /// 4 classes.
+    M2,
+    /// 7 classes.
+    M3,
+}
+
+impl ModelSetName {
+    /// The model set.
+    pub fn set(self) -> ModelSet {
+        match self {
+            ModelSetName::M1 => ModelSet::M1,
+            ModelSetName::M2 => ModelSet::M2,
+            ModelSetName::M3 => ModelSet::M3,
+        }
+    }
+}
+
+/// Options of `train`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct TrainArgs {
+    /// Which model set.
+    #[arg(long, value_enum)]
+    pub model_set: ModelSetName,
+    /// Dataset folder (Bristol layout), e.g. from `tacpalm collect`.
+    #[arg(long, default_value = "data/synthetic")]
+    pub data: PathBuf,
+    /// Pose columns to learn, comma-separated (x, y, Rz; or pose_x …, pose_1 …).
+    #[arg(long, value_delimiter = ',', default_value = "x,y,Rz")]
+    pub targets: Vec<String>,
+    /// Network input side, pixels (a multiple of 32).
+    #[arg(long, default_value_t = 64)]
+    pub input: usize,
+    /// Input side of the edge regressors, pixels, if not `--input` (a curved edge shows its
+    /// curvature in a finer frame than a surface needs: `results/table2.md`).
+    #[arg(long)]
+    pub edge_input: Option<usize>,
+    /// Input side of the shape classifier, pixels, if not `--input`.
+    #[arg(long)]
+    pub classifier_input: Option<usize>,
+    /// Most epochs per network.
+    #[arg(long, default_value_t = 100)]
+    pub epochs: usize,
+    /// Most epochs for the shape classifier, if fewer than `--epochs` (it sees every sample
+    /// and converges long before the regressors).
+    #[arg(long)]
+    pub classifier_epochs: Option<usize>,
+    /// Most epochs for the edge regressors, if other than `--epochs` (their distance to a
+    /// curved edge keeps improving long after the surfaces' regressors slow down:
+    /// results/model-cost.md).
+    #[arg(long)]
+    pub edge_epochs: Option<usize>,
+    /// Early-stopping patience, epochs.
+    #[arg(long, default_value_t = 10)]
+    pub patience: usize,
+    /// Mini-batch size.
+    #[arg(long, default_value_t = 32)]
+    pub batch: usize,
+    /// Adam learning rate.
+    #[arg(long, default_value_t = 1e-4)]
+    pub learning_rate: f64,
+    /// Learning-rate factor after `--lr-patience` epochs without a better validation loss
+    /// (1: constant).
+    #[arg(long, default_value_t = 1.0)]
+    pub lr_decay: f64,
+    /// Epochs without improvement before the learning rate decays.
+    #[arg(long, default_value_t = 3)]
+    pub lr_patience: usize,
+    /// Learning-rate schedule: `plateau` (constant, times `--lr-decay` after `--lr-patience`
+    /// epochs without improvement) or `cosine` (annealed step by step to zero at the last of
+    /// `--epochs`; `--lr-decay` and `--lr-patience` unused).
+    #[arg(long, default_value = "plateau")]
+    pub lr_schedule: LrSchedule,
+    /// Channels of the five convolutions, comma-separated (the paper's: 32,32,64,64,64).
+    #[arg(long, value_delimiter = ',', default_value = "32,32,64,64,64")]
+    pub channels: Vec<usize>,
+    /// Channels of the edge regressors' convolutions (default: `--channels`).
+    #[arg(long, value_delimiter = ',')]
+    pub edge_channels: Option<Vec<usize>>,
+    /// Channels of the shape classifier's convolutions (default: `--channels`).
+    #[arg(long, value_delimiter = ',')]
+    pub classifier_channels: Option<Vec<usize>>,
+    /// Take the shape classifier from this trained model set's folder (e.g. assets/models/m3)
+    /// instead of training one: its finer classes are merged into this set's (M3 serves M2
+    /// and M1, M2 serves M1; probabilities summed). It must have been trained on the same
+    /// dataset and `--per-object`, at this set's `--classifier-input` (or `--input`).
+    #[arg(long)]
+    pub classifier_from: Option<PathBuf>,
+    /// Take each regressor that training here would reproduce bit for bit from this trained
+    /// model set's folder instead of training it again: the same class (name, shapes,
+    /// targets), network and mirrors, trained on the same dataset with the same options (M2
+    /// serves M1's `edge`). Any other regressor is trained.
+    #[arg(long)]
+    pub regressors_from: Option<PathBuf>,
+    /// Mirror augmentation: each mini-batch is seen mirrored about one of the palm's axes,
+    /// both or neither (drawn at random; the same steps), its targets mapped with it. Only for
+    /// a skin symmetric about both palm axes, as the synthetic one is; learns x, y, z and Rz
+    /// only.
+    #[arg(long)]
+    pub mirror_augment: bool,
+    /// A surface regressor of a class split by yaw sign (M3's) also learns from the other
+    /// sign's frames within this many degrees of its range's ends (0 and ±90° for curved
+    /// tops), their |yaw| target continued past the range (below 0, above 90), so that the
+    /// range's ends are no edge of its data; 0: its own frames only.
+    #[arg(long, default_value_t = 0.0)]
+    pub sign_margin: f64,
+    /// [`Self::sign_margin`] for the edge regressors (ends 0 and ±180°; default: the same).
+    #[arg(long)]
+    pub edge_sign_margin: Option<f64>,
+    /// One network for the regressors of every surface class and one for the edge classes',
+    /// each class a head of its last layer: every frame of the kind trains the shared layers,
+    /// a frame's loss counts only its class's outputs (and, with `--sign-margin`, the other
+    /// sign's class's within the margin). A kind with one class (M1's, M2's edge) keeps its
+    /// own network. Default: one network per class (the paper's).
+    #[arg(long)]
+    pub shared_trunk: bool,
+    /// How M1's and M2's regressors learn yaw: `sin-cos` (of its phase; the shipped sets) or
+    /// `degrees` (wrapped into its period, one output: the paper's target, which aliases
+    /// across the wrap; for the comparison with M3, `results/table2.md`). M3 learns |yaw|.
+    #[arg(long, default_value = "sin-cos")]
+    pub yaw_encoding: YawEncoding,
+    /// Use at most this many training frames per object (file order); default: all.
+    #[arg(long)]
+    pub per_object: Option<usize>,
+    /// Seed of the split, shuffles and initial weights.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Scene whose preprocessing raw frames get (frames that are already 128×128 binary are
+    /// used as they are).
+    #[arg(long, default_value = "scenes/default.ron")]
+    pub scene: PathBuf,
+    /// Output folder; the model set goes to OUT/<set>/.
+    #[arg(long, default_value = "out/models")]
+    pub out: PathBuf,
+}
