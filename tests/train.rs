@@ -339,7 +339,7 @@ fn mirror_augmentation_sees_each_network_through_the_mirrors_that_keep_its_class
 }
 
 #[test]
-fn m3_may_share_one_trunk_among_its_surface_classes_each_a_head() {
+fn m3_may_share_one_trunk_per_kind_of_class_each_class_a_head() {
     let dir = tempfile::tempdir().unwrap();
     let data = egg_and_box(dir.path());
     let models = dir.path().join("models");
