@@ -101,7 +101,8 @@ pub struct TrainArgs {
     /// Take each regressor that training here would reproduce bit for bit from this trained
     /// model set's folder instead of training it again: the same class (name, shapes,
     /// targets), network and mirrors, trained on the same dataset with the same options (M2
-    /// serves M1's `edge`). Any other regressor is trained.
+    /// serves M1's `edge`). Any other regressor is trained, and so is a network shared by
+    /// several classes (`--shared-trunk`).
     #[arg(long)]
     pub regressors_from: Option<PathBuf>,
     /// Mirror augmentation: each mini-batch is seen mirrored about one of the palm's axes,
