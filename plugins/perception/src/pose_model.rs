@@ -39,7 +39,8 @@ pub struct PoseModel {
     resized: GrayImage,
 }
 
-/// A network with the side of the square input it takes, pixels.
+/// A network with the side of the square input it takes, pixels (a clone shares the weights).
+#[derive(Clone)]
 struct Network {
     net: TactileNet,
     px: usize,
@@ -103,6 +104,8 @@ impl PoseModel {
         }
         let classifier = load(first)?;
         let mut regressors: Vec<Option<Regressor>> = classes.iter().map(|_| None).collect();
+        // Each weights file read once: the heads of a shared network (`head_offset`) share it.
+        let mut loaded: Vec<(&NetworkCard, Network)> = Vec::new();
         for n in &card.networks[1..] {
             let Some(ci) = classes.iter().position(|c| c.name == n.name) else {
                 return Err(invalid(format!(
@@ -127,8 +130,19 @@ impl PoseModel {
                     n.config.outputs
                 )));
             }
+            let network = match loaded
+                .iter()
+                .find(|(m, _)| m.file == n.file && m.config == n.config)
+            {
+                Some((_, network)) => network.clone(),
+                None => {
+                    let network = load(n)?;
+                    loaded.push((n, network.clone()));
+                    network
+                }
+            };
             regressors[ci] = Some(Regressor {
-                network: load(n)?,
+                network,
                 targets,
                 offset,
             });
