@@ -10,7 +10,9 @@
 # mini-batches through the palm's mirrors (--mirror-augment, results/table2.md); M3's signed
 # surface regressors also learn from the other yaw sign's frames within 15° of their range's
 # ends (--sign-margin; the edges' show no edge effect: --edge-sign-margin 0), and share one
-# network per kind (--shared-trunk). Logs go to out/train-shipped/.
+# network per kind (--shared-trunk) trained longer: 30 epochs for the surfaces, 36 for the
+# edges (their validation loss still falling at 20 and 24: results/table2.md). Logs go to
+# out/train-shipped/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release
@@ -21,13 +23,17 @@ for set in m3 m2 m1; do
   # edge regressor is M2's (the same class, data and options: it would train to the same bytes).
   # M3's regressors: one network for its five surface classes, one for its two edge classes,
   # each class a head (--shared-trunk: results/table2.md); M2 and M1 keep the paper's one
-  # network per class.
-  if [ "$set" = m3 ]; then extra=(--shared-trunk); else extra=(--classifier-from assets/models/m3); fi
+  # network per class, 20 epochs for the surfaces and 24 for the edge.
+  if [ "$set" = m3 ]; then
+    extra=(--shared-trunk --epochs 30 --edge-epochs 36)
+  else
+    extra=(--classifier-from assets/models/m3 --epochs 20 --edge-epochs 24)
+  fi
   if [ "$set" = m1 ]; then extra+=(--regressors-from assets/models/m2); fi
   /usr/bin/env time -f "$set: %e s wall" target/release/tacpalm -v train \
     --model-set "$set" --data data/synthetic --input 32 --edge-input 64 --classifier-input 64 \
     --channels 32,32,64,64,64 --edge-channels 16,16,32,32,32 --classifier-channels 16,16,32,32,32 \
-    --epochs 20 --edge-epochs 24 --classifier-epochs 4 --patience 5 \
+    --classifier-epochs 4 --patience 5 \
     --learning-rate 1e-3 --lr-decay 0.5 --lr-patience 2 --batch 32 --seed 1 --mirror-augment \
     --sign-margin 15 --edge-sign-margin 0 \
     "${extra[@]}" --out assets/models 2> "out/train-shipped/$set.log"
