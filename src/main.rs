@@ -427,8 +427,8 @@ fn execute(command: Command) -> Result<()> {
         Command::Bench(Bench::GraspStability(args)) => {
             let b = bench_grasp_stability(&args)?;
             println!(
-                "grasp stability: {} grasps in {:.1} s on {} CPUs ({:.1} grasps/s)",
-                b.grasps, b.wall_s, b.cpus, b.grasps_per_s
+                "grasp stability: {} grasps in {:.1} s on {} CPUs ({:.1} grasps/s; {})",
+                b.grasps, b.wall_s, b.cpus, b.grasps_per_s, b.cpu
             );
         }
         Command::Bench(Bench::Cnn(args)) => {

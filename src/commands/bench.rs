@@ -12,6 +12,7 @@ use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 use serde::Serialize;
 use tacpalm_perception::net::{Activation, NetConfig, seeded_net};
 
+use crate::commands::host::cpu_description;
 use crate::output::write_atomic;
 
 /// Options of `bench cnn`.
@@ -50,6 +51,8 @@ pub struct CnnBench {
     pub batch: usize,
     /// Threads candle used.
     pub threads: usize,
+    /// The CPU, in words ([`cpu_description`]).
+    pub cpu: String,
     /// Training throughput, images/s (mean over the timed steps).
     pub train_images_per_s: f64,
     /// Mean per training step, ms: forward pass and loss.
@@ -135,6 +138,7 @@ pub fn bench_cnn(args: &CnnBenchArgs) -> Result<CnnBench> {
         channels: channels.to_vec(),
         batch: x.dim(0)?,
         threads: candle_core::utils::get_num_threads(),
+        cpu: cpu_description(),
         train_images_per_s,
         step_forward_ms,
         step_backward_ms,

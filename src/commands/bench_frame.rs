@@ -23,6 +23,7 @@ use tacpalm_sim::objects::{Family, ObjectSpec, Pose2};
 use tacpalm_sim::render::CameraModel;
 use tacpalm_strategy::CurvedEstimate;
 
+use crate::commands::host::cpu_description;
 use crate::frame_path::FramePath;
 use crate::output::write_atomic;
 use crate::scene::Scene;
@@ -82,6 +83,8 @@ pub struct FrameBench {
     pub cnn_regressor_input_px: usize,
     /// Cores the process may use.
     pub cores: usize,
+    /// The CPU, in words ([`cpu_description`]).
+    pub cpu: String,
     /// Each stage.
     pub stages: Vec<StageTime>,
     /// Median of a whole frame without the CNN (preprocess + SSIM + decision), ms.
@@ -194,6 +197,7 @@ pub fn bench_frame(args: &FrameBenchArgs) -> Result<FrameBench> {
             .regressor_input_px(class)
             .unwrap_or(model.classifier_input_px()),
         cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        cpu: cpu_description(),
         stages,
         frame_ms: median(frame_ms).unwrap_or(f64::NAN),
         touching_frame_ms: median(touching_ms).unwrap_or(f64::NAN),

@@ -10,6 +10,7 @@ use anyhow::{Context, Result};
 use serde::Serialize;
 
 use crate::commands::grasp_stability::{GraspStabilityArgs, grasp_stability};
+use crate::commands::host::cpu_description;
 use crate::output::write_atomic;
 
 /// Options of `bench grasp-stability`.
@@ -34,6 +35,8 @@ pub struct GraspBench {
     pub grasps_per_s: f64,
     /// CPUs the trials ran on.
     pub cpus: usize,
+    /// The CPU, in words ([`cpu_description`]).
+    pub cpu: String,
 }
 
 /// Runs and times the experiment.
@@ -46,6 +49,7 @@ pub fn bench_grasp_stability(args: &GraspBenchArgs) -> Result<GraspBench> {
         wall_s,
         grasps_per_s: rows.len() as f64 / wall_s,
         cpus: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        cpu: cpu_description(),
     };
     if let Some(path) = &args.json {
         write_atomic(path, serde_json::to_string_pretty(&result)?.as_bytes())

@@ -9,6 +9,7 @@ pub mod doctor;
 pub mod eval;
 pub mod fake_mg400;
 pub mod grasp_stability;
+pub mod host;
 pub mod light_contact;
 pub mod model_cost;
 pub mod objects;
