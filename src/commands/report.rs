@@ -95,6 +95,14 @@ fn fmt(v: Option<f64>, digits: usize) -> String {
     v.map_or_else(|| "—".into(), |v| format!("{v:.digits$}"))
 }
 
+/// A number as a CSV writes it, rounded half away from zero as its digits read: the CSV's
+/// `0.9950` is the binary 0.99499…, which `{:.2}` would make 0.99 where the table that
+/// printed the unrounded value says 1.00. The nudge (1e-9) is far below the CSV's 4 decimals.
+fn csv_number(cell: &str) -> Option<f64> {
+    let v: f64 = cell.trim().parse().ok()?;
+    Some(v + v.signum() * 1e-9)
+}
+
 /// Links to the figures in `folder` (relative to the report), PNG and SVG where present.
 fn figures(dir: &Path, folder: &str) -> String {
     let Ok(entries) = std::fs::read_dir(dir.join(folder)) else {
@@ -164,9 +172,9 @@ fn pose_estimation(dir: &Path) -> Result<String> {
         "MAE per held-out test object, M3 (ours / ours averaged over the frame's mirror images, `tacpalm eval --mirror … --out results/table2-mirrored` — the strategy scenes estimate so, with M2 / paper):\n\n| object | X, mm | Y, mm | yaw, ° |\n| --- | --- | --- | --- |\n"
     });
     for f in m3_rows(&text) {
-        let ours = |i: usize| f[i].parse::<f64>().ok();
+        let ours = |i: usize| csv_number(&f[i]);
         let twin = mirrored_rows.iter().find(|m| m[1] == f[1]);
-        let mirror = |i: usize| twin.and_then(|m| m[i].parse::<f64>().ok());
+        let mirror = |i: usize| twin.and_then(|m| csv_number(&m[i]));
         let paper = table2(&f[1], "M3");
         let cell = |i: usize, p: Option<f64>| match (ours(i), p) {
             (None, None) => "—".to_string(),
@@ -309,10 +317,14 @@ fn speed(dir: &Path) -> String {
         Ok(g) => {
             let _ = writeln!(
                 out,
-                "| whole grasp-stability experiment (`tacpalm bench grasp-stability`) | {} s for {} grasps on {} cores | ≤ 60 s |",
+                "| whole grasp-stability experiment (`tacpalm bench grasp-stability`) | {} s for {} grasps on {} cores{} | ≤ 60 s |",
                 fmt(num(&g, "wall_s"), 1),
                 fmt(num(&g, "grasps"), 0),
                 fmt(num(&g, "cpus"), 0),
+                g["cpu"]
+                    .as_str()
+                    .map(|c| format!(" ({c})"))
+                    .unwrap_or_default(),
             );
         }
         Err(e) => {
@@ -340,4 +352,18 @@ fn speed(dir: &Path) -> String {
     }
     out.push_str("\nDetails and the machine: `BENCHMARKS.md`.\n");
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_numbers_round_as_their_digits_read() {
+        assert_eq!(fmt(csv_number("0.9950"), 2), "1.00");
+        assert_eq!(fmt(csv_number("0.9949"), 2), "0.99");
+        assert_eq!(fmt(csv_number("-0.1250"), 2), "-0.13");
+        assert_eq!(fmt(csv_number("1.4582"), 2), "1.46");
+        assert_eq!(csv_number(""), None);
+    }
 }
