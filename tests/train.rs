@@ -8,7 +8,7 @@ use tacpalm::commands::train::{ModelSetName, TrainArgs, train_model_set};
 use tacpalm::scene::{PerceptionScene, Scene};
 use tacpalm_core::{Palm, PoseEstimate};
 use tacpalm_perception::dataset::Dataset;
-use tacpalm_perception::model_sets::YawEncoding;
+use tacpalm_perception::model_sets::{MagnitudeEncoding, YawEncoding};
 use tacpalm_perception::train::LrSchedule;
 
 mod common;
@@ -40,6 +40,7 @@ fn train_args(data: &std::path::Path, out: &std::path::Path) -> TrainArgs {
         edge_sign_margin: None,
         shared_trunk: false,
         yaw_encoding: YawEncoding::SinCos,
+        magnitude_encoding: MagnitudeEncoding::Number,
         per_object: None,
         seed: 2,
         scene: "scenes/default.ron".into(),
@@ -458,6 +459,44 @@ fn m1_and_m2_may_learn_yaw_in_degrees_for_the_aliasing_comparison() {
     };
     let e = train_model_set(&m3, "test".into()).unwrap_err();
     assert!(format!("{e:#}").contains("--yaw-encoding"), "{e:#}");
+}
+
+#[test]
+fn m3_may_learn_its_yaw_magnitude_as_sin_cos() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = egg_and_box(dir.path());
+    let args = TrainArgs {
+        model_set: ModelSetName::M3,
+        magnitude_encoding: MagnitudeEncoding::SinCos,
+        ..train_args(&data, &dir.path().join("models"))
+    };
+    let card = train_model_set(&args, "test".into()).unwrap();
+    let n = card.networks.iter().find(|n| n.name == "edge+").unwrap();
+    assert_eq!(
+        n.outputs.join(","),
+        "X,YawMagnitudeSinCos { period_deg: 360.0 }"
+    );
+    assert_eq!(n.config.outputs, 3, "X and the two of (sin, cos)");
+    // The set loads, its two |yaw| outputs decoded as a phase, and estimates yaw.
+    let eval = EvalArgs {
+        models: vec![dir.path().join("models").join("m3")],
+        data: data.join("train"),
+        scene: "scenes/default.ron".into(),
+        out: dir.path().join("eval"),
+        mirror: false,
+        predictions: false,
+    };
+    let scores = evaluate(&eval).unwrap();
+    let egg = &scores["M3"]["ellipsoid-80"];
+    assert!(egg.yaw_mae_deg.is_some() || egg.shape_correct == 0);
+
+    // M1 and M2 learn a signed yaw: the option is refused there.
+    let m2 = TrainArgs {
+        model_set: ModelSetName::M2,
+        ..args
+    };
+    let e = train_model_set(&m2, "test".into()).unwrap_err();
+    assert!(format!("{e:#}").contains("--magnitude-encoding"), "{e:#}");
 }
 
 #[test]

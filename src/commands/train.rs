@@ -14,7 +14,7 @@ use tacpalm_perception::card::{ModelCard, NetworkCard};
 use tacpalm_perception::dataset::{Dataset, PoseAxis, Sample};
 use tacpalm_perception::mirror::{Mirror, mirrored_sample};
 use tacpalm_perception::model_sets::{
-    Class, Shape, Target, YawEncoding, continued_sample, encode_for_sign,
+    Class, MagnitudeEncoding, Shape, Target, YawEncoding, continued_sample, encode_for_sign,
 };
 use tacpalm_perception::net::{Activation, NetConfig};
 use tacpalm_perception::train::{Objective, TrainOptions, View, train_views};
@@ -50,7 +50,13 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
     if args.yaw_encoding != YawEncoding::SinCos && args.model_set == ModelSetName::M3 {
         bail!(
             "--yaw-encoding applies to M1 and M2: M3's regressors learn |yaw| in degrees, its \
-             sign from the class; drop it"
+             sign from the class; drop it (or see --magnitude-encoding)"
+        );
+    }
+    if args.magnitude_encoding != MagnitudeEncoding::Number && args.model_set != ModelSetName::M3 {
+        bail!(
+            "--magnitude-encoding applies to M3, whose classes learn |yaw|: M1's and M2's learn \
+             a signed yaw (see --yaw-encoding); drop it"
         );
     }
     let edge_sign_margin = args.edge_sign_margin.unwrap_or(args.sign_margin);
@@ -233,7 +239,10 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
                 .targets
                 .iter()
                 .filter(|t| axes.contains(&axis_of(**t)))
-                .map(|t| t.encoded(args.yaw_encoding))
+                .map(|t| {
+                    t.encoded(args.yaw_encoding)
+                        .with_magnitude(args.magnitude_encoding)
+                })
                 .collect();
             if members < 4 || targets.is_empty() {
                 tracing::warn!(
@@ -440,9 +449,10 @@ fn axis_of(t: Target) -> PoseAxis {
     match t {
         Target::X => PoseAxis::X,
         Target::Y => PoseAxis::Y,
-        Target::Yaw { .. } | Target::YawMagnitude { .. } | Target::YawDegrees { .. } => {
-            PoseAxis::Rz
-        }
+        Target::Yaw { .. }
+        | Target::YawMagnitude { .. }
+        | Target::YawMagnitudeSinCos { .. }
+        | Target::YawDegrees { .. } => PoseAxis::Rz,
     }
 }
 

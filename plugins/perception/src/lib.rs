@@ -5,7 +5,8 @@
 //!
 //! - [`card`]: model cards (what a trained model set is and where its weights are).
 //! - [`dataset`]: reading and writing Bristol-layout datasets.
-//! - [`model_sets`]: the classes and targets of model sets M1–M3, target encoding and decoding.
+//! - [`model_sets`]: the classes and targets of model sets M1–M3.
+//! - [`encoding`]: the pose targets and how a regressor's outputs encode them.
 //! - [`net`]: the CNN (candle, CPU) with seeded weights.
 //! - [`train`]: training one network with a validation split and early stopping.
 //! - [`pose_model`]: a loaded model set for inference; [`PerceptionPlugin`] runs it at contact.
@@ -16,6 +17,7 @@
 
 pub mod card;
 pub mod dataset;
+pub mod encoding;
 pub mod inputs;
 pub mod mirror;
 pub mod model_sets;

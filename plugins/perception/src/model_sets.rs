@@ -8,9 +8,12 @@
 //! - **M3**, 7 classes: sphere, and each yawed class split by the sign of yaw; the regressor
 //!   learns |yaw| and the class gives the sign, against tactile aliasing at the range's ends.
 //!
-//! Linear targets are scaled to [−1, 1]; periodic yaw is encoded as (sin, cos) of its phase.
+//! How targets are encoded for a network: [`crate::encoding`] (re-exported here).
 
-use crate::dataset::{PoseAxis, Sample};
+pub use crate::encoding::{
+    Estimate, MagnitudeEncoding, Target, YawEncoding, angle_error, continued_magnitude_deg,
+    continued_sample, decode, decode_targets, encode, encode_for_sign, encode_targets, wrap,
+};
 
 /// Half-width of the perceptual field, mm: X, Y ∈ [−12, 12].
 pub const FIELD_MM: f64 = 12.0;
@@ -63,76 +66,6 @@ impl Shape {
     }
 }
 
-/// One regression target of a class.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Target {
-    /// X, mm, in [−12, 12]; one output.
-    X,
-    /// Y, mm, in [−12, 12]; one output.
-    Y,
-    /// Yaw with this period (degrees), encoded as (sin, cos) of its phase; two outputs.
-    Yaw {
-        /// 180 for curved tops, 360 for edges.
-        period_deg: f64,
-    },
-    /// |yaw| in [0, half period], degrees; one output (sign from the class).
-    YawMagnitude {
-        /// 180 for curved tops, 360 for edges.
-        period_deg: f64,
-    },
-    /// Yaw with this period in degrees, wrapped into [−period/2, period/2): one output, the
-    /// paper's M1/M2 target (`train --yaw-encoding degrees`), which aliases across the wrap.
-    YawDegrees {
-        /// 180 for curved tops, 360 for edges.
-        period_deg: f64,
-    },
-}
-
-impl Target {
-    /// Network outputs this target takes.
-    pub fn width(self) -> usize {
-        match self {
-            Target::Yaw { .. } => 2,
-            _ => 1,
-        }
-    }
-
-    /// This target as `encoding` writes it: a (sin, cos) yaw becomes [`Target::YawDegrees`]
-    /// under [`YawEncoding::Degrees`]; every other target stays as it is.
-    pub fn encoded(self, encoding: YawEncoding) -> Target {
-        match (self, encoding) {
-            (Target::Yaw { period_deg }, YawEncoding::Degrees) => Target::YawDegrees { period_deg },
-            _ => self,
-        }
-    }
-}
-
-/// How M1's and M2's regressors learn yaw (`train --yaw-encoding`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum YawEncoding {
-    /// (sin, cos) of its phase: no wrap-around to alias (the shipped sets).
-    #[default]
-    SinCos,
-    /// Degrees, wrapped into the period ([`Target::YawDegrees`]): the paper's target, whose
-    /// wrap-around M3's split by yaw sign avoids. For the aliasing comparison only.
-    Degrees,
-}
-
-impl std::str::FromStr for YawEncoding {
-    type Err = String;
-
-    /// `sin-cos` or `degrees` (the command line's spelling).
-    fn from_str(text: &str) -> Result<Self, String> {
-        match text {
-            "sin-cos" => Ok(Self::SinCos),
-            "degrees" => Ok(Self::Degrees),
-            other => Err(format!(
-                "unknown yaw encoding '{other}': use sin-cos or degrees"
-            )),
-        }
-    }
-}
-
 /// A class of a model set: the shapes it holds, the yaw sign it stands for, its targets.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Class {
@@ -156,12 +89,7 @@ impl Class {
     pub fn yaw_period_deg(&self) -> f64 {
         self.targets
             .iter()
-            .find_map(|t| match *t {
-                Target::Yaw { period_deg }
-                | Target::YawMagnitude { period_deg }
-                | Target::YawDegrees { period_deg } => Some(period_deg),
-                _ => None,
-            })
+            .find_map(|t| t.yaw_period_deg())
             .unwrap_or(360.0)
     }
 }
@@ -332,143 +260,6 @@ pub fn merged_class(logits: &[f32], merged_into: &[usize], classes: usize) -> us
         .0
 }
 
-/// Wraps an angle (degrees) into [−period/2, period/2).
-pub fn wrap(angle_deg: f64, period_deg: f64) -> f64 {
-    tacpalm_core::wrap_deg(angle_deg, period_deg)
-}
-
-/// The smallest difference between two angles of the given period, degrees (≥ 0).
-pub fn angle_error(a_deg: f64, b_deg: f64, period_deg: f64) -> f64 {
-    wrap(a_deg - b_deg, period_deg).abs()
-}
-
-/// The network targets of `sample` for `class`: linear targets scaled to [−1, 1], periodic yaw
-/// as its [`Target`] says ((sin, cos), |yaw| or degrees, each within [−1, 1]). `None` if the
-/// sample lacks a coordinate the class needs.
-pub fn encode(class: &Class, sample: &Sample) -> Option<Vec<f32>> {
-    encode_targets(class.targets, sample)
-}
-
-/// [`encode`] for a chosen subset of a class's targets.
-pub fn encode_targets(targets: &[Target], sample: &Sample) -> Option<Vec<f32>> {
-    encode_for_sign(targets, None, sample)
-}
-
-/// [`encode_targets`] as the regressor of the class with `yaw_sign` sees it: a frame of its
-/// own sign has the target |yaw|, one of the other sign (`train --sign-margin`) the
-/// continuation of |yaw| past the class's range ([`continued_magnitude_deg`]). `None`: |yaw|.
-pub fn encode_for_sign(
-    targets: &[Target],
-    yaw_sign: Option<i8>,
-    sample: &Sample,
-) -> Option<Vec<f32>> {
-    let mut out = Vec::new();
-    for t in targets {
-        match *t {
-            Target::X => out.push((sample.get(PoseAxis::X)? / FIELD_MM) as f32),
-            Target::Y => out.push((sample.get(PoseAxis::Y)? / FIELD_MM) as f32),
-            Target::Yaw { period_deg } => {
-                let phase = (sample.get(PoseAxis::Rz)? * 360.0 / period_deg).to_radians();
-                out.push(phase.sin() as f32);
-                out.push(phase.cos() as f32);
-            }
-            Target::YawMagnitude { period_deg } => {
-                let half = period_deg / 2.0;
-                let yaw = sample.get(PoseAxis::Rz)?;
-                let m = match yaw_sign {
-                    Some(sign) => continued_magnitude_deg(yaw, period_deg, sign),
-                    None => wrap(yaw, period_deg).abs(),
-                };
-                out.push((2.0 * m / half - 1.0) as f32);
-            }
-            Target::YawDegrees { period_deg } => {
-                let yaw = wrap(sample.get(PoseAxis::Rz)?, period_deg);
-                out.push((yaw / (period_deg / 2.0)) as f32);
-            }
-        }
-    }
-    Some(out)
-}
-
-/// The |yaw| a class of sign `sign` regresses, continued past its range [0, period/2]: |yaw|
-/// for a yaw of that sign; for one of the other sign, −|yaw| near 0 and period − |yaw|
-/// near ±period/2 (where the two signs meet again), whichever is nearer the range — so the
-/// target runs on smoothly across both ends of the range. Degrees.
-pub fn continued_magnitude_deg(yaw_deg: f64, period_deg: f64, sign: i8) -> f64 {
-    let w = wrap(yaw_deg, period_deg);
-    let own = if sign < 0 { -w } else { w };
-    if own >= 0.0 {
-        w.abs()
-    } else if own > -period_deg / 4.0 {
-        own
-    } else {
-        own + period_deg
-    }
-}
-
-/// `sample` (of `shape`, of the yaw sign other than `sign`) as the regressor of the class with
-/// `sign` sees it past the end of its range where the two signs meet again at ±period/2
-/// ([`continued_magnitude_deg`] above the half period): its yaw read half a period further,
-/// which negates X and Y where they lie in the shape's axis frame
-/// ([`Shape::xy_in_axis_frame`]). Any other sample is returned as it is.
-pub fn continued_sample(shape: Shape, sample: &Sample, sign: i8) -> Sample {
-    let mut out = sample.clone();
-    let (Some(period), Some(yaw)) = (shape.yaw_period_deg(), sample.get(PoseAxis::Rz)) else {
-        return out;
-    };
-    if shape.xy_in_axis_frame() && continued_magnitude_deg(yaw, period, sign) > period / 2.0 {
-        for axis in [PoseAxis::X, PoseAxis::Y] {
-            out.pose[axis as usize] = out.pose[axis as usize].map(|v| -v);
-        }
-    }
-    out
-}
-
-/// A decoded pose estimate (palm frame); `None` for what the class does not estimate.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Estimate {
-    /// X, mm.
-    pub x_mm: Option<f64>,
-    /// Y, mm.
-    pub y_mm: Option<f64>,
-    /// Yaw, degrees, wrapped into the class's period.
-    pub yaw_deg: Option<f64>,
-}
-
-/// Turns a regressor's outputs for `class` back into a pose estimate.
-pub fn decode(class: &Class, outputs: &[f32]) -> Estimate {
-    decode_targets(class.targets, class.yaw_sign, outputs)
-}
-
-/// [`decode`] for a chosen subset of a class's targets and its yaw sign.
-pub fn decode_targets(targets: &[Target], yaw_sign: Option<i8>, outputs: &[f32]) -> Estimate {
-    let mut e = Estimate::default();
-    let mut i = 0;
-    let at = |k: usize| f64::from(outputs.get(k).copied().unwrap_or(0.0));
-    for t in targets {
-        match *t {
-            Target::X => e.x_mm = Some(at(i) * FIELD_MM),
-            Target::Y => e.y_mm = Some(at(i) * FIELD_MM),
-            Target::Yaw { period_deg } => {
-                let phase = at(i).atan2(at(i + 1)).to_degrees();
-                e.yaw_deg = Some(wrap(phase * period_deg / 360.0, period_deg));
-            }
-            Target::YawMagnitude { period_deg } => {
-                let half = period_deg / 2.0;
-                let m = ((at(i) + 1.0) / 2.0 * half).clamp(0.0, half);
-                let sign = f64::from(yaw_sign.unwrap_or(1));
-                e.yaw_deg = Some(wrap(sign * m, period_deg));
-            }
-            Target::YawDegrees { period_deg } => {
-                let half = period_deg / 2.0;
-                e.yaw_deg = Some(wrap(at(i).clamp(-1.0, 1.0) * half, period_deg));
-            }
-        }
-        i += t.width();
-    }
-    e
-}
-
 /// The paper's flat-top rule: an edge regressor that places the edge outside the perceptual
 /// field (|X| > 12 mm) means no edge is under the palm — a flat top.
 pub fn is_flat_top(edge_x_mm: f64) -> bool {
@@ -478,6 +269,7 @@ pub fn is_flat_top(edge_x_mm: f64) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dataset::{PoseAxis, Sample};
 
     fn sample(x: f64, y: f64, yaw: f64) -> Sample {
         Sample {

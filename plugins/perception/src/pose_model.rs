@@ -12,7 +12,9 @@ use tacpalm_sensor::preprocess::{Preprocessing, Preprocessor, Resize};
 use crate::card::{CardError, ModelCard, NetworkCard};
 use crate::inputs::Inputs;
 use crate::mirror::{self, Mirror};
-use crate::model_sets::{Estimate, Target, YawEncoding, decode_targets, is_flat_top, merged_class};
+use crate::model_sets::{
+    Estimate, MagnitudeEncoding, Target, YawEncoding, decode_targets, is_flat_top, merged_class,
+};
 use crate::net::TactileNet;
 use crate::train::predicted_classes;
 
@@ -113,12 +115,17 @@ impl PoseModel {
                     n.name, card.model_set
                 )));
             };
-            // The class's targets its card names, each as it was encoded (`--yaw-encoding`).
+            // The class's targets its card names, each as it was encoded (`--yaw-encoding`,
+            // `--magnitude-encoding`).
             let named = |t: Target| n.outputs.contains(&format!("{t:?}")).then_some(t);
             let targets: Vec<Target> = classes[ci]
                 .targets
                 .iter()
-                .filter_map(|&t| named(t).or_else(|| named(t.encoded(YawEncoding::Degrees))))
+                .filter_map(|&t| {
+                    named(t)
+                        .or_else(|| named(t.encoded(YawEncoding::Degrees)))
+                        .or_else(|| named(t.with_magnitude(MagnitudeEncoding::SinCos)))
+                })
                 .collect();
             let offset = n.head_offset.unwrap_or(0);
             let width: usize = targets.iter().map(|t| t.width()).sum();

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
-use tacpalm_perception::model_sets::{ModelSet, YawEncoding};
+use tacpalm_perception::model_sets::{MagnitudeEncoding, ModelSet, YawEncoding};
 use tacpalm_perception::train::LrSchedule;
 
 /// Model set names on the command line.
@@ -132,6 +132,11 @@ pub struct TrainArgs {
     /// across the wrap; for the comparison with M3, `results/table2.md`). M3 learns |yaw|.
     #[arg(long, default_value = "sin-cos")]
     pub yaw_encoding: YawEncoding,
+    /// How M3's signed classes learn |yaw|: `number` (one output scaled to [−1, 1]; the
+    /// shipped M3) or `sin-cos` (of its phase, two outputs: the resolution and share of the
+    /// loss M1's and M2's yaw has; `results/table2.md`).
+    #[arg(long, default_value = "number")]
+    pub magnitude_encoding: MagnitudeEncoding,
     /// Use at most this many training frames per object (file order); default: all.
     #[arg(long)]
     pub per_object: Option<usize>,

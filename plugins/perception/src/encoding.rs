@@ -1,0 +1,357 @@
+//! Pose targets and how a regressor's outputs encode them (mm, degrees, palm frame): X and Y
+//! scaled to [−1, 1]; periodic yaw as (sin, cos) of its phase, as the paper's degrees
+//! (`train --yaw-encoding degrees`, M1 and M2) or, for M3's signed classes, as |yaw| — a
+//! number scaled to [−1, 1] or (sin, cos) of its phase (`train --magnitude-encoding`) — with
+//! the sign from the class.
+
+use crate::dataset::{PoseAxis, Sample};
+use crate::model_sets::{Class, FIELD_MM, Shape};
+
+/// One regression target of a class.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Target {
+    /// X, mm, in [−12, 12]; one output.
+    X,
+    /// Y, mm, in [−12, 12]; one output.
+    Y,
+    /// Yaw with this period (degrees), encoded as (sin, cos) of its phase; two outputs.
+    Yaw {
+        /// 180 for curved tops, 360 for edges.
+        period_deg: f64,
+    },
+    /// |yaw| in [0, half period], degrees, scaled to [−1, 1]; one output (sign from the class).
+    YawMagnitude {
+        /// 180 for curved tops, 360 for edges.
+        period_deg: f64,
+    },
+    /// |yaw| in [0, half period], degrees, encoded as (sin, cos) of its phase, as
+    /// [`Target::Yaw`] encodes a signed yaw (the range a half turn of phase); two outputs (sign
+    /// from the class; `train --magnitude-encoding sin-cos`).
+    YawMagnitudeSinCos {
+        /// 180 for curved tops, 360 for edges.
+        period_deg: f64,
+    },
+    /// Yaw with this period in degrees, wrapped into [−period/2, period/2): one output, the
+    /// paper's M1/M2 target (`train --yaw-encoding degrees`), which aliases across the wrap.
+    YawDegrees {
+        /// 180 for curved tops, 360 for edges.
+        period_deg: f64,
+    },
+}
+
+impl Target {
+    /// Network outputs this target takes.
+    pub fn width(self) -> usize {
+        match self {
+            Target::Yaw { .. } | Target::YawMagnitudeSinCos { .. } => 2,
+            _ => 1,
+        }
+    }
+
+    /// This target as `encoding` writes it: a (sin, cos) yaw becomes [`Target::YawDegrees`]
+    /// under [`YawEncoding::Degrees`]; every other target stays as it is.
+    pub fn encoded(self, encoding: YawEncoding) -> Target {
+        match (self, encoding) {
+            (Target::Yaw { period_deg }, YawEncoding::Degrees) => Target::YawDegrees { period_deg },
+            _ => self,
+        }
+    }
+
+    /// This target as `encoding` writes an M3 class's |yaw|: [`Target::YawMagnitude`]
+    /// becomes [`Target::YawMagnitudeSinCos`] under [`MagnitudeEncoding::SinCos`]; every other
+    /// target stays as it is.
+    pub fn with_magnitude(self, encoding: MagnitudeEncoding) -> Target {
+        match (self, encoding) {
+            (Target::YawMagnitude { period_deg }, MagnitudeEncoding::SinCos) => {
+                Target::YawMagnitudeSinCos { period_deg }
+            }
+            _ => self,
+        }
+    }
+
+    /// The period of its yaw, degrees; `None` for X and Y.
+    pub fn yaw_period_deg(self) -> Option<f64> {
+        match self {
+            Target::X | Target::Y => None,
+            Target::Yaw { period_deg }
+            | Target::YawMagnitude { period_deg }
+            | Target::YawMagnitudeSinCos { period_deg }
+            | Target::YawDegrees { period_deg } => Some(period_deg),
+        }
+    }
+}
+
+/// How M1's and M2's regressors learn yaw (`train --yaw-encoding`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum YawEncoding {
+    /// (sin, cos) of its phase: no wrap-around to alias (the shipped sets).
+    #[default]
+    SinCos,
+    /// Degrees, wrapped into the period ([`Target::YawDegrees`]): the paper's target, whose
+    /// wrap-around M3's split by yaw sign avoids. For the aliasing comparison only.
+    Degrees,
+}
+
+impl std::str::FromStr for YawEncoding {
+    type Err = String;
+
+    /// `sin-cos` or `degrees` (the command line's spelling).
+    fn from_str(text: &str) -> Result<Self, String> {
+        match text {
+            "sin-cos" => Ok(Self::SinCos),
+            "degrees" => Ok(Self::Degrees),
+            other => Err(format!(
+                "unknown yaw encoding '{other}': use sin-cos or degrees"
+            )),
+        }
+    }
+}
+
+/// How M3's signed classes learn |yaw| (`train --magnitude-encoding`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum MagnitudeEncoding {
+    /// One output, |yaw| scaled to [−1, 1] ([`Target::YawMagnitude`]; the shipped M3).
+    #[default]
+    Number,
+    /// (sin, cos) of its phase ([`Target::YawMagnitudeSinCos`]): the resolution and the share
+    /// of the loss that M1's and M2's (sin, cos) yaw has.
+    SinCos,
+}
+
+impl std::str::FromStr for MagnitudeEncoding {
+    type Err = String;
+
+    /// `number` or `sin-cos` (the command line's spelling).
+    fn from_str(text: &str) -> Result<Self, String> {
+        match text {
+            "number" => Ok(Self::Number),
+            "sin-cos" => Ok(Self::SinCos),
+            other => Err(format!(
+                "unknown magnitude encoding '{other}': use number or sin-cos"
+            )),
+        }
+    }
+}
+
+/// Wraps an angle (degrees) into [−period/2, period/2).
+pub fn wrap(angle_deg: f64, period_deg: f64) -> f64 {
+    tacpalm_core::wrap_deg(angle_deg, period_deg)
+}
+
+/// The smallest difference between two angles of the given period, degrees (≥ 0).
+pub fn angle_error(a_deg: f64, b_deg: f64, period_deg: f64) -> f64 {
+    wrap(a_deg - b_deg, period_deg).abs()
+}
+
+/// The network targets of `sample` for `class`: linear targets scaled to [−1, 1], periodic yaw
+/// as its [`Target`] says ((sin, cos), |yaw| or degrees, each within [−1, 1]). `None` if the
+/// sample lacks a coordinate the class needs.
+pub fn encode(class: &Class, sample: &Sample) -> Option<Vec<f32>> {
+    encode_targets(class.targets, sample)
+}
+
+/// [`encode`] for a chosen subset of a class's targets.
+pub fn encode_targets(targets: &[Target], sample: &Sample) -> Option<Vec<f32>> {
+    encode_for_sign(targets, None, sample)
+}
+
+/// [`encode_targets`] as the regressor of the class with `yaw_sign` sees it: a frame of its
+/// own sign has the target |yaw|, one of the other sign (`train --sign-margin`) the
+/// continuation of |yaw| past the class's range ([`continued_magnitude_deg`]). `None`: |yaw|.
+pub fn encode_for_sign(
+    targets: &[Target],
+    yaw_sign: Option<i8>,
+    sample: &Sample,
+) -> Option<Vec<f32>> {
+    let mut out = Vec::new();
+    for t in targets {
+        match *t {
+            Target::X => out.push((sample.get(PoseAxis::X)? / FIELD_MM) as f32),
+            Target::Y => out.push((sample.get(PoseAxis::Y)? / FIELD_MM) as f32),
+            Target::Yaw { period_deg } => {
+                let phase = (sample.get(PoseAxis::Rz)? * 360.0 / period_deg).to_radians();
+                out.push(phase.sin() as f32);
+                out.push(phase.cos() as f32);
+            }
+            Target::YawMagnitude { period_deg } => {
+                let m = magnitude_target_deg(sample, period_deg, yaw_sign)?;
+                out.push((2.0 * m / (period_deg / 2.0) - 1.0) as f32);
+            }
+            Target::YawMagnitudeSinCos { period_deg } => {
+                let m = magnitude_target_deg(sample, period_deg, yaw_sign)?;
+                let phase = (m * 360.0 / period_deg).to_radians();
+                out.push(phase.sin() as f32);
+                out.push(phase.cos() as f32);
+            }
+            Target::YawDegrees { period_deg } => {
+                let yaw = wrap(sample.get(PoseAxis::Rz)?, period_deg);
+                out.push((yaw / (period_deg / 2.0)) as f32);
+            }
+        }
+    }
+    Some(out)
+}
+
+/// The |yaw| target of `sample` for the class of `yaw_sign` ([`continued_magnitude_deg`]; its
+/// own |yaw| without a sign), degrees; `None` without a yaw.
+fn magnitude_target_deg(sample: &Sample, period_deg: f64, yaw_sign: Option<i8>) -> Option<f64> {
+    let yaw = sample.get(PoseAxis::Rz)?;
+    Some(match yaw_sign {
+        Some(sign) => continued_magnitude_deg(yaw, period_deg, sign),
+        None => wrap(yaw, period_deg).abs(),
+    })
+}
+
+/// The |yaw| a class of sign `sign` regresses, continued past its range [0, period/2]: |yaw|
+/// for a yaw of that sign; for one of the other sign, −|yaw| near 0 and period − |yaw|
+/// near ±period/2 (where the two signs meet again), whichever is nearer the range — so the
+/// target runs on smoothly across both ends of the range. Degrees.
+pub fn continued_magnitude_deg(yaw_deg: f64, period_deg: f64, sign: i8) -> f64 {
+    let w = wrap(yaw_deg, period_deg);
+    let own = if sign < 0 { -w } else { w };
+    if own >= 0.0 {
+        w.abs()
+    } else if own > -period_deg / 4.0 {
+        own
+    } else {
+        own + period_deg
+    }
+}
+
+/// `sample` (of `shape`, of the yaw sign other than `sign`) as the regressor of the class with
+/// `sign` sees it past the end of its range where the two signs meet again at ±period/2
+/// ([`continued_magnitude_deg`] above the half period): its yaw read half a period further,
+/// which negates X and Y where they lie in the shape's axis frame
+/// ([`Shape::xy_in_axis_frame`]). Any other sample is returned as it is.
+pub fn continued_sample(shape: Shape, sample: &Sample, sign: i8) -> Sample {
+    let mut out = sample.clone();
+    let (Some(period), Some(yaw)) = (shape.yaw_period_deg(), sample.get(PoseAxis::Rz)) else {
+        return out;
+    };
+    if shape.xy_in_axis_frame() && continued_magnitude_deg(yaw, period, sign) > period / 2.0 {
+        for axis in [PoseAxis::X, PoseAxis::Y] {
+            out.pose[axis as usize] = out.pose[axis as usize].map(|v| -v);
+        }
+    }
+    out
+}
+
+/// A decoded pose estimate (palm frame); `None` for what the class does not estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Estimate {
+    /// X, mm.
+    pub x_mm: Option<f64>,
+    /// Y, mm.
+    pub y_mm: Option<f64>,
+    /// Yaw, degrees, wrapped into the class's period.
+    pub yaw_deg: Option<f64>,
+}
+
+/// Turns a regressor's outputs for `class` back into a pose estimate.
+pub fn decode(class: &Class, outputs: &[f32]) -> Estimate {
+    decode_targets(class.targets, class.yaw_sign, outputs)
+}
+
+/// [`decode`] for a chosen subset of a class's targets and its yaw sign.
+pub fn decode_targets(targets: &[Target], yaw_sign: Option<i8>, outputs: &[f32]) -> Estimate {
+    let mut e = Estimate::default();
+    let mut i = 0;
+    let at = |k: usize| f64::from(outputs.get(k).copied().unwrap_or(0.0));
+    for t in targets {
+        match *t {
+            Target::X => e.x_mm = Some(at(i) * FIELD_MM),
+            Target::Y => e.y_mm = Some(at(i) * FIELD_MM),
+            Target::Yaw { period_deg } => {
+                let phase = at(i).atan2(at(i + 1)).to_degrees();
+                e.yaw_deg = Some(wrap(phase * period_deg / 360.0, period_deg));
+            }
+            Target::YawMagnitude { period_deg } => {
+                let half = period_deg / 2.0;
+                let m = ((at(i) + 1.0) / 2.0 * half).clamp(0.0, half);
+                let sign = f64::from(yaw_sign.unwrap_or(1));
+                e.yaw_deg = Some(wrap(sign * m, period_deg));
+            }
+            Target::YawMagnitudeSinCos { period_deg } => {
+                // The phase runs over [0°, 180°] for |yaw| in its range; a phase below 0° lies
+                // past the range's near end if above −90°, past its far end otherwise.
+                let phase = at(i).atan2(at(i + 1)).to_degrees();
+                let phase = if phase < -90.0 { phase + 360.0 } else { phase };
+                let half = period_deg / 2.0;
+                let m = (phase * period_deg / 360.0).clamp(0.0, half);
+                let sign = f64::from(yaw_sign.unwrap_or(1));
+                e.yaw_deg = Some(wrap(sign * m, period_deg));
+            }
+            Target::YawDegrees { period_deg } => {
+                let half = period_deg / 2.0;
+                e.yaw_deg = Some(wrap(at(i).clamp(-1.0, 1.0) * half, period_deg));
+            }
+        }
+        i += t.width();
+    }
+    e
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn yawed(yaw: f64) -> Sample {
+        Sample {
+            image: "x.png".into(),
+            label: String::new(),
+            pose: [Some(1.0), None, Some(3.0), None, None, Some(yaw)],
+        }
+    }
+
+    #[test]
+    fn a_sin_cos_magnitude_decodes_to_the_signed_yaw_it_encoded() {
+        for (period, sign, yaw) in [
+            (360.0, 1, 0.0),
+            (360.0, 1, 37.5),
+            (360.0, 1, 179.0),
+            (360.0, -1, -120.0),
+            (180.0, 1, 89.0),
+            (180.0, -1, -10.0),
+        ] {
+            let t = [Target::YawMagnitude { period_deg: period }
+                .with_magnitude(MagnitudeEncoding::SinCos)];
+            let out = encode_for_sign(&t, None, &yawed(yaw)).unwrap();
+            assert_eq!(out.len(), 2);
+            let back = decode_targets(&t, Some(sign), &out).yaw_deg.unwrap();
+            assert!(
+                angle_error(back, yaw, period) < 1e-4,
+                "{period} {yaw} → {back}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_sin_cos_magnitude_past_its_range_clamps_to_the_nearer_end() {
+        let t = [Target::YawMagnitudeSinCos { period_deg: 360.0 }];
+        // The other sign's frames within the margin: continued to −5° and 185°.
+        let near = encode_for_sign(&t, Some(1), &yawed(-5.0)).unwrap();
+        let far = encode_for_sign(&t, Some(1), &yawed(-175.0)).unwrap();
+        assert_eq!(decode_targets(&t, Some(1), &near).yaw_deg, Some(0.0));
+        let end = decode_targets(&t, Some(1), &far).yaw_deg.unwrap();
+        assert!(angle_error(end, 180.0, 360.0) < 1e-9, "{end}");
+    }
+
+    #[test]
+    fn only_the_magnitude_changes_with_its_encoding() {
+        let mag = Target::YawMagnitude { period_deg: 180.0 };
+        assert_eq!(mag.with_magnitude(MagnitudeEncoding::Number), mag);
+        assert_eq!(
+            Target::X.with_magnitude(MagnitudeEncoding::SinCos),
+            Target::X
+        );
+        let yaw = Target::Yaw { period_deg: 180.0 };
+        assert_eq!(yaw.with_magnitude(MagnitudeEncoding::SinCos), yaw);
+        assert_eq!(
+            mag.with_magnitude(MagnitudeEncoding::SinCos)
+                .yaw_period_deg(),
+            Some(180.0)
+        );
+        assert_eq!("sin-cos".parse(), Ok(MagnitudeEncoding::SinCos));
+        assert!("radians".parse::<MagnitudeEncoding>().is_err());
+    }
+}
