@@ -11,8 +11,9 @@
 # surface regressors also learn from the other yaw sign's frames within 15° of their range's
 # ends (--sign-margin; the edges' show no edge effect: --edge-sign-margin 0), and share one
 # network per kind (--shared-trunk) trained longer: 30 epochs for the surfaces, 48 for the
-# edges (their validation loss still falling at 20 and 24, and the edges' at 36:
-# results/table2.md). Logs go to out/train-shipped/.
+# edges (their validation loss still falling at 20 and 24, and the edges' at 36), their
+# |yaw| learned as (sin, cos) of its phase (--magnitude-encoding sin-cos: lower yaw errors on
+# every yawed object, results/table2.md). Logs go to out/train-shipped/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release
@@ -25,7 +26,7 @@ for set in m3 m2 m1; do
   # each class a head (--shared-trunk: results/table2.md); M2 and M1 keep the paper's one
   # network per class, 20 epochs for the surfaces and 24 for the edge.
   if [ "$set" = m3 ]; then
-    extra=(--shared-trunk --epochs 30 --edge-epochs 48)
+    extra=(--shared-trunk --epochs 30 --edge-epochs 48 --magnitude-encoding sin-cos)
   else
     extra=(--classifier-from assets/models/m3 --epochs 20 --edge-epochs 24)
   fi
