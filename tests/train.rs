@@ -423,6 +423,23 @@ fn m3_may_share_one_trunk_per_kind_of_class_each_class_a_head() {
     assert!(e.to_string().contains("ellipsoid-"), "{e}");
 }
 
+/// Evaluates the set `set` trained into `dir/models` on its training frames and checks that
+/// it estimates the egg's yaw (a yaw error of period 180° is at most 90°: what is checked is
+/// that yaw comes out, not how well).
+fn assert_estimates_the_eggs_yaw(dir: &std::path::Path, data: &std::path::Path, set: &str) {
+    let eval = EvalArgs {
+        models: vec![dir.join("models").join(set.to_lowercase())],
+        data: data.join("train"),
+        scene: "scenes/default.ron".into(),
+        out: dir.join("eval"),
+        mirror: false,
+        predictions: false,
+    };
+    let scores = evaluate(&eval).unwrap();
+    let egg = &scores[set]["ellipsoid-80"];
+    assert!(egg.yaw_mae_deg.is_some() || egg.shape_correct == 0);
+}
+
 #[test]
 fn m1_and_m2_may_learn_yaw_in_degrees_for_the_aliasing_comparison() {
     let dir = tempfile::tempdir().unwrap();
@@ -439,18 +456,7 @@ fn m1_and_m2_may_learn_yaw_in_degrees_for_the_aliasing_comparison() {
     assert_eq!(outputs("ellipsoid"), "X,Y,YawDegrees { period_deg: 180.0 }");
     assert_eq!(outputs("edge"), "X,YawDegrees { period_deg: 360.0 }");
     // The set loads, its one yaw output decoded as degrees, and estimates yaw.
-    let eval = EvalArgs {
-        models: vec![dir.path().join("models").join("m2")],
-        data: data.join("train"),
-        scene: "scenes/default.ron".into(),
-        out: dir.path().join("eval"),
-        mirror: false,
-        predictions: false,
-    };
-    let scores = evaluate(&eval).unwrap();
-    let egg = &scores["M2"]["ellipsoid-80"];
-    // (a yaw error of period 180° is at most 90°: what is checked is that yaw is estimated)
-    assert!(egg.yaw_mae_deg.is_some() || egg.shape_correct == 0);
+    assert_estimates_the_eggs_yaw(dir.path(), &data, "M2");
 
     // M3 learns |yaw| either way: the option is refused there.
     let m3 = TrainArgs {
@@ -478,17 +484,7 @@ fn m3_may_learn_its_yaw_magnitude_as_sin_cos() {
     );
     assert_eq!(n.config.outputs, 3, "X and the two of (sin, cos)");
     // The set loads, its two |yaw| outputs decoded as a phase, and estimates yaw.
-    let eval = EvalArgs {
-        models: vec![dir.path().join("models").join("m3")],
-        data: data.join("train"),
-        scene: "scenes/default.ron".into(),
-        out: dir.path().join("eval"),
-        mirror: false,
-        predictions: false,
-    };
-    let scores = evaluate(&eval).unwrap();
-    let egg = &scores["M3"]["ellipsoid-80"];
-    assert!(egg.yaw_mae_deg.is_some() || egg.shape_correct == 0);
+    assert_estimates_the_eggs_yaw(dir.path(), &data, "M3");
 
     // M1 and M2 learn a signed yaw: the option is refused there.
     let m2 = TrainArgs {
