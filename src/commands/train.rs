@@ -49,8 +49,8 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
     }
     if args.yaw_encoding != YawEncoding::SinCos && args.model_set == ModelSetName::M3 {
         bail!(
-            "--yaw-encoding applies to M1 and M2: M3's regressors learn |yaw| in degrees, its \
-             sign from the class; drop it (or see --magnitude-encoding)"
+            "--yaw-encoding applies to M1 and M2: M3's regressors learn |yaw|, its sign from \
+             the class; drop it (or see --magnitude-encoding)"
         );
     }
     if args.magnitude_encoding != MagnitudeEncoding::Number && args.model_set != ModelSetName::M3 {
@@ -238,7 +238,7 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
             let targets: Vec<Target> = class
                 .targets
                 .iter()
-                .filter(|t| axes.contains(&axis_of(**t)))
+                .filter(|t| axes.contains(&t.axis()))
                 .map(|t| {
                     t.encoded(args.yaw_encoding)
                         .with_magnitude(args.magnitude_encoding)
@@ -443,17 +443,6 @@ fn within_margin(
             shared::within_sign_margin(class, sign, margin_deg, yaw)
         })
         .collect()
-}
-
-fn axis_of(t: Target) -> PoseAxis {
-    match t {
-        Target::X => PoseAxis::X,
-        Target::Y => PoseAxis::Y,
-        Target::Yaw { .. }
-        | Target::YawMagnitude { .. }
-        | Target::YawMagnitudeSinCos { .. }
-        | Target::YawDegrees { .. } => PoseAxis::Rz,
-    }
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -79,6 +79,26 @@ impl Target {
             | Target::YawDegrees { period_deg } => Some(period_deg),
         }
     }
+
+    /// The pose coordinate it learns.
+    pub fn axis(self) -> PoseAxis {
+        match self {
+            Target::X => PoseAxis::X,
+            Target::Y => PoseAxis::Y,
+            // every other target is a form of yaw
+            _ => PoseAxis::Rz,
+        }
+    }
+
+    /// Every form a card may name this class target in: as it is, or as `--yaw-encoding` and
+    /// `--magnitude-encoding` rewrite it ([`Target::encoded`], [`Target::with_magnitude`]).
+    pub fn written_forms(self) -> [Target; 3] {
+        [
+            self,
+            self.encoded(YawEncoding::Degrees),
+            self.with_magnitude(MagnitudeEncoding::SinCos),
+        ]
+    }
 }
 
 /// How M1's and M2's regressors learn yaw (`train --yaw-encoding`).
@@ -352,6 +372,19 @@ mod tests {
             Some(180.0)
         );
         assert_eq!("sin-cos".parse(), Ok(MagnitudeEncoding::SinCos));
+        assert!(
+            mag.written_forms()
+                .contains(&Target::YawMagnitudeSinCos { period_deg: 180.0 })
+        );
+        assert!(
+            yaw.written_forms()
+                .contains(&Target::YawDegrees { period_deg: 180.0 })
+        );
+        assert_eq!(Target::Y.axis(), PoseAxis::Y);
+        assert_eq!(
+            Target::YawMagnitudeSinCos { period_deg: 360.0 }.axis(),
+            PoseAxis::Rz
+        );
         assert!("radians".parse::<MagnitudeEncoding>().is_err());
     }
 }

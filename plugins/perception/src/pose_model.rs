@@ -12,9 +12,7 @@ use tacpalm_sensor::preprocess::{Preprocessing, Preprocessor, Resize};
 use crate::card::{CardError, ModelCard, NetworkCard};
 use crate::inputs::Inputs;
 use crate::mirror::{self, Mirror};
-use crate::model_sets::{
-    Estimate, MagnitudeEncoding, Target, YawEncoding, decode_targets, is_flat_top, merged_class,
-};
+use crate::model_sets::{Estimate, Target, decode_targets, is_flat_top, merged_class};
 use crate::net::TactileNet;
 use crate::train::predicted_classes;
 
@@ -121,11 +119,7 @@ impl PoseModel {
             let targets: Vec<Target> = classes[ci]
                 .targets
                 .iter()
-                .filter_map(|&t| {
-                    named(t)
-                        .or_else(|| named(t.encoded(YawEncoding::Degrees)))
-                        .or_else(|| named(t.with_magnitude(MagnitudeEncoding::SinCos)))
-                })
+                .filter_map(|&t| t.written_forms().into_iter().find_map(named))
                 .collect();
             let offset = n.head_offset.unwrap_or(0);
             let width: usize = targets.iter().map(|t| t.width()).sum();
