@@ -9,6 +9,7 @@ use rayon::prelude::*;
 
 use crate::geom::ConvGeom;
 use crate::im2col::{col2im_add, im2col};
+use crate::sgemm::{View, sgemm};
 
 /// How a call spreads over threads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -83,93 +84,6 @@ fn with_scratch<R>(len: usize, f: impl FnOnce(&mut [f32]) -> R) -> R {
         }
         Err(_) => f(&mut vec![0.0; len]),
     })
-}
-
-/// A read-only strided matrix view: element `(i, j)` is `data[i * rs + j * cs]`.
-#[derive(Clone, Copy)]
-struct View<'a> {
-    data: &'a [f32],
-    rs: usize,
-    cs: usize,
-}
-
-impl<'a> View<'a> {
-    fn row_major(data: &'a [f32], cols: usize) -> Self {
-        Self {
-            data,
-            rs: cols,
-            cs: 1,
-        }
-    }
-
-    /// The transpose of a row-major `[rows, cols]` matrix, seen as `[cols, rows]`.
-    fn transposed(data: &'a [f32], cols: usize) -> Self {
-        Self {
-            data,
-            rs: 1,
-            cs: cols,
-        }
-    }
-
-    fn check(&self, rows: usize, cols: usize) {
-        let last = (rows.saturating_sub(1)) * self.rs + (cols.saturating_sub(1)) * self.cs;
-        assert!(
-            rows == 0 || cols == 0 || last < self.data.len(),
-            "tacpalm_conv: GEMM operand out of bounds"
-        );
-    }
-}
-
-/// `dst[m, n] (row-major) = (accumulate ? dst : 0) + lhs[m, k] × rhs[k, n]`.
-fn sgemm(
-    (m, n, k): (usize, usize, usize),
-    dst: &mut [f32],
-    accumulate: bool,
-    lhs: View<'_>,
-    rhs: View<'_>,
-    par: Parallelism,
-) {
-    assert!(
-        dst.len() >= m * n,
-        "tacpalm_conv: GEMM destination too small"
-    );
-    lhs.check(m, k);
-    rhs.check(k, n);
-    if m == 0 || n == 0 {
-        return;
-    }
-    if k == 0 {
-        if !accumulate {
-            dst[..m * n].fill(0.0);
-        }
-        return;
-    }
-    // SAFETY: the bounds of every operand were checked above (the largest offset each view
-    // touches is inside its slice, `dst` holds m × n row-major elements), `dst` is a unique
-    // borrow that cannot alias the shared `lhs`/`rhs` borrows, and `T = f32` is supported.
-    unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            dst.as_mut_ptr(),
-            1,
-            n as isize,
-            accumulate,
-            lhs.data.as_ptr(),
-            lhs.cs as isize,
-            lhs.rs as isize,
-            rhs.data.as_ptr(),
-            rhs.cs as isize,
-            rhs.rs as isize,
-            1.0f32,
-            1.0f32,
-            false,
-            false,
-            false,
-            par,
-        );
-    }
 }
 
 /// Forward convolution of one image: `out[c_out, P] = kernel[c_out, K] × col[K, P]`, plus
@@ -326,25 +240,26 @@ fn grad_kernel_with(plan: Plan, g: &ConvGeom, x: &[f32], dy: &[f32]) -> Vec<f32>
         }
         dw
     };
-    match plan {
-        Plan::Batch => {
-            // One contiguous slice of the batch per thread, summed in a fixed order so the
-            // result does not depend on scheduling.
-            let parts = candle_core::utils::get_num_threads().clamp(1, g.n);
-            let per = g.n.div_ceil(parts);
-            let sums: Vec<Vec<f32>> = (0..parts)
-                .into_par_iter()
-                .map(|t| partial(t * per..((t + 1) * per).min(g.n), Parallelism::None))
-                .collect();
-            let mut iter = sums.into_iter();
-            let mut total = iter.next().unwrap_or_else(|| vec![0.0; klen]);
-            for s in iter {
-                total.iter_mut().zip(&s).for_each(|(a, b)| *a += b);
-            }
-            total
-        }
-        Plan::Gemm(_) | Plan::Serial => partial(0..g.n, plan.inner()),
+    // The batch's two halves (one for a single image), each summed image by image, then
+    // added: the same bits whatever the thread count (the halves run in parallel under
+    // `Batch`).
+    let half = g.n.div_ceil(2);
+    let halves = [0..half, half..g.n];
+    let halves = halves.into_iter().filter(|r| !r.is_empty());
+    let sums: Vec<Vec<f32>> = match plan {
+        Plan::Batch => halves
+            .collect::<Vec<_>>()
+            .into_par_iter()
+            .map(|r| partial(r, Parallelism::None))
+            .collect(),
+        Plan::Gemm(_) | Plan::Serial => halves.map(|r| partial(r, plan.inner())).collect(),
+    };
+    let mut iter = sums.into_iter();
+    let mut total = iter.next().unwrap_or_else(|| vec![0.0; klen]);
+    for s in iter {
+        total.iter_mut().zip(&s).for_each(|(a, b)| *a += b);
     }
+    total
 }
 
 /// Sum of a slice with eight independent lanes (vectorises, and is more accurate than one
@@ -392,11 +307,10 @@ mod tests {
         a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-5 * scale)
     }
 
-    /// Every threading plan gives the same numbers, for batches below and above the pool
-    /// size and for the pointwise (no im2col) path: the forward pass and the input gradient
-    /// bit for bit (each output element is one GEMM dot product in one order, whoever
-    /// computes it), the kernel gradient bit for bit where the images are summed one after
-    /// the other (Batch sums per-thread partial sums).
+    /// Every threading plan gives the same bits, for batches below and above the pool size
+    /// and for the pointwise (no im2col) path: the forward pass and the input gradient (each
+    /// output element is one GEMM dot product in one order, whoever computes it) and the
+    /// kernel gradient (the batch's two halves summed apart and added, on any thread count).
     #[test]
     fn all_plans_agree() {
         let plans = [Plan::Serial, Plan::Batch, Plan::Gemm(2), Plan::Gemm(3)];
@@ -427,12 +341,7 @@ mod tests {
                 let yb = forward_with(p, &g, &x, &w, Some(&b));
                 assert_eq!(yb, yb0, "{p:?} forward with bias");
                 assert_eq!(grad_input_with(p, &g, &w, &dy), dx0, "{p:?} dx");
-                let dw = grad_kernel_with(p, &g, &x, &dy);
-                if p == Plan::Batch {
-                    assert!(close(&dw, &dw0), "{p:?} dw");
-                } else {
-                    assert_eq!(dw, dw0, "{p:?} dw");
-                }
+                assert_eq!(grad_kernel_with(p, &g, &x, &dy), dw0, "{p:?} dw");
             }
         }
     }

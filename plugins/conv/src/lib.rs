@@ -13,6 +13,11 @@
 //! images, otherwise on the calling thread (a single frame: splitting its small GEMMs cost
 //! more than it saved); `TACPALM_CONV_THREADING=batch|gemm|serial` (read once) forces a
 //! policy, `gemm` being one image at a time with a multi-threaded GEMM, for measurement.
+//! Results are the same bits on every host and thread count, so that a retrain reproduces
+//! shipped weights: the kernel gradient sums the batch's two halves apart, whatever the
+//! threads; batch-norm sums are added image by image in order; and the GEMMs sum their
+//! inner dimension in blocks of at most 512 themselves where `gemm` would size the blocks
+//! from the L1 cache.
 //! [`Conv2d`] (in [`nn`], built by [`nn::conv2d`] / [`nn::conv2d_no_bias`]) is a drop-in for
 //! `candle_nn::Conv2d`. Any padding and stride are supported; dilation, groups, other dtypes
 //! and devices are not (the layer falls back to candle's built-in conv for them, the
@@ -35,6 +40,7 @@ mod im2col;
 mod kernels;
 pub mod nn;
 mod op;
+mod sgemm;
 
 use candle_core::{DType, Error, Result, Tensor, bail};
 

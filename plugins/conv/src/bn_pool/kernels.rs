@@ -45,13 +45,15 @@ impl Dims {
 pub(crate) fn channel_stats(d: Dims, x: &[f32]) -> (Vec<f32>, Vec<f32>) {
     let plane = d.plane();
     let zero = || vec![[0f64; 2]; d.c];
-    let sums = x
+    let per_image: Vec<_> = x
         .par_chunks_exact(d.c * plane)
-        .fold(zero, |mut acc, image| {
+        .map(|image| {
+            let mut acc = zero();
             add_image_stats(&mut acc, image, plane);
             acc
         })
-        .reduce(zero, add_sums);
+        .collect();
+    let sums = in_image_order(per_image, zero());
     let m = (d.n * plane) as f64;
     sums.iter()
         .map(|[s, ss]| {
@@ -96,13 +98,17 @@ fn add_image_stats(acc: &mut [[f64; 2]], image: &[f32], plane: usize) {
     }
 }
 
-/// Adds per-channel `[f64; 2]` sums of two parts of the batch.
-fn add_sums(mut a: Vec<[f64; 2]>, b: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
-    for (x, y) in a.iter_mut().zip(b) {
-        x[0] += y[0];
-        x[1] += y[1];
-    }
-    a
+/// The batch's per-channel `[f64; 2]` sums from each image's, added in image order onto
+/// `zero`: whichever thread summed which image, the same bits (a rayon fold's parts follow
+/// its work stealing).
+fn in_image_order(per_image: Vec<Vec<[f64; 2]>>, zero: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
+    per_image.into_iter().fold(zero, |mut total, image| {
+        for (t, i) in total.iter_mut().zip(image) {
+            t[0] += i[0];
+            t[1] += i[1];
+        }
+        total
+    })
 }
 
 /// `y = maxpool2(act(x · scale[c] + shift[c]))`, an odd last row or column dropped.
@@ -206,7 +212,8 @@ pub(crate) fn backward(
         .par_chunks_exact(d.c * plane)
         .zip(dy.par_chunks_exact(d.c * pooled))
         .zip(y.par_chunks_exact(d.c * pooled))
-        .fold(zero, |mut acc, ((xi, dyi), yi)| {
+        .map(|((xi, dyi), yi)| {
+            let mut acc = zero();
             let mut dz = vec![0f32; pooled];
             for (c, ((xc, dyc), yc)) in xi
                 .chunks_exact(plane)
@@ -224,7 +231,8 @@ pub(crate) fn backward(
             }
             acc
         })
-        .reduce(zero, add_sums);
+        .collect::<Vec<_>>();
+    let sums = in_image_order(sums, zero());
     // Pass 2: dx everywhere, then at the maxima.
     let m = (d.n * plane) as f64;
     let mut out = Vec::with_capacity(d.n * d.c * plane + 2 * d.c);

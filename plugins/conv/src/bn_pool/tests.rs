@@ -299,3 +299,48 @@ fn fast_reductions_and_gradient_equal_the_plain_ones() {
         }
     }
 }
+
+/// The batch statistics and the gradient come out in the same bits on one thread and on
+/// several (each image's sums are added in image order, not as rayon's work stealing split
+/// the batch), on values whose `f64` sums round differently in another order.
+#[test]
+fn reductions_do_not_depend_on_the_thread_count() {
+    use super::kernels::channel_stats;
+    use super::{Affine, Dims, backward};
+    let d = Dims {
+        n: 32,
+        c: 3,
+        h: 8,
+        w: 8,
+    };
+    // Small irregular values between a first image's +1e17 and a last one's −1e17 in every
+    // channel: what survives their cancellation depends on which small sums met the large
+    // ones (f64 steps by 16 near 1e17), so another grouping of the images shows in `f32`.
+    let plane = d.h * d.w;
+    let x: Vec<f32> = (0..d.n * d.c * plane)
+        .map(|k| match (k / (d.c * plane), k % plane) {
+            (0, 0) => 1e17,
+            (last, 0) if last == d.n - 1 => -1e17,
+            _ => (k as f32 * 0.618).sin() * 3.0,
+        })
+        .collect();
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("thread pool");
+        pool.install(|| {
+            let (mean, var) = channel_stats(d, &x);
+            let affine = Affine::new(mean.clone(), &var, &[1.0; 3], &[0.1; 3], 1e-5);
+            let y = super::forward(d, &x, &affine.scale, &affine.shift, Activation::Elu);
+            let dy: Vec<f32> = (0..y.len()).map(|k| (k as f32 * 0.37).cos()).collect();
+            let dx = backward(d, &x, &y, &dy, &affine, Activation::Elu);
+            let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+            (bits(&mean), bits(&var), bits(&dx))
+        })
+    };
+    let one = run(1);
+    for threads in [2, 3, 5] {
+        assert_eq!(run(threads), one, "{threads} threads");
+    }
+}
