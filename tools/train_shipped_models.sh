@@ -13,7 +13,11 @@
 # network per kind (--shared-trunk) trained longer: 30 epochs for the surfaces, 48 for the
 # edges (their validation loss still falling at 20 and 24, and the edges' at 36), their
 # |yaw| learned as (sin, cos) of its phase (--magnitude-encoding sin-cos: lower yaw errors on
-# every yawed object, results/table2.md). Logs go to out/train-shipped/.
+# every yawed object, results/table2.md). Logs go to out/train-shipped/. Since 2026-12-21 the
+# weights come out in the same bits on every x86-64 host with FMA and any thread count
+# (tacpalm_conv: host-independent GEMM blocks, thread-independent sums): those a host with
+# a 32 KiB 8-way L1 gave before (M3 was retrained so that day; M2's edge regressor, trained
+# 2026-12-17 on a host whose L1 was not recorded, has not been retrained to check).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release

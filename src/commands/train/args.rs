@@ -133,8 +133,9 @@ pub struct TrainArgs {
     #[arg(long, default_value = "sin-cos")]
     pub yaw_encoding: YawEncoding,
     /// How M3's signed classes learn |yaw|: `number` (one output scaled to [−1, 1]; the
-    /// shipped M3) or `sin-cos` (of its phase, two outputs: the resolution and share of the
-    /// loss M1's and M2's yaw has; `results/table2.md`).
+    /// default, as M3 was trained before 2026-12-20) or `sin-cos` (of its phase, two outputs:
+    /// the resolution and share of the loss M1's and M2's yaw has; the shipped M3, lower yaw
+    /// errors on every yawed object: `results/table2.md`).
     #[arg(long, default_value = "number")]
     pub magnitude_encoding: MagnitudeEncoding,
     /// Use at most this many training frames per object (file order); default: all.
