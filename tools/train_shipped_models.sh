@@ -17,7 +17,7 @@
 # weights come out in the same bits on every x86-64 host with FMA and any thread count
 # (tacpalm_conv: host-independent GEMM blocks, thread-independent sums): those a host with
 # a 32 KiB 8-way L1 gave before (M3 was retrained so that day; M2's edge regressor, trained
-# 2026-12-17 on a host whose L1 was not recorded, has not been retrained to check).
+# 2026-12-17, retrained to its shipped bytes with the new code that day).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release
