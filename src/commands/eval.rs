@@ -204,7 +204,9 @@ fn write_tables(out: &Path, scores: &Scores) -> Result<()> {
     for (set, objects) in scores {
         for (object, s) in objects {
             let acc = s.shape_correct as f64 / s.frames.max(1) as f64;
-            let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.4}"));
+            // Each MAE as its shortest exact decimal, so that a reader rounding it (`tacpalm
+            // report`) rounds the value this table rounds, not a rounded one again.
+            let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v}"));
             csv.push_str(&format!(
                 "{set},{object},{},{acc:.4},{},{},{}\n",
                 s.frames,

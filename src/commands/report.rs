@@ -95,12 +95,10 @@ fn fmt(v: Option<f64>, digits: usize) -> String {
     v.map_or_else(|| "—".into(), |v| format!("{v:.digits$}"))
 }
 
-/// A number as a CSV writes it, rounded half away from zero as its digits read: the CSV's
-/// `0.9950` is the binary 0.99499…, which `{:.2}` would make 0.99 where the table that
-/// printed the unrounded value says 1.00. The nudge (1e-9) is far below the CSV's 4 decimals.
+/// A number of a CSV cell; `None` for an empty or unreadable cell. `tacpalm eval` writes each
+/// MAE as its shortest exact decimal, so `{:.2}` of it is what `table2.md` prints.
 fn csv_number(cell: &str) -> Option<f64> {
-    let v: f64 = cell.trim().parse().ok()?;
-    Some(v + v.signum() * 1e-9)
+    cell.trim().parse().ok()
 }
 
 /// Links to the figures in `folder` (relative to the report), PNG and SVG where present.
@@ -359,11 +357,13 @@ mod tests {
     use super::*;
 
     #[test]
-    fn csv_numbers_round_as_their_digits_read() {
-        assert_eq!(fmt(csv_number("0.9950"), 2), "1.00");
-        assert_eq!(fmt(csv_number("0.9949"), 2), "0.99");
-        assert_eq!(fmt(csv_number("-0.1250"), 2), "-0.13");
-        assert_eq!(fmt(csv_number("1.4582"), 2), "1.46");
+    fn csv_numbers_round_once_as_the_eval_table_does() {
+        // The value behind an older CSV's "1.0850": rounded once it is 1.08, as table2.md says.
+        let mae = 1.084_966_f64;
+        let cell = format!("{mae}");
+        assert_eq!(fmt(csv_number(&cell), 2), format!("{mae:.2}"));
+        assert_eq!(fmt(csv_number(&cell), 2), "1.08");
+        assert_eq!(csv_number(" 0.25 "), Some(0.25));
         assert_eq!(csv_number(""), None);
     }
 }
