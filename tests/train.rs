@@ -35,6 +35,7 @@ fn train_args(data: &std::path::Path, out: &std::path::Path) -> TrainArgs {
         classifier_channels: None,
         classifier_from: None,
         regressors_from: None,
+        classifier_only: false,
         mirror_augment: false,
         sign_margin: 0.0,
         edge_sign_margin: None,
@@ -180,6 +181,33 @@ fn a_coarser_set_takes_the_finer_sets_classifier() {
     for guess in model.estimate_batch(&frames).unwrap() {
         assert!(["curved", "edge"].contains(&guess.class_name), "{guess:?}");
     }
+
+    // M3's classifier trained alone: a card listing only it, the very weights of the full
+    // training; the set it serves trains beside it.
+    let alone = dir.path().join("alone");
+    let classifier_only = TrainArgs {
+        classifier_only: true,
+        out: alone.clone(),
+        ..small(ModelSetName::M3)
+    };
+    let card = train_model_set(&classifier_only, "test".into()).unwrap();
+    let names: Vec<&str> = card.networks.iter().map(|n| n.name.as_str()).collect();
+    assert_eq!(names, ["classifier"]);
+    let read = |path: std::path::PathBuf| std::fs::read(path).unwrap();
+    assert_eq!(
+        read(alone.join("m3/classifier.safetensors")),
+        bytes("m3"),
+        "the classifier a full training of M3 gives"
+    );
+    let e = train_model_set(
+        &TrainArgs {
+            classifier_from: Some(out.join("m3")),
+            ..classifier_only
+        },
+        "test".into(),
+    )
+    .unwrap_err();
+    assert!(format!("{e:#}").contains("--classifier-only"), "{e:#}");
 
     // Refused: a coarser classifier for a finer set, and one trained on other data.
     let m3_from_m1 = TrainArgs {

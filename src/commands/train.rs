@@ -59,6 +59,12 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
              a signed yaw (see --yaw-encoding); drop it"
         );
     }
+    if args.classifier_only && args.classifier_from.is_some() {
+        bail!(
+            "--classifier-only trains the classifier that --classifier-from would take; drop \
+             one of them"
+        );
+    }
     let edge_sign_margin = args.edge_sign_margin.unwrap_or(args.sign_margin);
     for (flag, margin) in [
         ("--sign-margin", args.sign_margin),
@@ -98,7 +104,10 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         None => None,
     };
     let scene_pre = crate::scene::Scene::load(&args.scene)?.sensor.preprocessing;
-    let mut sizes = vec![args.input, edge_px];
+    let mut sizes = match args.classifier_only {
+        true => Vec::new(),
+        false => vec![args.input, edge_px],
+    };
     if borrowed.is_none() {
         sizes.push(classifier_px);
     }
@@ -186,6 +195,22 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         )),
         None => None,
     };
+    // The card of the set's networks, written beside their weights.
+    let write_card = |networks: Vec<NetworkCard>| -> Result<ModelCard> {
+        let card = ModelCard {
+            model_set: args.model_set.set(),
+            targets: targets_learned.clone(),
+            networks,
+            dataset: args.data.display().to_string(),
+            dataset_fingerprint: fingerprint.clone(),
+            dataset_samples: table.samples.len(),
+            options,
+            command: command.clone(),
+        };
+        let text = ron::ser::to_string_pretty(&card, ron::ser::PrettyConfig::default())?;
+        write_atomic(&dir.join("model_card.ron"), text.as_bytes())?;
+        Ok(card)
+    };
     let mut networks = Vec::new();
 
     networks.push(match borrowed {
@@ -227,6 +252,9 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
             )?
         }
     });
+    if args.classifier_only {
+        return write_card(networks);
+    }
 
     // The targets asked for of each class, encoded; `None`: too few samples or no target.
     let class_targets: Vec<Option<Vec<Target>>> = set
@@ -410,19 +438,7 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         });
     }
 
-    let card = ModelCard {
-        model_set: args.model_set.set(),
-        targets: targets_learned,
-        networks,
-        dataset: args.data.display().to_string(),
-        dataset_fingerprint: fingerprint,
-        dataset_samples: table.samples.len(),
-        options,
-        command,
-    };
-    let text = ron::ser::to_string_pretty(&card, ron::ser::PrettyConfig::default())?;
-    write_atomic(&dir.join("model_card.ron"), text.as_bytes())?;
-    Ok(card)
+    write_card(networks)
 }
 
 /// The samples of `class`'s shapes but the other yaw sign (not class `ci`, of sign `sign`)

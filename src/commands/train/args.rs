@@ -105,6 +105,14 @@ pub struct TrainArgs {
     /// several classes (`--shared-trunk`).
     #[arg(long)]
     pub regressors_from: Option<PathBuf>,
+    /// Train only the shape classifier and write a card that lists it alone: a set to hand
+    /// other trainings through `--classifier-from` (this set's regressors and the coarser
+    /// sets', which can then train side by side: `tools/train_shipped_models.sh`). The
+    /// classifier's weights are those a full training of the set gives. The set has no
+    /// regressors (no pose estimates) until a training that takes this classifier writes
+    /// them into its folder. Not with `--classifier-from`.
+    #[arg(long)]
+    pub classifier_only: bool,
     /// Mirror augmentation: each mini-batch is seen mirrored about one of the palm's axes,
     /// both or neither (drawn at random; the same steps), its targets mapped with it. Only for
     /// a skin symmetric about both palm axes, as the synthetic one is; learns x, y, z and Rz
