@@ -21,7 +21,9 @@
 # count does not change a bit either, the sets train in two lanes side by side, each on half
 # the cores (one thread each on 2 cores does more work a second than one training on both):
 # first M3's classifier alone (--classifier-only, on every core), then M3's regressors in one
-# lane beside M2 and then M1 in the other, both taking that classifier.
+# lane beside M2 and then M1 in the other, both taking that classifier. It writes into
+# assets/models as it goes (M3's card lists the classifier alone until M3's lane ends): an
+# interrupted run leaves partial sets there, `git checkout assets/models` restores them.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release
