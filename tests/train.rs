@@ -183,7 +183,7 @@ fn a_coarser_set_takes_the_finer_sets_classifier() {
     }
 
     // M3's classifier trained alone: a card listing only it, the very weights of the full
-    // training; the set it serves trains beside it.
+    // training, which a coarser set takes as it takes the full set's.
     let alone = dir.path().join("alone");
     let classifier_only = TrainArgs {
         classifier_only: true,
@@ -198,6 +198,18 @@ fn a_coarser_set_takes_the_finer_sets_classifier() {
         read(alone.join("m3/classifier.safetensors")),
         bytes("m3"),
         "the classifier a full training of M3 gives"
+    );
+    let m1_beside = TrainArgs {
+        classifier_from: Some(alone.join("m3")),
+        out: alone.clone(),
+        ..small(ModelSetName::M1)
+    };
+    let card = train_model_set(&m1_beside, "test".into()).unwrap();
+    assert_eq!(card.networks[0].merged_into, [0, 0, 0, 0, 0, 1, 1]);
+    assert_eq!(
+        read(alone.join("m1/classifier.safetensors")),
+        bytes("m1"),
+        "the same classifier as the one taken from the full M3"
     );
     let e = train_model_set(
         &TrainArgs {
