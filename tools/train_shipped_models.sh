@@ -57,13 +57,20 @@ train m3-classifier "${m3[@]}" --classifier-only
 lane_threads=$(($(nproc) / 2))
 if [ "$lane_threads" -lt 1 ]; then lane_threads=1; fi
 export RAYON_NUM_THREADS=$lane_threads
+# Each lane in its own process group (job control), so that an interrupted run stops both
+# lanes' trainings too instead of leaving them running in the background.
+set -m
+lanes=()
+trap 'kill -TERM -- "${lanes[@]/#/-}" 2> /dev/null; exit 130' INT TERM
 train m3 "${m3[@]}" --classifier-from assets/models/m3 &
 m3_lane=$!
+lanes+=("$m3_lane")
 (
   train m2 --model-set m2 "${coarse[@]}"
   train m1 --model-set m1 "${coarse[@]}" --regressors-from assets/models/m2
 ) &
 coarse_lane=$!
+lanes+=("$coarse_lane")
 failed=0
 wait "$m3_lane" || failed=1
 wait "$coarse_lane" || failed=1
