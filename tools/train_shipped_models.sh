@@ -63,17 +63,14 @@ set -m
 lanes=()
 trap 'kill -TERM -- "${lanes[@]/#/-}" 2> /dev/null; exit 130' INT TERM
 train m3 "${m3[@]}" --classifier-from assets/models/m3 &
-m3_lane=$!
-lanes+=("$m3_lane")
+lanes+=("$!")
 (
   train m2 --model-set m2 "${coarse[@]}"
   train m1 --model-set m1 "${coarse[@]}" --regressors-from assets/models/m2
 ) &
-coarse_lane=$!
-lanes+=("$coarse_lane")
+lanes+=("$!")
 failed=0
-wait "$m3_lane" || failed=1
-wait "$coarse_lane" || failed=1
+for lane in "${lanes[@]}"; do wait "$lane" || failed=1; done
 unset RAYON_NUM_THREADS
 for log in m3-classifier m3 m2 m1; do tail -n 1 "out/train-shipped/$log.log" 2> /dev/null || true; done
 echo "all sets: $((SECONDS - start)) s wall"
