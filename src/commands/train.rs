@@ -6,7 +6,7 @@
 //! Only the dataset's training table is used (`train/`, or the single table); it is split 80/20
 //! into training and validation samples. A held-out `test/` table is left for evaluation.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use candle_core::{Device, Tensor};
@@ -17,18 +17,23 @@ use tacpalm_perception::model_sets::{
     Class, MagnitudeEncoding, Shape, Target, YawEncoding, continued_sample, encode_for_sign,
 };
 use tacpalm_perception::net::{Activation, NetConfig};
-use tacpalm_perception::train::{Objective, TrainOptions, View, train_views};
+use tacpalm_perception::train::{Objective, TrainOptions, View};
 
 use crate::output::write_atomic;
-use crate::progress::progress_bar;
 
 mod args;
 mod borrow;
 mod frames;
+mod network;
 mod shared;
 pub use args::{ModelSetName, TrainArgs};
-use borrow::{RegressorPlan, borrowed_classifier, copy_weights, regressor_source, reuse_regressor};
+use borrow::{
+    RegressorPlan, SharedNetworkPlan, borrowed_classifier, copy_weights, regressor_source,
+    reuse_regressor, reuse_shared,
+};
+use frames::LazyInputs;
 pub use frames::{load_frames, load_inputs};
+use network::{fit, mirror_names, weights_file};
 
 /// Trains the model set and writes its weights and card; returns the card.
 pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
@@ -59,10 +64,12 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
              a signed yaw (see --yaw-encoding); drop it"
         );
     }
-    if args.classifier_only && args.classifier_from.is_some() {
+    // Whether `--networks` asks for network `name` (none named: every one).
+    let wanted = |name: &str| args.networks.is_empty() || args.networks.iter().any(|n| n == name);
+    if args.classifier_from.is_some() && !wanted("classifier") {
         bail!(
-            "--classifier-only trains the classifier that --classifier-from would take; drop \
-             one of them"
+            "--classifier-from takes the classifier, which --networks leaves out; add \
+             `classifier` to --networks or drop --classifier-from"
         );
     }
     let edge_sign_margin = args.edge_sign_margin.unwrap_or(args.sign_margin);
@@ -93,7 +100,11 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
     let fingerprint = fingerprint(&table.source)?;
     let classifier_px = args.classifier_input.unwrap_or(args.input);
     let edge_px = args.edge_input.unwrap_or(args.input);
-    let borrowed = match &args.classifier_from {
+    let borrowed = match args
+        .classifier_from
+        .as_ref()
+        .filter(|_| wanted("classifier"))
+    {
         Some(from) => Some(borrowed_classifier(
             from,
             set,
@@ -104,16 +115,18 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         None => None,
     };
     let scene_pre = crate::scene::Scene::load(&args.scene)?.sensor.preprocessing;
-    let mut sizes = match args.classifier_only {
-        true => Vec::new(),
-        false => vec![args.input, edge_px],
+    let regressors_wanted =
+        args.networks.is_empty() || args.networks.iter().any(|n| n != "classifier");
+    let mut sizes = match regressors_wanted {
+        true => vec![args.input, edge_px],
+        false => Vec::new(),
     };
-    if borrowed.is_none() {
+    if borrowed.is_none() && wanted("classifier") {
         sizes.push(classifier_px);
     }
     sizes.sort_unstable();
     sizes.dedup();
-    let frames = load_inputs(&table, &scene_pre, &sizes)?;
+    let frames = LazyInputs::new(&table, &scene_pre, sizes);
     let shapes: Vec<Shape> = table
         .samples
         .iter()
@@ -182,19 +195,15 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         .join(format!("{:?}", args.model_set).to_lowercase());
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let targets_learned: Vec<String> = axes.iter().map(|a| a.column().to_string()).collect();
-    let reusable = match &args.regressors_from {
-        Some(from) => Some((
-            from,
-            regressor_source(
-                from,
-                &options,
-                &targets_learned,
-                &fingerprint,
-                table.samples.len(),
-            )?,
-        )),
-        None => None,
-    };
+    let sources: Vec<(PathBuf, ModelCard)> = args
+        .regressors_from
+        .iter()
+        .map(|from| {
+            let samples = table.samples.len();
+            let source = regressor_source(from, &options, &targets_learned, &fingerprint, samples)?;
+            Ok((from.clone(), source))
+        })
+        .collect::<Result<_>>()?;
     // The card of the set's networks, written beside their weights.
     let write_card = |networks: Vec<NetworkCard>| -> Result<ModelCard> {
         let card = ModelCard {
@@ -213,47 +222,48 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
     };
     let mut networks = Vec::new();
 
-    networks.push(match borrowed {
-        Some((card, weights)) => {
-            copy_weights(&weights, &dir.join(&card.file))?;
-            card
-        }
-        // The classifier sees every sample.
-        None => {
-            let class_names: Vec<String> =
-                set.classes().iter().map(|c| c.name.to_string()).collect();
-            let views = mirrors
-                .iter()
-                .zip(&mirrored_classes)
-                .map(|(&m, labels)| {
-                    let labels: Vec<u32> = labels.iter().map(|&c| c as u32).collect();
-                    let targets = Tensor::from_vec(labels, classes.len(), &Device::Cpu)?;
-                    Ok(View {
-                        mirror: m,
-                        targets,
-                        weights: None,
+    if wanted("classifier") {
+        let classifier = match borrowed {
+            Some((card, weights)) => {
+                copy_weights(&weights, &dir.join(&card.file))?;
+                card
+            }
+            // The classifier sees every sample.
+            None => {
+                refuse_training(args, "classifier", "--classifier-from")?;
+                let class_names: Vec<String> =
+                    set.classes().iter().map(|c| c.name.to_string()).collect();
+                let views = mirrors
+                    .iter()
+                    .zip(&mirrored_classes)
+                    .map(|(&m, labels)| {
+                        let labels: Vec<u32> = labels.iter().map(|&c| c as u32).collect();
+                        let targets = Tensor::from_vec(labels, classes.len(), &Device::Cpu)?;
+                        Ok(View {
+                            mirror: m,
+                            targets,
+                            weights: None,
+                        })
                     })
-                })
-                .collect::<Result<Vec<_>>>()?;
-            let config = NetConfig {
-                channels: classifier_channels,
-                ..NetConfig::paper(classifier_px, Activation::Elu, class_names.len())
-            };
-            fit(
-                &dir,
-                "classifier",
-                &config,
-                Objective::Classification,
-                frames.at(classifier_px)?,
-                &views,
-                &classifier_options,
-                class_names,
-                frames.len(),
-            )?
-        }
-    });
-    if args.classifier_only {
-        return write_card(networks);
+                    .collect::<Result<Vec<_>>>()?;
+                let config = NetConfig {
+                    channels: classifier_channels,
+                    ..NetConfig::paper(classifier_px, Activation::Elu, class_names.len())
+                };
+                fit(
+                    &dir,
+                    "classifier",
+                    &config,
+                    Objective::Classification,
+                    frames.at(classifier_px)?,
+                    &views,
+                    &classifier_options,
+                    class_names,
+                    table.samples.len(),
+                )?
+            }
+        };
+        networks.push(classifier);
     }
 
     // The targets asked for of each class, encoded; `None`: too few samples or no target.
@@ -294,52 +304,102 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
     };
     // With `--shared-trunk`, the surface classes' heads on one network and the edge classes'
     // on another, trained first (a kind with one class keeps its own network).
-    let mut shared_cards = Vec::new();
-    for edge in [false, true].into_iter().filter(|_| args.shared_trunk) {
-        let heads: Vec<shared::Head> = set
-            .classes()
-            .iter()
-            .enumerate()
-            .filter(|(_, class)| class.is_edge() == edge)
-            .filter_map(|(ci, class)| {
-                Some(shared::Head {
-                    ci,
-                    class,
-                    targets: class_targets[ci].clone()?,
-                    margin_deg: margin_of(class),
+    let shared_kinds: Vec<(bool, Vec<shared::Head>)> = [false, true]
+        .into_iter()
+        .filter(|_| args.shared_trunk)
+        .map(|edge| {
+            let heads: Vec<shared::Head> = set
+                .classes()
+                .iter()
+                .enumerate()
+                .filter(|(_, class)| class.is_edge() == edge)
+                .filter_map(|(ci, class)| {
+                    Some(shared::Head {
+                        ci,
+                        class,
+                        targets: class_targets[ci].clone()?,
+                        margin_deg: margin_of(class),
+                    })
                 })
-            })
-            .collect();
-        if heads.len() < 2 {
-            continue;
-        }
-        let (activation, px, channels, epochs) = kind_of(edge);
+                .collect();
+            (edge, heads)
+        })
+        .filter(|(_, heads)| heads.len() >= 2)
+        .collect();
+    let in_shared = |ci: usize| {
+        let mut heads = shared_kinds.iter().flat_map(|(_, heads)| heads);
+        heads.any(|h| h.ci == ci)
+    };
+    let shared_name = |edge: bool| if edge { "edges" } else { "surfaces" };
+    let trains: Vec<&str> = std::iter::once("classifier")
+        .chain(shared_kinds.iter().map(|(edge, _)| shared_name(*edge)))
+        .chain(
+            (0..set.classes().len())
+                .filter(|&ci| class_targets[ci].is_some() && !in_shared(ci))
+                .map(|ci| set.classes()[ci].name),
+        )
+        .collect();
+    if let Some(unknown) = args.networks.iter().find(|n| !trains.contains(&n.as_str())) {
+        bail!(
+            "--networks names '{unknown}', which is none of the networks {:?} trains here: {}",
+            args.model_set,
+            trains.join(", ")
+        );
+    }
+    let mut shared_cards = Vec::new();
+    for (edge, heads) in shared_kinds.iter().filter(|(e, _)| wanted(shared_name(*e))) {
+        let (activation, px, channels, epochs) = kind_of(*edge);
         let width = heads.iter().map(|h| h.width()).sum();
         let config = NetConfig {
             channels,
             ..NetConfig::paper(px, activation, width)
         };
-        let frames = shared::Frames {
+        let kind_frames = shared::Frames {
             samples: &table.samples,
             shapes: &shapes,
             mirrors,
             mirrored_classes: &mirrored_classes,
-            inputs: frames.at(px)?,
         };
         let options = TrainOptions {
             epochs: epochs.unwrap_or(options.epochs),
             ..options
         };
-        let name = if edge { "edges" } else { "surfaces" };
-        shared_cards.extend(shared::fit_shared(
-            &dir, name, &heads, &frames, &config, &options,
-        )?);
+        let name = shared_name(*edge);
+        let plan = shared::plan_shared(heads, &kind_frames)?;
+        let network = SharedNetworkPlan {
+            classes: heads.iter().map(|h| h.class).collect(),
+            file: &weights_file(name),
+            config: &config,
+            mirrors: &mirror_names(&plan.views, &options),
+            max_epochs: options.epochs,
+        };
+        let head_cards = |card: &NetworkCard| plan.head_cards(heads, &kind_frames, card);
+        let cards = match reuse_shared(&sources, &network, head_cards, &dir)? {
+            Some(cards) => {
+                tracing::info!(network = name, from = ?cards[0].1.trained_in, "network reused");
+                cards
+            }
+            None => {
+                refuse_training(args, name, "--regressors-from")?;
+                let card = plan.fit(&dir, name, &config, &options, frames.at(px)?)?;
+                head_cards(&card)
+            }
+        };
+        shared_cards.extend(cards);
     }
 
     // One regressor per class, on that class's samples and the targets asked for.
     for (ci, class) in set.classes().iter().enumerate() {
-        if let Some((_, card)) = shared_cards.iter().find(|(c, _)| *c == ci) {
-            networks.push(card.clone());
+        if in_shared(ci) {
+            networks.extend(
+                shared_cards
+                    .iter()
+                    .filter(|(c, _)| *c == ci)
+                    .map(|(_, card)| card.clone()),
+            );
+            continue;
+        }
+        if !wanted(class.name) {
             continue;
         }
         let Some(targets) = &class_targets[ci] else {
@@ -392,7 +452,6 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         let samples = rows.len();
         let ids = Tensor::from_vec(rows, samples, &Device::Cpu)?;
         let (activation, px, channels, epochs) = kind_of(class.is_edge());
-        let x = frames.at(px)?.index_select(&ids, 0)?;
         let config = NetConfig {
             channels,
             ..NetConfig::paper(px, activation, width)
@@ -412,18 +471,15 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
             sign_margin_deg: (!beyond.is_empty()).then_some(margin),
             max_epochs: class_options.epochs,
         };
-        let reused = match &reusable {
-            Some((from, source)) => reuse_regressor(from, source, &plan, &dir)?,
-            None => None,
-        };
-        networks.push(match reused {
+        networks.push(match reuse_regressor(&sources, &plan, &dir)? {
             Some(card) => {
                 tracing::info!(class = class.name, from = ?card.trained_in, "regressor reused");
                 card
             }
-            None => NetworkCard {
-                sign_margin_deg: plan.sign_margin_deg,
-                ..fit(
+            None => {
+                refuse_training(args, class.name, "--regressors-from")?;
+                let x = frames.at(px)?.index_select(&ids, 0)?;
+                let trained = fit(
                     &dir,
                     class.name,
                     &config,
@@ -433,12 +489,29 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
                     &class_options,
                     outputs.clone(),
                     samples,
-                )?
-            },
+                )?;
+                NetworkCard {
+                    sign_margin_deg: plan.sign_margin_deg,
+                    ..trained
+                }
+            }
         });
     }
 
     write_card(networks)
+}
+
+/// With `--assemble`, the error that network `name` would have to be trained (no folder of
+/// `flag` has it as this training gives it).
+fn refuse_training(args: &TrainArgs, name: &str, flag: &str) -> Result<()> {
+    if args.assemble {
+        bail!(
+            "--assemble: no {flag} folder has the network '{name}' as this training would give \
+             it (other data, options or network); train it with --networks {name} and the \
+             same options, or drop --assemble"
+        );
+    }
+    Ok(())
 }
 
 /// The samples of `class`'s shapes but the other yaw sign (not class `ci`, of sign `sign`)
@@ -459,78 +532,6 @@ fn within_margin(
             shared::within_sign_margin(class, sign, margin_deg, yaw)
         })
         .collect()
-}
-
-#[allow(clippy::too_many_arguments)]
-fn fit(
-    dir: &Path,
-    name: &str,
-    config: &NetConfig,
-    objective: Objective,
-    x: &Tensor,
-    views: &[View],
-    options: &TrainOptions,
-    outputs: Vec<String>,
-    samples: usize,
-) -> Result<NetworkCard> {
-    let bar = progress_bar(options.epochs as u64, &format!("training {name}"));
-    let start = std::time::Instant::now();
-    let trained = train_views(config, objective, x, views, options, |e| {
-        bar.inc(1);
-        tracing::info!(
-            network = name,
-            epoch = e.epoch,
-            train_loss = e.train_loss,
-            val_loss = e.val_loss,
-            "epoch"
-        );
-    })
-    .with_context(|| format!("training {name}"))?;
-    bar.finish_and_clear();
-    let file = weights_file(name);
-    let tmp = dir.join(format!(".{file}.tmp"));
-    trained
-        .vars
-        .save(&tmp)
-        .with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, dir.join(&file))
-        .with_context(|| format!("writing {}", dir.join(&file).display()))?;
-    Ok(NetworkCard {
-        name: name.to_string(),
-        file,
-        config: config.clone(),
-        objective,
-        outputs,
-        samples,
-        max_epochs: Some(options.epochs),
-        epochs_run: trained.history.len(),
-        best_epoch: trained.best_epoch,
-        best_val_loss: trained.best_val_loss,
-        train_seconds: start.elapsed().as_secs_f64(),
-        merged_into: Vec::new(),
-        trained_in: None,
-        mirrors: mirror_names(views, options),
-        sign_margin_deg: None,
-        head_offset: None,
-    })
-}
-
-/// The weights file of network `name` (`edge+` → `edge_pos.safetensors`).
-fn weights_file(name: &str) -> String {
-    format!(
-        "{}.safetensors",
-        name.replace('+', "_pos").replace('-', "_neg")
-    )
-}
-
-/// The mirrors a network's batches are seen through, as its card records them (none without
-/// mirror augmentation).
-fn mirror_names(views: &[View], options: &TrainOptions) -> Vec<String> {
-    if options.mirror_augment {
-        views.iter().map(|v| format!("{:?}", v.mirror)).collect()
-    } else {
-        Vec::new()
-    }
 }
 
 /// The five convolution widths given to `flag`.

@@ -1,5 +1,7 @@
 //! Set-up shared by the system tests.
 
+pub mod training;
+
 use std::path::{Path, PathBuf};
 
 use tacpalm::commands::collect::{CollectArgs, collect};

@@ -101,18 +101,25 @@ pub struct TrainArgs {
     /// Take each regressor that training here would reproduce bit for bit from this trained
     /// model set's folder instead of training it again: the same class (name, shapes,
     /// targets), network and mirrors, trained on the same dataset with the same options (M2
-    /// serves M1's `edge`). Any other regressor is trained, and so is a network shared by
-    /// several classes (`--shared-trunk`).
+    /// serves M1's `edge`; a network shared by several classes, `--shared-trunk`, when every
+    /// one of its heads is). Repeat it to take regressors from several folders (the first that
+    /// has one wins); any other regressor is trained.
     #[arg(long)]
-    pub regressors_from: Option<PathBuf>,
-    /// Train only the shape classifier and write a card that lists it alone: a set to hand
-    /// other trainings through `--classifier-from` (this set's regressors and the coarser
-    /// sets', which can then train side by side: `tools/train_shipped_models.sh`). The
-    /// classifier's weights are those a full training of the set gives. The set has no
-    /// regressors (no pose estimates) until a training that takes this classifier writes
-    /// them into its folder. Not with `--classifier-from`.
+    pub regressors_from: Vec<PathBuf>,
+    /// Train (or take) only these of the set's networks, comma-separated, and write a card
+    /// that lists them alone: `classifier`, a class name (`sphere`, `edge+` …), or with
+    /// `--shared-trunk` a kind's shared network (`surfaces`, `edges`). Each network's weights
+    /// are those a full training of the set gives, so trainings of a set's networks can run
+    /// side by side and a last training that takes them all (`--classifier-from`,
+    /// `--regressors-from`) writes the whole set: `tools/train_shipped_models.sh`. A card
+    /// without its classifier is a part, not a set that estimates poses. Default: all.
+    #[arg(long, value_delimiter = ',')]
+    pub networks: Vec<String>,
+    /// Train nothing: write the set from networks trained apart (`--networks`) and taken
+    /// with `--classifier-from` and `--regressors-from`, and fail naming the first network
+    /// none of them has as this training would give it (instead of training it).
     #[arg(long)]
-    pub classifier_only: bool,
+    pub assemble: bool,
     /// Mirror augmentation: each mini-batch is seen mirrored about one of the palm's axes,
     /// both or neither (drawn at random; the same steps), its targets mapped with it. Only for
     /// a skin symmetric about both palm axes, as the synthetic one is; learns x, y, z and Rz

@@ -1,7 +1,8 @@
 //! Networks taken from another trained model set instead of trained: a finer set's shape
 //! classifier (`--classifier-from`, its classes merged), and regressors that training would
 //! reproduce bit for bit (`--regressors-from`: the same class, network, samples and options —
-//! M1's and M2's `edge` regressors are one network).
+//! M1's and M2's `edge` regressors are one network; or a set's own networks trained side by
+//! side, `--networks`).
 
 use std::path::{Path, PathBuf};
 
@@ -134,41 +135,115 @@ pub(super) struct RegressorPlan<'a> {
     pub max_epochs: usize,
 }
 
-/// The regressor of `source` (trained in `from`) that training `plan` would reproduce,
-/// copied into `dir` as `plan.file`; `None` if it has none.
+/// Trained sets whose regressors a training may take, each with the folder it is in
+/// (`--regressors-from`, in the order given).
+pub(super) type Sources = [(PathBuf, ModelCard)];
+
+/// The regressor of the first of `sources` that training `plan` would reproduce, copied into
+/// `dir` as `plan.file`; `None` if none has it.
 pub(super) fn reuse_regressor(
-    from: &Path,
-    source: &ModelCard,
+    sources: &Sources,
     plan: &RegressorPlan,
     dir: &Path,
 ) -> Result<Option<NetworkCard>> {
     let class = plan.class;
-    let same_class =
-        source.model_set.classes().iter().any(|c| {
-            c.name == class.name && c.shapes == class.shapes && c.targets == class.targets
-        });
-    if !same_class {
-        return Ok(None);
+    for (from, source) in sources {
+        if !has_class(source, class) {
+            continue;
+        }
+        let Some(found) = source.networks.iter().find(|n| {
+            n.name == class.name
+                && n.objective == Objective::Regression
+                && n.config == *plan.config
+                && n.outputs == plan.outputs
+                && n.samples == plan.samples
+                && n.mirrors == plan.mirrors
+                && n.sign_margin_deg == plan.sign_margin_deg
+                && n.max_epochs == Some(plan.max_epochs)
+                && n.head_offset.is_none()
+        }) else {
+            continue;
+        };
+        copy_weights(&checked_weights(from, found)?, &dir.join(plan.file))?;
+        return Ok(Some(NetworkCard {
+            file: plan.file.to_string(),
+            trained_in: Some(origin(from, found)),
+            ..found.clone()
+        }));
     }
-    let Some(found) = source.networks.iter().find(|n| {
-        n.name == class.name
-            && n.objective == Objective::Regression
-            && n.config == *plan.config
-            && n.outputs == plan.outputs
-            && n.samples == plan.samples
-            && n.mirrors == plan.mirrors
-            && n.sign_margin_deg == plan.sign_margin_deg
-            && n.max_epochs == Some(plan.max_epochs)
-            && n.head_offset.is_none()
-    }) else {
-        return Ok(None);
+    Ok(None)
+}
+
+/// What fixes a network shared by several classes' heads (`--shared-trunk`) besides the
+/// set's data and options; its heads' cards fix the rest.
+pub(super) struct SharedNetworkPlan<'a> {
+    /// The classes of its heads, in order.
+    pub classes: Vec<&'a Class>,
+    /// Its weights file.
+    pub file: &'a str,
+    /// Its network.
+    pub config: &'a NetConfig,
+    /// The mirrors its mini-batches are seen through (as the card writes them).
+    pub mirrors: &'a [String],
+    /// Most epochs it may run.
+    pub max_epochs: usize,
+}
+
+/// The shared network of the first of `sources` whose cards are those training `plan` would
+/// write — `head_cards` gives them from the network's card: every head's class, outputs,
+/// samples, margin and offset —, copied into `dir`; each head's card, or `None`.
+pub(super) fn reuse_shared(
+    sources: &Sources,
+    plan: &SharedNetworkPlan,
+    head_cards: impl Fn(&NetworkCard) -> Vec<(usize, NetworkCard)>,
+    dir: &Path,
+) -> Result<Option<Vec<(usize, NetworkCard)>>> {
+    let untraced = |n: &NetworkCard| NetworkCard {
+        trained_in: None,
+        ..n.clone()
     };
-    copy_weights(&checked_weights(from, found)?, &dir.join(plan.file))?;
-    Ok(Some(NetworkCard {
-        file: plan.file.to_string(),
-        trained_in: Some(origin(from, found)),
-        ..found.clone()
-    }))
+    for (from, source) in sources {
+        let Some(found) = source.networks.iter().find(|n| {
+            n.file == plan.file
+                && n.head_offset == Some(0)
+                && n.objective == Objective::Regression
+                && n.config == *plan.config
+                && n.mirrors == plan.mirrors
+                && n.max_epochs == Some(plan.max_epochs)
+        }) else {
+            continue;
+        };
+        let expected = head_cards(&untraced(found));
+        let same = plan.classes.iter().all(|c| has_class(source, c))
+            && expected.len() == plan.classes.len()
+            && expected
+                .iter()
+                .all(|(_, card)| source.networks.iter().any(|n| untraced(n) == *card));
+        if !same {
+            continue;
+        }
+        copy_weights(&checked_weights(from, found)?, &dir.join(plan.file))?;
+        let trained_in = Some(origin(from, found));
+        return Ok(Some(
+            expected
+                .into_iter()
+                .map(|(ci, card)| {
+                    let trained_in = trained_in.clone();
+                    (ci, NetworkCard { trained_in, ..card })
+                })
+                .collect(),
+        ));
+    }
+    Ok(None)
+}
+
+/// Whether `source`'s model set has `class` (the same name, shapes and targets).
+fn has_class(source: &ModelCard, class: &Class) -> bool {
+    source
+        .model_set
+        .classes()
+        .iter()
+        .any(|c| c.name == class.name && c.shapes == class.shapes && c.targets == class.targets)
 }
 
 /// The weights file of `network` in the set folder `from`, checked to fit its card.

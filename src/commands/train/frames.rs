@@ -21,6 +21,38 @@ pub fn load_inputs(table: &Table, scene_pre: &Preprocessing, sizes: &[usize]) ->
     Ok(Inputs::new(load_sizes(table, scene_pre, sizes)?)?)
 }
 
+/// A dataset's frames at the sizes its networks take, read on first use: a training that
+/// takes every network from other sets reads none.
+pub(super) struct LazyInputs<'a> {
+    table: &'a Table,
+    scene_pre: &'a Preprocessing,
+    sizes: Vec<usize>,
+    loaded: std::cell::OnceCell<Inputs>,
+}
+
+impl<'a> LazyInputs<'a> {
+    /// The frames of `table` at each side in `sizes` (pixels), not read yet.
+    pub fn new(table: &'a Table, scene_pre: &'a Preprocessing, sizes: Vec<usize>) -> Self {
+        Self {
+            table,
+            scene_pre,
+            sizes,
+            loaded: std::cell::OnceCell::new(),
+        }
+    }
+
+    /// Every frame at side `px`, `[n, 1, px, px]` (all sizes are read the first time).
+    pub fn at(&self, px: usize) -> Result<&Tensor> {
+        if self.loaded.get().is_none() {
+            let inputs = load_inputs(self.table, self.scene_pre, &self.sizes)?;
+            // Set just above if it was empty; a second set cannot happen.
+            let _ = self.loaded.set(inputs);
+        }
+        let inputs = self.loaded.get().context("frames not loaded")?;
+        Ok(inputs.at(px)?)
+    }
+}
+
 fn load_sizes(
     table: &Table,
     scene_pre: &Preprocessing,

@@ -48,21 +48,23 @@ pub(super) struct Frames<'a> {
     pub mirrors: &'a [Mirror],
     /// Each sample's class under each of `mirrors`.
     pub mirrored_classes: &'a [Vec<usize>],
-    /// Each sample's frame at the network's input size, `[n, 1, px, px]`.
-    pub inputs: &'a Tensor,
 }
 
-/// Trains one network `name` of shape `config` (its `outputs` every head's together) for
-/// `heads` on the frames of their classes, and returns each head's card (class index, card),
-/// every card naming the one weights file.
-pub(super) fn fit_shared(
-    dir: &Path,
-    name: &str,
-    heads: &[Head],
-    frames: &Frames,
-    config: &NetConfig,
-    options: &TrainOptions,
-) -> Result<Vec<(usize, NetworkCard)>> {
+/// What a shared network learns from: its frames (indices into [`Frames::samples`]), their
+/// targets under each mirror, and how many of its own frames each head has.
+pub(super) struct SharedPlan {
+    /// The samples of its heads' classes.
+    pub members: Vec<usize>,
+    /// Targets and loss masks of `members` under each mirror.
+    pub views: Vec<View>,
+    /// Frames each head learns from (seen as they are).
+    counts: Vec<usize>,
+    /// Every head's outputs, `class:target`.
+    pub outputs: Vec<String>,
+}
+
+/// The frames and targets of one network for `heads`, from the frames of their classes.
+pub(super) fn plan_shared(heads: &[Head], frames: &Frames) -> Result<SharedPlan> {
     let members: Vec<usize> = (0..frames.samples.len())
         .filter(|&i| heads.iter().any(|h| h.ci == frames.mirrored_classes[0][i]))
         .collect();
@@ -108,9 +110,6 @@ pub(super) fn fit_shared(
             weights: Some(Tensor::from_vec(marks, shape, &Device::Cpu)?),
         });
     }
-    let ids: Vec<u32> = members.iter().map(|&i| i as u32).collect();
-    let ids = Tensor::from_vec(ids, members.len(), &Device::Cpu)?;
-    let x = frames.inputs.index_select(&ids, 0)?;
     let outputs: Vec<String> = heads
         .iter()
         .flat_map(|h| {
@@ -119,38 +118,71 @@ pub(super) fn fit_shared(
                 .map(move |t| format!("{}:{t:?}", h.class.name))
         })
         .collect();
-    let network = super::fit(
-        dir,
-        name,
-        config,
-        Objective::Regression,
-        &x,
-        &views,
-        options,
+    Ok(SharedPlan {
+        members,
+        views,
+        counts,
         outputs,
-        members.len(),
-    )?;
-    let mut offset = 0;
-    let mut cards = Vec::with_capacity(heads.len());
-    for (head, samples) in heads.iter().zip(counts) {
-        let own = frames.mirrored_classes[0]
-            .iter()
-            .filter(|&&c| c == head.ci)
-            .count();
-        cards.push((
-            head.ci,
-            NetworkCard {
-                name: head.class.name.to_string(),
-                outputs: head.targets.iter().map(|t| format!("{t:?}")).collect(),
-                samples,
-                sign_margin_deg: (samples > own).then_some(head.margin_deg),
-                head_offset: Some(offset),
-                ..network.clone()
-            },
-        ));
-        offset += head.width();
+    })
+}
+
+impl SharedPlan {
+    /// Trains the network `name` of shape `config` (its outputs every head's together) on
+    /// `inputs` (every sample's frame at its input size) and returns its card.
+    pub fn fit(
+        &self,
+        dir: &Path,
+        name: &str,
+        config: &NetConfig,
+        options: &TrainOptions,
+        inputs: &Tensor,
+    ) -> Result<NetworkCard> {
+        let ids: Vec<u32> = self.members.iter().map(|&i| i as u32).collect();
+        let ids = Tensor::from_vec(ids, self.members.len(), &Device::Cpu)?;
+        let x = inputs.index_select(&ids, 0)?;
+        super::network::fit(
+            dir,
+            name,
+            config,
+            Objective::Regression,
+            &x,
+            &self.views,
+            options,
+            self.outputs.clone(),
+            self.members.len(),
+        )
     }
-    Ok(cards)
+
+    /// Each head's card (class index, card) on the trained shared `network`, every card naming
+    /// its one weights file.
+    pub fn head_cards(
+        &self,
+        heads: &[Head],
+        frames: &Frames,
+        network: &NetworkCard,
+    ) -> Vec<(usize, NetworkCard)> {
+        let mut offset = 0;
+        let mut cards = Vec::with_capacity(heads.len());
+        for (head, &samples) in heads.iter().zip(&self.counts) {
+            let own = frames.mirrored_classes[0]
+                .iter()
+                .filter(|&&c| c == head.ci)
+                .count();
+            cards.push((
+                head.ci,
+                NetworkCard {
+                    name: head.class.name.to_string(),
+                    outputs: head.targets.iter().map(|t| format!("{t:?}")).collect(),
+                    samples,
+                    sign_margin_deg: (samples > own).then_some(head.margin_deg),
+                    head_offset: Some(offset),
+                    ..network.clone()
+                },
+            ));
+            offset += head.width();
+        }
+        cards
+    }
 }
 
 /// The targets `head` learns from a frame of `shape` seen as class `seen_as` (the sample
