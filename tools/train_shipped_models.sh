@@ -17,63 +17,89 @@
 # weights come out in the same bits on every x86-64 host with FMA and any thread count
 # (tacpalm_conv: host-independent GEMM blocks, thread-independent sums): those a host with
 # a 32 KiB 8-way L1 gave before (M3 was retrained so that day; M2's edge regressor, trained
-# 2026-12-17, retrained to its shipped bytes with the new code that day). Since the thread
-# count does not change a bit either, the sets train in two lanes side by side, each on half
-# the cores (one thread each on 2 cores does more work a second than one training on both):
-# first M3's classifier alone (--classifier-only, on every core), then M3's regressors in one
-# lane beside M2 and then M1 in the other, both taking that classifier. It writes into
-# assets/models as it goes (M3's card lists the classifier alone until M3's lane ends): an
-# interrupted run leaves partial sets there, `git checkout assets/models` restores them.
+# 2026-12-17, retrained to its shipped bytes with the new code that day).
+#
+# Since neither the thread count nor the other networks change a network's bits, every
+# network trains as its own job (`train --networks`, a part in out/train-shipped/parts/), one
+# thread each, as many side by side as there are cores (one thread each on 2 cores does more
+# work a second than one training on both), longest first, the next starting as one ends;
+# then `train --assemble` writes each set into assets/models from its parts, training nothing
+# (M1's edge regressor is M2's: the same class, data and options). assets/models is not
+# touched until every part is trained; Ctrl-C or TERM stops every job.
 set -euo pipefail
+self="$(cd "$(dirname "$0")" && pwd)/$(basename "$0")"
 cd "$(dirname "$0")/.."
-cargo build --release
-mkdir -p out/train-shipped
-target/release/tacpalm collect --out data/synthetic
-start=$SECONDS
+parts=out/train-shipped/parts
 # Every network's settings; the set, its extra flags and the output go after them.
 common=(--data data/synthetic --input 32 --edge-input 64 --classifier-input 64
   --channels 32,32,64,64,64 --edge-channels 16,16,32,32,32 --classifier-channels 16,16,32,32,32
   --classifier-epochs 4 --patience 5
   --learning-rate 1e-3 --lr-decay 0.5 --lr-patience 2 --batch 32 --seed 1 --mirror-augment
-  --sign-margin 15 --edge-sign-margin 0 --out assets/models)
+  --sign-margin 15 --edge-sign-margin 0)
 # M3's regressors: one network for its five surface classes, one for its two edge classes,
 # each class a head (--shared-trunk: results/table2.md), trained longer. M2 and M1 keep the
-# paper's one network per class, 20 epochs for the surfaces and 24 for the edge, and take
-# M3's classifier (7 classes), its classes merged into theirs; M1's edge regressor is M2's
-# (the same class, data and options: it would train to the same bytes).
+# paper's one network per class, 20 epochs for the surfaces and 24 for the edge.
 m3=(--model-set m3 --shared-trunk --epochs 30 --edge-epochs 48 --magnitude-encoding sin-cos)
-coarse=(--classifier-from assets/models/m3 --epochs 20 --edge-epochs 24)
-# train LOG ARGS…: one training, its log (and wall time, last line) in out/train-shipped/LOG.log.
-train() {
-  local log=$1
+m2=(--model-set m2 --epochs 20 --edge-epochs 24)
+m1=(--model-set m1 --epochs 20 --edge-epochs 24)
+# part NAME ARGS…: one job, some networks of a set trained into $parts/NAME/; its log (and
+# wall time, last line) in out/train-shipped/NAME.log.
+part() {
+  local name=$1
   shift
-  if ! /usr/bin/env time -f "$log: %e s wall" target/release/tacpalm -v train "${common[@]}" "$@" \
-    2> "out/train-shipped/$log.log"; then
-    echo "training $log failed; its log: out/train-shipped/$log.log" >&2
+  if ! /usr/bin/env time -f "$name: %e s wall" target/release/tacpalm -v train "${common[@]}" \
+    --out "$parts/$name" "$@" 2> "out/train-shipped/$name.log"; then
+    echo "training $name failed; its log: out/train-shipped/$name.log" >&2
     return 1
   fi
 }
-train m3-classifier "${m3[@]}" --classifier-only
-lane_threads=$(($(nproc) / 2))
-if [ "$lane_threads" -lt 1 ]; then lane_threads=1; fi
-export RAYON_NUM_THREADS=$lane_threads
-# Each lane in its own process group (job control), so that an interrupted run stops both
-# lanes' trainings too instead of leaving them running in the background.
+if [ "${1-}" = --part ]; then
+  shift
+  part "$@"
+  exit
+fi
+cargo build --release
+mkdir -p "$parts"
+target/release/tacpalm collect --out data/synthetic
+start=$SECONDS
+# The jobs, longest first (one thread each, 2026-12-21, Zen 3: M3's edges 1 500 s, surfaces
+# 975 s, M2's edge 714 s, M1's curved 691 s, the classifier 356 s, M2's surfaces ≈ 220 s each).
+cat > "$parts/jobs.txt" << EOF
+m3-edges ${m3[*]} --networks edges
+m3-surfaces ${m3[*]} --networks surfaces
+m2-edge ${m2[*]} --networks edge
+m1-curved ${m1[*]} --networks curved
+m3-classifier ${m3[*]} --networks classifier
+m2-ellipsoid ${m2[*]} --networks ellipsoid
+m2-sphere ${m2[*]} --networks sphere
+m2-cylinder ${m2[*]} --networks cylinder
+EOF
+export RAYON_NUM_THREADS=1
+# The jobs in a process group of their own (job control), so that an interrupted run stops
+# them too instead of leaving them running in the background.
 set -m
-lanes=()
-trap 'kill -TERM -- "${lanes[@]/#/-}" 2> /dev/null; exit 130' INT TERM
-train m3 "${m3[@]}" --classifier-from assets/models/m3 &
-lanes+=("$!")
-(
-  train m2 --model-set m2 "${coarse[@]}"
-  train m1 --model-set m1 "${coarse[@]}" --regressors-from assets/models/m2
-) &
-lanes+=("$!")
+xargs -P "$(nproc)" -L 1 -a "$parts/jobs.txt" bash "$self" --part &
+queue=$!
+trap 'kill -TERM -- "-$queue" 2> /dev/null; exit 130' INT TERM
 failed=0
-for lane in "${lanes[@]}"; do wait "$lane" || failed=1; done
+wait "$queue" || failed=1
 unset RAYON_NUM_THREADS
-for log in m3-classifier m3 m2 m1; do tail -n 1 "out/train-shipped/$log.log" 2> /dev/null || true; done
-echo "all sets: $((SECONDS - start)) s wall"
+while read -r name _; do
+  tail -n 1 "out/train-shipped/$name.log" 2> /dev/null || true
+done < "$parts/jobs.txt"
+echo "all parts: $((SECONDS - start)) s wall"
 if [ "$failed" -ne 0 ]; then exit 1; fi
+classifier=(--classifier-from "$parts/m3-classifier/m3")
+take() { for name in "$@"; do echo --regressors-from "$parts/$name/${name%%-*}"; done; }
+# shellcheck disable=SC2046 # take's words are flags and paths without blanks
+{
+  target/release/tacpalm train --assemble "${common[@]}" --out assets/models "${m3[@]}" \
+    "${classifier[@]}" $(take m3-surfaces m3-edges)
+  target/release/tacpalm train --assemble "${common[@]}" --out assets/models "${m2[@]}" \
+    "${classifier[@]}" $(take m2-sphere m2-ellipsoid m2-cylinder m2-edge)
+  target/release/tacpalm train --assemble "${common[@]}" --out assets/models "${m1[@]}" \
+    "${classifier[@]}" $(take m1-curved m2-edge)
+}
+echo "all sets: $((SECONDS - start)) s wall"
 target/release/tacpalm eval --models assets/models/m1 --models assets/models/m2 \
   --models assets/models/m3 --data data/synthetic --out results/table2
