@@ -62,17 +62,21 @@ cargo build --release
 mkdir -p "$parts"
 target/release/tacpalm collect --out data/synthetic
 start=$SECONDS
-# The jobs, longest first (one thread each, 2026-12-21, Zen 3: M3's edges 1 500 s, surfaces
-# 975 s, M2's edge 714 s, M1's curved 691 s, the classifier 356 s, M2's surfaces ≈ 220 s each).
+# The jobs, in the order they start (one thread each, wall: 2026-12-23 / 2026-12-21 on the
+# Zen 3 host — M3's edges 1 875 / 1 500 s, surfaces 1 242 / 975, M1's curved 826 / 691, M2's
+# edge 978 / 714, the classifier 397 / 356, M2's cylinder 340 / 210, ellipsoid 272 / 223,
+# sphere 263 / 219): longest first, but M1's curved before M2's edge and the small ones in
+# this order, which on two cores splits both days' times most evenly (3 116 / 2 451 s in
+# all, against 3 229 / 2 478 s strictly longest first).
 cat > "$parts/jobs.txt" << EOF
 m3-edges ${m3[*]} --networks edges
 m3-surfaces ${m3[*]} --networks surfaces
-m2-edge ${m2[*]} --networks edge
 m1-curved ${m1[*]} --networks curved
+m2-edge ${m2[*]} --networks edge
 m3-classifier ${m3[*]} --networks classifier
+m2-cylinder ${m2[*]} --networks cylinder
 m2-ellipsoid ${m2[*]} --networks ellipsoid
 m2-sphere ${m2[*]} --networks sphere
-m2-cylinder ${m2[*]} --networks cylinder
 EOF
 export RAYON_NUM_THREADS=1
 # The jobs in a process group of their own (job control), so that an interrupted run stops
