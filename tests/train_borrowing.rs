@@ -95,7 +95,8 @@ fn a_coarser_set_takes_the_finer_sets_classifier() {
     assert!(format!("{e:#}").contains("--classifier-from"), "{e:#}");
     let e = train_model_set(
         &TrainArgs {
-            networks: vec!["surfaces".into()],
+            networks: vec!["classifier".into(), "surfaces".into()],
+            out: dir.path().join("refused"),
             ..classifier_only
         },
         "test".into(),
@@ -104,6 +105,12 @@ fn a_coarser_set_takes_the_finer_sets_classifier() {
     assert!(
         format!("{e:#}").contains("classifier, ellipsoid+, ellipsoid-, edge+, edge-"),
         "{e:#}"
+    );
+    assert!(
+        !dir.path()
+            .join("refused/m3/classifier.safetensors")
+            .exists(),
+        "refused before any network is trained"
     );
 
     // Refused: a coarser classifier for a finer set, and one trained on other data.

@@ -100,11 +100,7 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
     let fingerprint = fingerprint(&table.source)?;
     let classifier_px = args.classifier_input.unwrap_or(args.input);
     let edge_px = args.edge_input.unwrap_or(args.input);
-    let borrowed = match args
-        .classifier_from
-        .as_ref()
-        .filter(|_| wanted("classifier"))
-    {
+    let borrowed = match &args.classifier_from {
         Some(from) => Some(borrowed_classifier(
             from,
             set,
@@ -222,50 +218,6 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
     };
     let mut networks = Vec::new();
 
-    if wanted("classifier") {
-        let classifier = match borrowed {
-            Some((card, weights)) => {
-                copy_weights(&weights, &dir.join(&card.file))?;
-                card
-            }
-            // The classifier sees every sample.
-            None => {
-                refuse_training(args, "classifier", "--classifier-from")?;
-                let class_names: Vec<String> =
-                    set.classes().iter().map(|c| c.name.to_string()).collect();
-                let views = mirrors
-                    .iter()
-                    .zip(&mirrored_classes)
-                    .map(|(&m, labels)| {
-                        let labels: Vec<u32> = labels.iter().map(|&c| c as u32).collect();
-                        let targets = Tensor::from_vec(labels, classes.len(), &Device::Cpu)?;
-                        Ok(View {
-                            mirror: m,
-                            targets,
-                            weights: None,
-                        })
-                    })
-                    .collect::<Result<Vec<_>>>()?;
-                let config = NetConfig {
-                    channels: classifier_channels,
-                    ..NetConfig::paper(classifier_px, Activation::Elu, class_names.len())
-                };
-                fit(
-                    &dir,
-                    "classifier",
-                    &config,
-                    Objective::Classification,
-                    frames.at(classifier_px)?,
-                    &views,
-                    &classifier_options,
-                    class_names,
-                    table.samples.len(),
-                )?
-            }
-        };
-        networks.push(classifier);
-    }
-
     // The targets asked for of each class, encoded; `None`: too few samples or no target.
     let class_targets: Vec<Option<Vec<Target>>> = set
         .classes()
@@ -346,6 +298,50 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
             trains.join(", ")
         );
     }
+    if wanted("classifier") {
+        let classifier = match borrowed {
+            Some((card, weights)) => {
+                copy_weights(&weights, &dir.join(&card.file))?;
+                card
+            }
+            // The classifier sees every sample.
+            None => {
+                refuse_training(args, "classifier", "--classifier-from")?;
+                let class_names: Vec<String> =
+                    set.classes().iter().map(|c| c.name.to_string()).collect();
+                let views = mirrors
+                    .iter()
+                    .zip(&mirrored_classes)
+                    .map(|(&m, labels)| {
+                        let labels: Vec<u32> = labels.iter().map(|&c| c as u32).collect();
+                        let targets = Tensor::from_vec(labels, classes.len(), &Device::Cpu)?;
+                        Ok(View {
+                            mirror: m,
+                            targets,
+                            weights: None,
+                        })
+                    })
+                    .collect::<Result<Vec<_>>>()?;
+                let config = NetConfig {
+                    channels: classifier_channels,
+                    ..NetConfig::paper(classifier_px, Activation::Elu, class_names.len())
+                };
+                fit(
+                    &dir,
+                    "classifier",
+                    &config,
+                    Objective::Classification,
+                    frames.at(classifier_px)?,
+                    &views,
+                    &classifier_options,
+                    class_names,
+                    table.samples.len(),
+                )?
+            }
+        };
+        networks.push(classifier);
+    }
+
     let mut shared_cards = Vec::new();
     for (edge, heads) in shared_kinds.iter().filter(|(e, _)| wanted(shared_name(*e))) {
         let (activation, px, channels, epochs) = kind_of(*edge);

@@ -215,7 +215,6 @@ pub(super) fn reuse_shared(
         };
         let expected = head_cards(&untraced(found));
         let same = plan.classes.iter().all(|c| has_class(source, c))
-            && expected.len() == plan.classes.len()
             && expected
                 .iter()
                 .all(|(_, card)| source.networks.iter().any(|n| untraced(n) == *card));
