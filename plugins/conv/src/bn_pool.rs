@@ -24,7 +24,7 @@ pub enum Activation {
 }
 
 impl Activation {
-    #[inline]
+    #[inline(always)]
     pub(crate) fn apply(self, z: f32) -> f32 {
         match self {
             Activation::Elu if z > 0.0 => z,
@@ -35,7 +35,7 @@ impl Activation {
 
     /// The derivative at the input that gave the output `a` (both are monotonic, and
     /// ELU's derivative below zero is `exp(z) = a + 1`), so no exponential is recomputed.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn slope_at_output(self, a: f32) -> f32 {
         let below = match self {
             Activation::Elu => a + 1.0,

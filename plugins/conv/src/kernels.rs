@@ -86,26 +86,19 @@ fn with_scratch<R>(len: usize, f: impl FnOnce(&mut [f32]) -> R) -> R {
     })
 }
 
-/// Forward convolution of one image: `out[c_out, P] = kernel[c_out, K] × col[K, P]`, plus
-/// `bias[c_out]` broadcast along each output row when given.
+/// Forward convolution of one image: `out[c_out, P] = kernel[c_out, K] × col[K, P]`, added
+/// onto what `out` holds when `accumulate` (each row's bias), else overwriting it.
 fn forward_image(
     g: &ConvGeom,
     x: &[f32],
     kernel: &[f32],
-    bias: Option<&[f32]>,
+    accumulate: bool,
     out: &mut [f32],
     par: Parallelism,
 ) {
     let (k, p) = (g.k_len(), g.p_len());
     let dims = (g.c_out, p, k);
     let lhs = View::row_major(kernel, k);
-    if let Some(bias) = bias {
-        // Start each row at its bias and let the GEMM accumulate onto it.
-        for (row, &b) in out.chunks_exact_mut(p).zip(bias) {
-            row.fill(b);
-        }
-    }
-    let accumulate = bias.is_some();
     if g.is_pointwise() {
         sgemm(dims, out, accumulate, lhs, View::row_major(x, p), par);
     } else {
@@ -170,7 +163,29 @@ fn forward_with(
     kernel: &[f32],
     bias: Option<&[f32]>,
 ) -> Vec<f32> {
-    let mut out = vec![0.0f32; g.n * g.out_len()];
+    let Some(bias) = bias else {
+        return forward_into(plan, g, x, kernel, false, vec![0.0f32; g.n * g.out_len()]);
+    };
+    // Every row starts at its bias, written once (not zeroed first): the GEMMs add onto it.
+    let mut out = Vec::with_capacity(g.n * g.out_len());
+    for _ in 0..g.n {
+        for &b in bias {
+            out.extend(std::iter::repeat_n(b, g.p_len()));
+        }
+    }
+    forward_into(plan, g, x, kernel, true, out)
+}
+
+/// [`forward_with`] into `out`, added onto each row's bias in it when `biased` (else
+/// overwriting it).
+fn forward_into(
+    plan: Plan,
+    g: &ConvGeom,
+    x: &[f32],
+    kernel: &[f32],
+    biased: bool,
+    mut out: Vec<f32>,
+) -> Vec<f32> {
     if out.is_empty() {
         return out;
     }
@@ -179,13 +194,14 @@ fn forward_with(
             let par_chunks = out
                 .par_chunks_exact_mut(g.out_len())
                 .zip(x.par_chunks_exact(g.in_len()));
-            par_chunks.for_each(|(o, xi)| forward_image(g, xi, kernel, bias, o, Parallelism::None));
+            par_chunks
+                .for_each(|(o, xi)| forward_image(g, xi, kernel, biased, o, Parallelism::None));
         }
         Plan::Gemm(_) | Plan::Serial => {
             let chunks = out
                 .chunks_exact_mut(g.out_len())
                 .zip(x.chunks_exact(g.in_len()));
-            chunks.for_each(|(o, xi)| forward_image(g, xi, kernel, bias, o, plan.inner()));
+            chunks.for_each(|(o, xi)| forward_image(g, xi, kernel, biased, o, plan.inner()));
         }
     }
     out

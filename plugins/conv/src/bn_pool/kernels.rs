@@ -121,29 +121,66 @@ pub(crate) fn forward(
 ) -> Vec<f32> {
     let (ph, pw) = d.pooled();
     let mut y = vec![0f32; d.pooled_len()];
+    #[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
+    let avx2 = has_avx2();
     y.par_chunks_exact_mut(d.c * ph * pw)
         .zip(x.par_chunks_exact(d.c * d.plane()))
         .for_each(|(yi, xi)| {
-            for ((yc, xc), (&s, &b)) in yi
-                .chunks_exact_mut(ph * pw)
-                .zip(xi.chunks_exact(d.plane()))
-                .zip(scale.iter().zip(shift))
-            {
-                for r in 0..ph {
-                    let top = &xc[2 * r * d.w..];
-                    let bottom = &xc[(2 * r + 1) * d.w..];
-                    for q in 0..pw {
-                        let m = (top[2 * q] * s + b)
-                            .max(top[2 * q + 1] * s + b)
-                            .max(bottom[2 * q] * s + b)
-                            .max(bottom[2 * q + 1] * s + b);
-                        // Both activations are monotonic: pool first, activate once.
-                        yc[r * pw + q] = act.apply(m);
-                    }
-                }
+            #[cfg(target_arch = "x86_64")]
+            if avx2 {
+                // SAFETY: the CPU has AVX2.
+                unsafe { forward_image_avx2(d, xi, (scale, shift), act, yi) };
+                return;
             }
+            forward_image(d, xi, (scale, shift), act, yi);
         });
     y
+}
+
+/// [`forward`] of one image `xi` into `yi`.
+#[inline(always)]
+fn forward_image(
+    d: Dims,
+    xi: &[f32],
+    (scale, shift): (&[f32], &[f32]),
+    act: Activation,
+    yi: &mut [f32],
+) {
+    let (ph, pw) = d.pooled();
+    for ((yc, xc), (&s, &b)) in yi
+        .chunks_exact_mut(ph * pw)
+        .zip(xi.chunks_exact(d.plane()))
+        .zip(scale.iter().zip(shift))
+    {
+        for (r, out) in yc.chunks_exact_mut(pw).enumerate() {
+            let top = xc[2 * r * d.w..][..2 * pw].chunks_exact(2);
+            let bottom = xc[(2 * r + 1) * d.w..][..2 * pw].chunks_exact(2);
+            for ((o, t), u) in out.iter_mut().zip(top).zip(bottom) {
+                let m = (t[0] * s + b)
+                    .max(t[1] * s + b)
+                    .max(u[0] * s + b)
+                    .max(u[1] * s + b);
+                // Both activations are monotonic: pool first, activate once.
+                *o = act.apply(m);
+            }
+        }
+    }
+}
+
+/// [`forward_image`] compiled for AVX2.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn forward_image_avx2(
+    d: Dims,
+    xi: &[f32],
+    affine: (&[f32], &[f32]),
+    act: Activation,
+    yi: &mut [f32],
+) {
+    forward_image(d, xi, affine, act, yi);
 }
 
 /// Per-channel constants of one training-mode call: `z = x · scale + shift` with
@@ -194,8 +231,9 @@ pub(crate) fn train_forward(
 ///
 /// Two passes over `x`, one plane at a time so that the plane stays in cache: the first
 /// sums dz and dz·x̂ per channel (dz lives at each window's maximum only), the second writes
-/// dx = γ·σ⁻¹·(dz − mean(dz) − x̂·mean(dz·x̂)) everywhere — first with dz = 0, then again at
-/// each window's maximum. dx is written once and never read back.
+/// dx = γ·σ⁻¹·(dz − mean(dz) − x̂·mean(dz·x̂)) everywhere, dz being 0 off the maxima. Each
+/// pass first finds every window's maximum of the plane ([`window_maxima`]), in loops the
+/// compiler vectorises (with AVX2 where the CPU has it: the same bits, see [`has_avx2`]).
 pub(crate) fn backward(
     d: Dims,
     x: &[f32],
@@ -204,9 +242,10 @@ pub(crate) fn backward(
     a: &Affine,
     act: Activation,
 ) -> Vec<f32> {
-    let (ph, pw) = d.pooled();
-    let (plane, pooled) = (d.plane(), ph * pw);
+    let (plane, pooled) = (d.plane(), d.pooled_len() / (d.n * d.c).max(1));
     let zero = || vec![[0f64; 2]; d.c];
+    #[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
+    let avx2 = has_avx2();
     // Pass 1: Σ dz and Σ dz·x̂ per channel.
     let sums = x
         .par_chunks_exact(d.c * plane)
@@ -214,26 +253,34 @@ pub(crate) fn backward(
         .zip(y.par_chunks_exact(d.c * pooled))
         .map(|((xi, dyi), yi)| {
             let mut acc = zero();
-            let mut dz = vec![0f32; pooled];
+            let mut scratch = Scratch::new(pooled);
             for (c, ((xc, dyc), yc)) in xi
                 .chunks_exact(plane)
                 .zip(dyi.chunks_exact(pooled))
                 .zip(yi.chunks_exact(pooled))
                 .enumerate()
             {
-                pooled_dz(act, dyc, yc, &mut dz);
-                // One running sum per channel, window after window (see `add_image_stats`).
-                let sums = &mut acc[c];
-                for_each_window(d, xc, a.scale[c], a.shift[c], |o, _, at_max| {
-                    sums[0] += f64::from(dz[o]);
-                    sums[1] += f64::from(dz[o] * ((at_max - a.mean[c]) * a.invstd[c]));
-                });
+                let plane = Plane {
+                    d,
+                    x: xc,
+                    scale: a.scale[c],
+                    shift: a.shift[c],
+                };
+                let normalise = (a.mean[c], a.invstd[c]);
+                let (pooled, sums) = ((dyc, yc), &mut acc[c]);
+                #[cfg(target_arch = "x86_64")]
+                if avx2 {
+                    // SAFETY: the CPU has AVX2.
+                    unsafe { plane_sums_avx2(plane, act, pooled, normalise, &mut scratch, sums) };
+                    continue;
+                }
+                plane_sums(plane, act, pooled, normalise, &mut scratch, sums);
             }
             acc
         })
         .collect::<Vec<_>>();
     let sums = in_image_order(sums, zero());
-    // Pass 2: dx everywhere, then at the maxima.
+    // Pass 2: dx.
     let m = (d.n * plane) as f64;
     let mut out = Vec::with_capacity(d.n * d.c * plane + 2 * d.c);
     out.spare_capacity_mut()[..d.n * d.c * plane]
@@ -242,7 +289,7 @@ pub(crate) fn backward(
         .zip(dy.par_chunks_exact(d.c * pooled))
         .zip(y.par_chunks_exact(d.c * pooled))
         .for_each(|(((dxi, xi), dyi), yi)| {
-            let mut dz = vec![0f32; pooled];
+            let mut scratch = Scratch::new(pooled);
             for (c, (((dxc, xc), dyc), yc)) in dxi
                 .chunks_exact_mut(plane)
                 .zip(xi.chunks_exact(plane))
@@ -250,20 +297,21 @@ pub(crate) fn backward(
                 .zip(yi.chunks_exact(pooled))
                 .enumerate()
             {
-                let (k, mu, is) = (a.scale[c], a.mean[c], a.invstd[c]);
-                let mdz = (sums[c][0] / m) as f32;
-                let mdzx = (sums[c][1] / m) as f32;
-                // `+ 0.0` turns −0 into +0, as adding the gradient to candle's zeroed
-                // accumulator does, so the fused convolution block (which hands dx straight
-                // to the convolution's backward) gives the same bits as the separate ops.
-                let grad = |g: f32, v: f32| k * (g - mdz - (v - mu) * is * mdzx) + 0.0;
-                for (out, &v) in dxc.iter_mut().zip(xc) {
-                    out.write(grad(0.0, v));
+                let plane = Plane {
+                    d,
+                    x: xc,
+                    scale: a.scale[c],
+                    shift: a.shift[c],
+                };
+                let means = ((sums[c][0] / m) as f32, (sums[c][1] / m) as f32);
+                let constants = (a.scale[c], a.mean[c], a.invstd[c], means);
+                #[cfg(target_arch = "x86_64")]
+                if avx2 {
+                    // SAFETY: the CPU has AVX2.
+                    unsafe { plane_dx_avx2(plane, act, (dyc, yc), constants, &mut scratch, dxc) };
+                    continue;
                 }
-                pooled_dz(act, dyc, yc, &mut dz);
-                for_each_window(d, xc, a.scale[c], a.shift[c], |o, at, at_max| {
-                    dxc[at].write(grad(dz[o], at_max));
-                });
+                plane_dx(plane, act, (dyc, yc), constants, &mut scratch, dxc);
             }
         });
     // SAFETY: pass 2 wrote every one of the first n·c·h·w elements (each plane in full).
@@ -273,44 +321,167 @@ pub(crate) fn backward(
     out
 }
 
+/// One channel's plane of the block's input and its affine constants.
+#[derive(Clone, Copy)]
+struct Plane<'a> {
+    d: Dims,
+    /// The plane, `h × w`.
+    x: &'a [f32],
+    scale: f32,
+    shift: f32,
+}
+
+/// Per-window buffers of one plane, reused plane after plane.
+struct Scratch {
+    dz: Vec<f32>,
+    picks: Vec<u32>,
+    at_max: Vec<f32>,
+    dzx: Vec<f32>,
+}
+
+impl Scratch {
+    fn new(windows: usize) -> Self {
+        Self {
+            dz: vec![0.0; windows],
+            picks: vec![0; windows],
+            at_max: vec![0.0; windows],
+            dzx: vec![0.0; windows],
+        }
+    }
+}
+
+/// Adds one plane's Σ dz and Σ dz·x̂ to `sums`, window after window (one running sum per
+/// channel: see `add_image_stats`); `(mu, is)` are the channel's mean and σ⁻¹.
+#[inline(always)]
+fn plane_sums(
+    p: Plane<'_>,
+    act: Activation,
+    (dy, y): (&[f32], &[f32]),
+    (mu, is): (f32, f32),
+    s: &mut Scratch,
+    sums: &mut [f64; 2],
+) {
+    pooled_dz(act, dy, y, &mut s.dz);
+    window_maxima(p, &mut s.picks, &mut s.at_max);
+    for ((t, &dz), &v) in s.dzx.iter_mut().zip(&s.dz).zip(&s.at_max) {
+        *t = dz * ((v - mu) * is);
+    }
+    for (&dz, &t) in s.dz.iter().zip(&s.dzx) {
+        sums[0] += f64::from(dz);
+        sums[1] += f64::from(t);
+    }
+}
+
+/// Writes one plane's dx: `k·(g − mean(dz) − (x − μ)·σ⁻¹·mean(dz·x̂))`, `g` the window's dz
+/// at its maximum and 0 elsewhere (also on an odd last row or column, which no window
+/// covers): first with `g = 0` everywhere, then again at each window's maximum. `constants`
+/// are `(k = γ·σ⁻¹, μ, σ⁻¹, (mean(dz), mean(dz·x̂)))`.
+#[inline(always)]
+fn plane_dx(
+    p: Plane<'_>,
+    act: Activation,
+    (dy, y): (&[f32], &[f32]),
+    (k, mu, is, (mdz, mdzx)): (f32, f32, f32, (f32, f32)),
+    s: &mut Scratch,
+    dx: &mut [std::mem::MaybeUninit<f32>],
+) {
+    // `+ 0.0` turns −0 into +0, as adding the gradient to candle's zeroed accumulator does,
+    // so the fused convolution block (which hands dx straight to the convolution's
+    // backward) gives the same bits as the separate ops.
+    let grad = |g: f32, v: f32| k * (g - mdz - (v - mu) * is * mdzx) + 0.0;
+    for (out, &v) in dx.iter_mut().zip(p.x) {
+        out.write(grad(0.0, v));
+    }
+    pooled_dz(act, dy, y, &mut s.dz);
+    window_maxima(p, &mut s.picks, &mut s.at_max);
+    let (w, pw) = (p.d.w, p.d.pooled().1);
+    let rows = s.picks.chunks_exact(pw).zip(s.dz.chunks_exact(pw));
+    for (r, ((picks, dzs), maxima)) in rows.zip(s.at_max.chunks_exact(pw)).enumerate() {
+        let top = 2 * r * w;
+        for (q, ((&pick, &dz), &at_max)) in picks.iter().zip(dzs).zip(maxima).enumerate() {
+            let at = top + (pick >> 1) as usize * w + 2 * q + (pick & 1) as usize;
+            dx[at].write(grad(dz, at_max));
+        }
+    }
+}
+
 /// dz at each pooled pixel: the output's gradient times the activation's slope there.
+#[inline(always)]
 fn pooled_dz(act: Activation, dy: &[f32], y: &[f32], dz: &mut [f32]) {
     for ((dz, &g), &out) in dz.iter_mut().zip(dy).zip(y) {
         *dz = g * act.slope_at_output(out);
     }
 }
 
-/// Calls `f(o, i, v)` for each 2×2 window of one plane `xc` (`o`: the window's pooled index,
-/// `i`: the plane index of its maximum of `x · scale + shift`, `v`: the input there).
-#[inline]
-fn for_each_window(
-    d: Dims,
-    xc: &[f32],
-    scale: f32,
-    shift: f32,
-    mut f: impl FnMut(usize, usize, f32),
-) {
-    let (ph, pw) = d.pooled();
+/// For each 2×2 window of a plane (window `o` = `r · w/2 + q`), which corner the max-pool
+/// passed on (0..4, row-major: [`first_max`]) and the input there.
+#[inline(always)]
+fn window_maxima(p: Plane<'_>, picks: &mut [u32], at_max: &mut [f32]) {
+    let (d, (ph, pw)) = (p.d, p.d.pooled());
     for r in 0..ph {
         let (top, bottom) = (2 * r * d.w, (2 * r + 1) * d.w);
-        for q in 0..pw {
-            let corners = [
-                top + 2 * q,
-                top + 2 * q + 1,
-                bottom + 2 * q,
-                bottom + 2 * q + 1,
-            ];
-            let (pick, at_max) = first_max(corners.map(|i| xc[i]), scale, shift);
-            f(r * pw + q, corners[pick as usize], at_max);
+        let rows = p.x[top..top + 2 * pw]
+            .chunks_exact(2)
+            .zip(p.x[bottom..bottom + 2 * pw].chunks_exact(2));
+        let out = picks[r * pw..(r + 1) * pw]
+            .iter_mut()
+            .zip(&mut at_max[r * pw..(r + 1) * pw]);
+        for ((t, b), (pick, at)) in rows.zip(out) {
+            (*pick, *at) = first_max([t[0], t[1], b[0], b[1]], p.scale, p.shift);
         }
     }
+}
+
+/// Whether the CPU has AVX2 (then each plane's passes run compiled for it: plain `f32`
+/// arithmetic only, no fused multiply-add — Rust never contracts `a * b + c` — so both
+/// versions give the same bits).
+#[inline(always)]
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::arch::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
+/// [`plane_sums`] compiled for AVX2.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn plane_sums_avx2(
+    p: Plane<'_>,
+    act: Activation,
+    pooled: (&[f32], &[f32]),
+    normalise: (f32, f32),
+    s: &mut Scratch,
+    sums: &mut [f64; 2],
+) {
+    plane_sums(p, act, pooled, normalise, s, sums);
+}
+
+/// [`plane_dx`] compiled for AVX2.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn plane_dx_avx2(
+    p: Plane<'_>,
+    act: Activation,
+    pooled: (&[f32], &[f32]),
+    constants: (f32, f32, f32, (f32, f32)),
+    s: &mut Scratch,
+    dx: &mut [std::mem::MaybeUninit<f32>],
+) {
+    plane_dx(p, act, pooled, constants, s, dx);
 }
 
 /// Which pixel of a 2×2 window (row-major) the max-pool passed on, and its input: the first
 /// with the largest `x · scale + shift`, found as a running "strictly greater" search. The
 /// comparisons are data-dependent and unpredictable, so the choices are bit masks, not
 /// branches (the compiler turned plain `if`s into jumps here).
-#[inline]
+#[inline(always)]
 fn first_max(window: [f32; 4], scale: f32, shift: f32) -> (u32, f32) {
     let (mut pick, mut best, mut at) = (0u32, window[0] * scale + shift, window[0].to_bits());
     for (k, &v) in (1u32..).zip(&window[1..]) {
@@ -324,7 +495,7 @@ fn first_max(window: [f32; 4], scale: f32, shift: f32) -> (u32, f32) {
 }
 
 /// `u32::MAX` when `condition` holds, else 0.
-#[inline]
+#[inline(always)]
 fn all_ones_if(condition: bool) -> u32 {
     u32::from(condition).wrapping_neg()
 }
