@@ -67,7 +67,8 @@ start=$SECONDS
 # edge 978 / 714, the classifier 397 / 356, M2's cylinder 340 / 210, ellipsoid 272 / 223,
 # sphere 263 / 219): longest first, but M1's curved before M2's edge and the small ones in
 # this order, which on two cores splits both days' times most evenly (3 116 / 2 451 s in
-# all, against 3 229 / 2 478 s strictly longest first).
+# all, against 3 229 / 2 478 s strictly longest first). With the kernels of 2026-12-24 (the
+# same bits) that day: 1 131, 799, 558, 584, 288, 193, 206, 235 s — 2 074 s in all.
 cat > "$parts/jobs.txt" << EOF
 m3-edges ${m3[*]} --networks edges
 m3-surfaces ${m3[*]} --networks surfaces

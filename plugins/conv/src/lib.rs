@@ -25,7 +25,9 @@
 //!
 //! [`BatchNormActPool`] fuses what follows each convolution in a small CNN — batch norm, ELU or
 //! ReLU, 2×2 max-pool — into one op each way (candle's versions take about a dozen
-//! full-size passes and allocations forward and more backward). Its gradients follow the
+//! full-size passes and allocations forward and more backward); its per-plane loops are
+//! written for the compiler to vectorise and compiled for AVX2 where the CPU has it (plain
+//! `f32` arithmetic, so the same bits either way). Its gradients follow the
 //! finite differences; candle 0.11's own max-pool backward scales the gradient by ¼ for a
 //! unique maximum and misplaces it for odd sizes (see the tests). [`ConvBlock`] trains a
 //! convolution and its batch norm → activation → pool as one op, so that the full-size
