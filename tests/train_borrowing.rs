@@ -82,8 +82,8 @@ fn a_coarser_set_takes_the_finer_sets_classifier() {
         bytes("m1"),
         "the same classifier as the one taken from the full M3"
     );
-    // Refused: --classifier-from when --networks leaves the classifier out, and a network
-    // the set does not have.
+    // Refused: --classifier-from when --networks leaves the classifier out, --regressors-from
+    // when it names the classifier alone, and a network the set does not have.
     let e = train_model_set(
         &TrainArgs {
             networks: vec!["curved".into()],
@@ -93,6 +93,15 @@ fn a_coarser_set_takes_the_finer_sets_classifier() {
     )
     .unwrap_err();
     assert!(format!("{e:#}").contains("--classifier-from"), "{e:#}");
+    let e = train_model_set(
+        &TrainArgs {
+            regressors_from: vec![alone.join("m3")],
+            ..classifier_only.clone()
+        },
+        "test".into(),
+    )
+    .unwrap_err();
+    assert!(format!("{e:#}").contains("--regressors-from"), "{e:#}");
     let e = train_model_set(
         &TrainArgs {
             networks: vec!["classifier".into(), "surfaces".into()],

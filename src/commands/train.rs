@@ -72,6 +72,12 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
              `classifier` to --networks or drop --classifier-from"
         );
     }
+    if !args.regressors_from.is_empty() && !args.networks.is_empty() && !wanted_regressors(args) {
+        bail!(
+            "--regressors-from takes regressors, which --networks leaves out (it names only \
+             the classifier); drop --regressors-from or name a regressor in --networks"
+        );
+    }
     let edge_sign_margin = args.edge_sign_margin.unwrap_or(args.sign_margin);
     for (flag, margin) in [
         ("--sign-margin", args.sign_margin),
@@ -111,9 +117,7 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
         None => None,
     };
     let scene_pre = crate::scene::Scene::load(&args.scene)?.sensor.preprocessing;
-    let regressors_wanted =
-        args.networks.is_empty() || args.networks.iter().any(|n| n != "classifier");
-    let mut sizes = match regressors_wanted {
+    let mut sizes = match wanted_regressors(args) {
         true => vec![args.input, edge_px],
         false => Vec::new(),
     };
@@ -495,6 +499,11 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
     }
 
     write_card(networks)
+}
+
+/// Whether `--networks` asks for some regressor (none named: every network).
+fn wanted_regressors(args: &TrainArgs) -> bool {
+    args.networks.is_empty() || args.networks.iter().any(|n| n != "classifier")
 }
 
 /// With `--assemble`, the error that network `name` would have to be trained (no folder of

@@ -195,10 +195,11 @@ pub(crate) fn col2im_add(g: &ConvGeom, col: &mut [f32], image: &mut [f32]) {
 mod tests {
     use super::*;
 
-    /// Direct definition of the im2col matrix, element by element.
-    fn naive_im2col(g: &ConvGeom, image: &[f32]) -> Vec<f32> {
+    /// Calls `f(col_index, image_index)` for every entry of the im2col matrix that reads
+    /// inside the image, row after row and in the order of the output positions: the
+    /// definition both naive versions below are written from.
+    fn for_each_tap(g: &ConvGeom, mut f: impl FnMut(usize, usize)) {
         let p = g.p_len();
-        let mut col = vec![0.0; g.k_len() * p];
         for ci in 0..g.c_in {
             for ki in 0..g.kh {
                 for kj in 0..g.kw {
@@ -208,39 +209,28 @@ mod tests {
                             let iy = (oy * g.stride + ki) as isize - g.padding as isize;
                             let ix = (ox * g.stride + kj) as isize - g.padding as isize;
                             if iy >= 0 && ix >= 0 && (iy as usize) < g.h && (ix as usize) < g.w {
-                                col[r * p + oy * g.ow + ox] =
-                                    image[(ci * g.h + iy as usize) * g.w + ix as usize];
+                                let at = (ci * g.h + iy as usize) * g.w + ix as usize;
+                                f(r * p + oy * g.ow + ox, at);
                             }
                         }
                     }
                 }
             }
         }
+    }
+
+    /// Direct definition of the im2col matrix, element by element.
+    fn naive_im2col(g: &ConvGeom, image: &[f32]) -> Vec<f32> {
+        let mut col = vec![0.0; g.k_len() * g.p_len()];
+        for_each_tap(g, |c, i| col[c] = image[i]);
         col
     }
 
     /// Direct definition of col2im onto a zeroed image: every valid entry of `col` added to
-    /// its input pixel, row after row, in the order of the output positions.
+    /// its input pixel, in [`for_each_tap`]'s order.
     fn naive_col2im(g: &ConvGeom, col: &[f32]) -> Vec<f32> {
-        let p = g.p_len();
         let mut image = vec![0.0; g.in_len()];
-        for ci in 0..g.c_in {
-            for ki in 0..g.kh {
-                for kj in 0..g.kw {
-                    let r = (ci * g.kh + ki) * g.kw + kj;
-                    for oy in 0..g.oh {
-                        for ox in 0..g.ow {
-                            let iy = (oy * g.stride + ki) as isize - g.padding as isize;
-                            let ix = (ox * g.stride + kj) as isize - g.padding as isize;
-                            if iy >= 0 && ix >= 0 && (iy as usize) < g.h && (ix as usize) < g.w {
-                                image[(ci * g.h + iy as usize) * g.w + ix as usize] +=
-                                    col[r * p + oy * g.ow + ox];
-                            }
-                        }
-                    }
-                }
-            }
-        }
+        for_each_tap(g, |c, i| image[i] += col[c]);
         image
     }
 
