@@ -72,7 +72,7 @@ pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
              `classifier` to --networks or drop --classifier-from"
         );
     }
-    if !args.regressors_from.is_empty() && !args.networks.is_empty() && !wanted_regressors(args) {
+    if !args.regressors_from.is_empty() && !wanted_regressors(args) {
         bail!(
             "--regressors-from takes regressors, which --networks leaves out (it names only \
              the classifier); drop --regressors-from or name a regressor in --networks"

@@ -74,10 +74,10 @@ fn main() -> Result<()> {
         .map(|i| f32::from(((i * 7919) % 13) < 5))
         .collect();
     let x = Tensor::from_vec(pixels, (batch, 1, size, size), &dev)?;
-    let weights: Vec<f32> = (0..batch * c_in * (size / 32).pow(2))
+    let upstream_values: Vec<f32> = (0..batch * c_in * (size / 32).pow(2))
         .map(|i| ((i as f32) * 0.37).sin())
         .collect();
-    let upstream = Tensor::from_vec(weights, (batch, c_in, size / 32, size / 32), &dev)?;
+    let upstream = Tensor::from_vec(upstream_values, (batch, c_in, size / 32, size / 32), &dev)?;
     let step = || -> Result<u64> {
         let mut h = x.clone();
         for b in &blocks {

@@ -163,29 +163,20 @@ fn forward_with(
     kernel: &[f32],
     bias: Option<&[f32]>,
 ) -> Vec<f32> {
-    let Some(bias) = bias else {
-        return forward_into(plan, g, x, kernel, false, vec![0.0f32; g.n * g.out_len()]);
-    };
-    // Every row starts at its bias, written once (not zeroed first): the GEMMs add onto it.
-    let mut out = Vec::with_capacity(g.n * g.out_len());
-    for _ in 0..g.n {
-        for &b in bias {
-            out.extend(std::iter::repeat_n(b, g.p_len()));
+    // With a bias, every row starts at it, written once (not zeroed first), and the GEMMs
+    // add onto it; without, they overwrite zeros.
+    let (mut out, biased) = match bias {
+        Some(bias) => {
+            let mut out = Vec::with_capacity(g.n * g.out_len());
+            for _ in 0..g.n {
+                for &b in bias {
+                    out.extend(std::iter::repeat_n(b, g.p_len()));
+                }
+            }
+            (out, true)
         }
-    }
-    forward_into(plan, g, x, kernel, true, out)
-}
-
-/// [`forward_with`] into `out`, added onto each row's bias in it when `biased` (else
-/// overwriting it).
-fn forward_into(
-    plan: Plan,
-    g: &ConvGeom,
-    x: &[f32],
-    kernel: &[f32],
-    biased: bool,
-    mut out: Vec<f32>,
-) -> Vec<f32> {
+        None => (vec![0.0f32; g.n * g.out_len()], false),
+    };
     if out.is_empty() {
         return out;
     }

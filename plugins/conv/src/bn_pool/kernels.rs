@@ -242,7 +242,8 @@ pub(crate) fn backward(
     a: &Affine,
     act: Activation,
 ) -> Vec<f32> {
-    let (plane, pooled) = (d.plane(), d.pooled_len() / (d.n * d.c).max(1));
+    let (ph, pw) = d.pooled();
+    let (plane, pooled) = (d.plane(), ph * pw);
     let zero = || vec![[0f64; 2]; d.c];
     #[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
     let avx2 = has_avx2();
@@ -336,7 +337,6 @@ struct Scratch {
     dz: Vec<f32>,
     picks: Vec<u32>,
     at_max: Vec<f32>,
-    dzx: Vec<f32>,
 }
 
 impl Scratch {
@@ -345,7 +345,6 @@ impl Scratch {
             dz: vec![0.0; windows],
             picks: vec![0; windows],
             at_max: vec![0.0; windows],
-            dzx: vec![0.0; windows],
         }
     }
 }
@@ -363,12 +362,9 @@ fn plane_sums(
 ) {
     pooled_dz(act, dy, y, &mut s.dz);
     window_maxima(p, &mut s.picks, &mut s.at_max);
-    for ((t, &dz), &v) in s.dzx.iter_mut().zip(&s.dz).zip(&s.at_max) {
-        *t = dz * ((v - mu) * is);
-    }
-    for (&dz, &t) in s.dz.iter().zip(&s.dzx) {
+    for (&dz, &v) in s.dz.iter().zip(&s.at_max) {
         sums[0] += f64::from(dz);
-        sums[1] += f64::from(t);
+        sums[1] += f64::from(dz * ((v - mu) * is));
     }
 }
 
