@@ -109,15 +109,15 @@ impl TactileNet {
     }
 
     /// Builds a network of shape `config` with the weights in the safetensors file `path`;
-    /// fails if the file is missing or its tensors do not fit the shape.
+    /// fails if the file is missing or lacks a tensor of the shape, or has one of the wrong
+    /// size. The weights are the file's tensors themselves (nothing is initialised first and
+    /// then overwritten), for inference: a network to train comes from a [`VarMap`].
     pub fn load(config: &NetConfig, path: &std::path::Path) -> Result<Self> {
-        let mut vars = VarMap::new();
-        let net = TactileNet::new(
+        let tensors = candle_core::safetensors::load(path, &Device::Cpu)?;
+        TactileNet::new(
             config,
-            VarBuilder::from_varmap(&vars, DType::F32, &Device::Cpu),
-        )?;
-        vars.load(path)?;
-        Ok(net)
+            VarBuilder::from_tensors(tensors, DType::F32, &Device::Cpu),
+        )
     }
 
     fn act(&self, x: &Tensor) -> Result<Tensor> {

@@ -10,6 +10,8 @@
 //!
 //! Image axes: column = palm +x, row = palm +y, centre of the image on the palm axis.
 
+use std::sync::{Arc, Mutex};
+
 use image::GrayImage;
 use serde::{Deserialize, Serialize};
 
@@ -93,7 +95,9 @@ pub struct Renderer {
     camera: CameraModel,
     skin: SkinModel,
     pins: Vec<[f64; 2]>,
-    base: Vec<f32>,
+    /// The frame without pins (dark disc, soft rim, bright surround), shared by every renderer
+    /// of the same camera and disc ([`shared_background`]).
+    base: Arc<[f32]>,
     canvas: Vec<f32>,
     /// The [`IndentationField::version`] whose pins `canvas` holds, if any.
     canvas_for: Option<u64>,
@@ -124,7 +128,7 @@ impl Renderer {
             camera,
             skin,
             pins: skin.pin_layout(),
-            base: Vec::new(),
+            base: Arc::from([]),
             canvas: vec![0.0; (camera.width * camera.height) as usize],
             canvas_for: None,
             drawn: Vec::new(),
@@ -134,7 +138,8 @@ impl Renderer {
         };
         r.disc_radius_px =
             r.view_angle(skin.radius_mm(), skin.sag(skin.radius_mm())) * camera.focal_px_per_rad;
-        r.base = r.background();
+        let base = shared_background(&camera, r.disc_radius_px, || r.background());
+        r.base = base;
         Ok(r)
     }
 
@@ -291,6 +296,54 @@ impl Renderer {
     }
 }
 
+/// The backgrounds computed so far, by [`background_key`]; a few, most recent last.
+static BACKGROUNDS: Mutex<Vec<([u64; 7], Arc<[f32]>)>> = Mutex::new(Vec::new());
+
+/// How many backgrounds [`BACKGROUNDS`] keeps.
+const KEPT_BACKGROUNDS: usize = 4;
+
+/// Everything a background depends on: frame size, focal length, grey levels, vignetting and
+/// the disc's radius in the image (pixels), as bits.
+fn background_key(camera: &CameraModel, disc_radius_px: f64) -> [u64; 7] {
+    [
+        u64::from(camera.width),
+        u64::from(camera.height),
+        camera.focal_px_per_rad.to_bits(),
+        camera.background.to_bits(),
+        camera.surround.to_bits(),
+        camera.vignetting.to_bits(),
+        disc_radius_px.to_bits(),
+    ]
+}
+
+/// The background for `camera` and a disc of `disc_radius_px`, computed by `compute` only if
+/// no renderer of this process has computed it yet: every trial of an experiment renders
+/// with the same camera, and a background costs milliseconds (a `hypot` per pixel).
+fn shared_background(
+    camera: &CameraModel,
+    disc_radius_px: f64,
+    compute: impl FnOnce() -> Vec<f32>,
+) -> Arc<[f32]> {
+    let key = background_key(camera, disc_radius_px);
+    // A poisoned lock only means another thread panicked while holding it: the list of
+    // finished backgrounds is still whole.
+    let cached = |list: &Vec<([u64; 7], Arc<[f32]>)>| {
+        list.iter().find(|(k, _)| *k == key).map(|(_, b)| b.clone())
+    };
+    if let Some(base) = cached(&BACKGROUNDS.lock().unwrap_or_else(|e| e.into_inner())) {
+        return base;
+    }
+    let base: Arc<[f32]> = compute().into();
+    let mut list = BACKGROUNDS.lock().unwrap_or_else(|e| e.into_inner());
+    if cached(&list).is_none() {
+        if list.len() == KEPT_BACKGROUNDS {
+            list.remove(0);
+        }
+        list.push((key, base.clone()));
+    }
+    base
+}
+
 /// Widest pin stamp, pixels.
 const MAX_STAMP: usize = 64;
 
@@ -373,6 +426,36 @@ mod tests {
         // Between the centre pin and its neighbours (1.5 mm away) the skin is dark.
         let gap = frame.get_pixel(160, 120 + 10)[0];
         assert!(gap < 45, "background between pins is dark: {gap}");
+    }
+
+    #[test]
+    fn renderers_of_one_camera_share_its_background_and_others_get_their_own() {
+        let (skin, cam) = (SkinModel::default(), CameraModel::with_resolution(96, 64));
+        let a = Renderer::new(cam, skin, 1).unwrap();
+        let b = Renderer::new(cam, skin, 2).unwrap();
+        assert!(Arc::ptr_eq(&a.base, &b.base));
+        assert_eq!(
+            *a.base,
+            *a.background(),
+            "the shared one is the one it would compute"
+        );
+        let brighter = CameraModel {
+            surround: cam.surround + 10.0,
+            ..cam
+        };
+        let c = Renderer::new(brighter, skin, 1).unwrap();
+        assert!(!Arc::ptr_eq(&a.base, &c.base));
+        assert_eq!(*c.base, *c.background());
+        let thicker = SkinModel {
+            thickness_mm: skin.thickness_mm + 1.0,
+            ..skin
+        };
+        let d = Renderer::new(cam, thicker, 1).unwrap();
+        assert_eq!(
+            *d.base,
+            *d.background(),
+            "the disc's size is part of the key"
+        );
     }
 
     #[test]
