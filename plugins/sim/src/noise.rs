@@ -25,10 +25,10 @@ pub(crate) fn quantise(canvas: &[f32], gain: f32, sigma: f32, rng: &mut SimRng, 
         VectorUnit::Avx512 => unsafe { quantise_avx512(canvas, gain, scale, rng, out) },
         // SAFETY: the CPU has AVX2 (`VectorUnit::Avx2Fma`).
         VectorUnit::Avx2Fma => unsafe { quantise_avx2(canvas, gain, scale, rng, out) },
-        VectorUnit::Portable => quantise_with(canvas, gain, scale, rng, out),
+        VectorUnit::Portable => quantise_with(canvas, gain, scale, rng, out, levels),
     }
     #[cfg(not(target_arch = "x86_64"))]
-    quantise_with(canvas, gain, scale, rng, out);
+    quantise_with(canvas, gain, scale, rng, out, levels);
 }
 
 /// [`quantise_with`] compiled for AVX-512 (which multiplies 64-bit lanes natively).
@@ -38,22 +38,40 @@ pub(crate) fn quantise(canvas: &[f32], gain: f32, sigma: f32, rng: &mut SimRng, 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512bw,avx512vl")]
 unsafe fn quantise_avx512(canvas: &[f32], gain: f32, scale: f32, rng: &mut SimRng, out: &mut [u8]) {
-    quantise_with(canvas, gain, scale, rng, out);
+    quantise_with(canvas, gain, scale, rng, out, levels);
 }
 
-/// [`quantise_with`] compiled for AVX2.
+/// [`quantise_with`] compiled for AVX2, its grey levels by [`levels_avx2`].
 ///
 /// # Safety
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn quantise_avx2(canvas: &[f32], gain: f32, scale: f32, rng: &mut SimRng, out: &mut [u8]) {
-    quantise_with(canvas, gain, scale, rng, out);
+    quantise_with(
+        canvas,
+        gain,
+        scale,
+        rng,
+        out,
+        |canvas, noise, gain, scale, out| {
+            // SAFETY: the caller guarantees AVX2.
+            unsafe { levels_avx2(canvas, noise, gain, scale, out) }
+        },
+    );
 }
 
-/// The quantisation loop; `scale` converts a byte-pair sum's spread to grey levels.
+/// The quantisation loop; `scale` converts a byte-pair sum's spread to grey levels, and
+/// `levels` turns a block's canvas values and noise into grey levels (as [`levels`] does).
 #[inline(always)]
-fn quantise_with(canvas: &[f32], gain: f32, scale: f32, rng: &mut SimRng, out: &mut [u8]) {
+fn quantise_with(
+    canvas: &[f32],
+    gain: f32,
+    scale: f32,
+    rng: &mut SimRng,
+    out: &mut [u8],
+    levels: impl Fn(&[f32], &[u16], f32, f32, &mut [u8]),
+) {
     let mut noise = [0u16; BLOCK];
     for (block_out, block_in) in out.chunks_mut(BLOCK).zip(canvas.chunks(BLOCK)) {
         let draws = block_out.len().div_ceil(4);
@@ -63,10 +81,78 @@ fn quantise_with(canvas: &[f32], gain: f32, scale: f32, rng: &mut SimRng, out: &
                 *n = (pairs >> (16 * k)) as u16;
             }
         }
-        for ((o, &v), &n) in block_out.iter_mut().zip(block_in).zip(&noise) {
-            *o = grey_half_up(v * gain + (f32::from(n) - 255.0) * scale);
+        levels(block_in, &noise, gain, scale, block_out);
+    }
+}
+
+/// `out[i]` = the grey level of `canvas[i] · gain` plus the noise of byte-pair sum `noise[i]`
+/// (`out` no longer than `canvas` and `noise`).
+#[inline(always)]
+fn levels(canvas: &[f32], noise: &[u16], gain: f32, scale: f32, out: &mut [u8]) {
+    for ((o, &v), &n) in out.iter_mut().zip(canvas).zip(noise) {
+        *o = grey_half_up(v * gain + (f32::from(n) - 255.0) * scale);
+    }
+}
+
+/// [`levels`] 32 pixels at a time on AVX2: the same f32 operations lane by lane (no fused
+/// multiply-add), then the 32 integers packed to bytes in one store. What the compiler makes
+/// of [`levels`] packs and stores eight pixels at a time, which took most of its time.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn levels_avx2(canvas: &[f32], noise: &[u16], gain: f32, scale: f32, out: &mut [u8]) {
+    use std::arch::x86_64::{
+        __m128i, __m256i, _mm_loadu_si128, _mm256_add_ps, _mm256_cvtepi32_ps,
+        _mm256_cvtepu16_epi32, _mm256_cvttps_epi32, _mm256_loadu_ps, _mm256_max_ps, _mm256_min_ps,
+        _mm256_mul_ps, _mm256_packs_epi32, _mm256_packus_epi16, _mm256_permutevar8x32_epi32,
+        _mm256_set1_ps, _mm256_setr_epi32, _mm256_setzero_ps, _mm256_storeu_si256, _mm256_sub_ps,
+    };
+    const GROUP: usize = 32;
+    let n = out.len().min(canvas.len()).min(noise.len());
+    let (canvas, noise) = (&canvas[..n], &noise[..n]);
+    let (gain_v, scale_v) = (_mm256_set1_ps(gain), _mm256_set1_ps(scale));
+    // (a byte-pair sum's mean is 255, as is the brightest grey level)
+    let (zero, white, half, mean_sum) = (
+        _mm256_setzero_ps(),
+        _mm256_set1_ps(255.0),
+        _mm256_set1_ps(0.5),
+        _mm256_set1_ps(255.0),
+    );
+    // the packs interleave 128-bit lanes: this puts the 32 bytes back in pixel order
+    let order = _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7);
+    let groups = n / GROUP;
+    for g in 0..groups {
+        let (c, z) = (&canvas[g * GROUP..][..GROUP], &noise[g * GROUP..][..GROUP]);
+        let o = &mut out[g * GROUP..][..GROUP];
+        // SAFETY: every load and the store are within the 32-element slices just taken; the
+        // rest are register operations on AVX2, which the caller guarantees.
+        unsafe {
+            let level = |k: usize| {
+                let sums =
+                    _mm256_cvtepu16_epi32(_mm_loadu_si128(z[8 * k..].as_ptr().cast::<__m128i>()));
+                let spread =
+                    _mm256_mul_ps(_mm256_sub_ps(_mm256_cvtepi32_ps(sums), mean_sum), scale_v);
+                let lit = _mm256_mul_ps(_mm256_loadu_ps(c[8 * k..].as_ptr()), gain_v);
+                // `max` with the NaN first gives the second operand: NaN → 0, as `grey_half_up`
+                let y = _mm256_min_ps(_mm256_max_ps(_mm256_add_ps(lit, spread), zero), white);
+                _mm256_cvttps_epi32(_mm256_add_ps(y, half))
+            };
+            let (l0, l1, l2, l3) = (level(0), level(1), level(2), level(3));
+            let bytes = _mm256_packus_epi16(_mm256_packs_epi32(l0, l1), _mm256_packs_epi32(l2, l3));
+            let bytes = _mm256_permutevar8x32_epi32(bytes, order);
+            _mm256_storeu_si256(o.as_mut_ptr().cast::<__m256i>(), bytes);
         }
     }
+    let done = groups * GROUP;
+    levels(
+        &canvas[done..],
+        &noise[done..],
+        gain,
+        scale,
+        &mut out[done..n],
+    );
 }
 
 /// `v` clamped to 0–255 and rounded half up to a grey level (NaN gives 0). Written so that it
@@ -126,6 +212,7 @@ mod tests {
             3.0 / 104.5,
             &mut SimRng::new(9),
             &mut portable,
+            levels,
         );
         assert_eq!(portable, expected);
     }

@@ -296,8 +296,11 @@ impl Renderer {
     }
 }
 
-/// The backgrounds computed so far, by [`background_key`]; a few, most recent last.
-static BACKGROUNDS: Mutex<Vec<([u64; 7], Arc<[f32]>)>> = Mutex::new(Vec::new());
+/// A background and what it was computed for ([`background_key`]).
+type KeyedBackground = ([u64; 7], Arc<[f32]>);
+
+/// The backgrounds computed so far; a few, most recent last.
+static BACKGROUNDS: Mutex<Vec<KeyedBackground>> = Mutex::new(Vec::new());
 
 /// How many backgrounds [`BACKGROUNDS`] keeps.
 const KEPT_BACKGROUNDS: usize = 4;
@@ -327,9 +330,8 @@ fn shared_background(
     let key = background_key(camera, disc_radius_px);
     // A poisoned lock only means another thread panicked while holding it: the list of
     // finished backgrounds is still whole.
-    let cached = |list: &Vec<([u64; 7], Arc<[f32]>)>| {
-        list.iter().find(|(k, _)| *k == key).map(|(_, b)| b.clone())
-    };
+    let cached =
+        |list: &Vec<KeyedBackground>| list.iter().find(|(k, _)| *k == key).map(|(_, b)| b.clone());
     if let Some(base) = cached(&BACKGROUNDS.lock().unwrap_or_else(|e| e.into_inner())) {
         return base;
     }

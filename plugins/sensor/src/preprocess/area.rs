@@ -1,13 +1,20 @@
 //! The area resize of the Bristol preprocessing, bit-identical to OpenCV's `INTER_AREA`
 //! (coverage weights in f32, horizontal pass first, OpenCV's summation order). On AVX2 the
-//! horizontal pass computes eight destination columns at once, their source pixels picked out
-//! of two loaded registers by lane permutes: the same products summed in the same order.
+//! horizontal pass computes eight destination columns at once: the 16 source pixels a group of
+//! them reads are loaded into both halves of a register, and per tap one byte shuffle puts
+//! each column's pixel into its own 32-bit lane, which converts exactly to f32: the same
+//! products summed in the same order. It runs down every source row for one group of eight
+//! columns before the next group, so that the group's shuffles and weights stay in registers;
+//! then the vertical pass sums the rows.
 
 use super::Rows;
 use tacpalm_core::VectorUnit;
 
-/// Zero pixels after a converted source row, so that a group's two 8-lane loads stay inside it.
-const ROW_PADDING: usize = 16;
+/// Source columns a group of eight destination columns reads (two 8-lane registers).
+const GROUP_REACH: usize = 16;
+
+/// Source rows the vector pass resamples at once.
+const ROWS: usize = 4;
 
 /// One source contribution of an area resize along one axis.
 #[derive(Debug, Clone, Copy, Default)]
@@ -77,7 +84,7 @@ impl RowTaps {
         for first in (0..dsize / 8).map(|g| 8 * g) {
             let base = self.start[first];
             let reach = self.start[first + 7] - base + self.k;
-            if reach > ROW_PADDING {
+            if reach > GROUP_REACH {
                 break;
             }
             let mut group = TapGroup {
@@ -96,57 +103,107 @@ impl RowTaps {
         }
     }
 
-    /// `out[d] = Σ_k line[start[d] + k] · weight[d][k]`, summed left to right in f32;
-    /// `line` is the source row followed by [`ROW_PADDING`] zeros.
+    /// The horizontal pass of every row of `src` into `out` (`src.height` rows of the
+    /// destination width): `out[r][d] = Σ_k row_r[start[d] + k] · weight[d][k]`, summed left to
+    /// right in f32. `line` is scratch for one row as f32.
     #[inline(always)]
-    fn apply(&self, line: &[f32], out: &mut [f32], unit: VectorUnit) {
+    fn apply_rows(&self, src: Rows<'_>, out: &mut [f32], line: &mut Vec<f32>, unit: VectorUnit) {
+        let dw = self.start.len();
         let mut done = 0;
         #[cfg(target_arch = "x86_64")]
         if unit != VectorUnit::Portable {
-            // SAFETY: the CPU has AVX2 (`unit` is not portable), and `line` has the padding.
-            done = unsafe { self.apply_groups_avx2(line, out) };
+            // SAFETY: the CPU has AVX2 (`unit` is not portable).
+            done = unsafe { self.apply_groups_avx2(src, out) };
         }
         #[cfg(not(target_arch = "x86_64"))]
         let _ = unit;
-        self.apply_from(done, line, out);
+        if done == dw {
+            return;
+        }
+        line.resize(src.width, 0.0);
+        for (r, hrow) in out.chunks_exact_mut(dw).take(src.height).enumerate() {
+            for (f, &v) in line.iter_mut().zip(src.row(r)) {
+                *f = f32::from(v);
+            }
+            self.apply_from(done, line, hrow);
+        }
     }
 
-    /// The vector pass over [`RowTaps::groups`]: per group, the 16 source pixels from its
-    /// `base` in two registers, and per tap each lane's pixel permuted out of them; products
-    /// and sums rounded one by one as in the scalar pass. Returns the columns done.
+    /// The vector pass over [`RowTaps::groups`], for every row of `src` into `out` (rows of
+    /// the destination width): per group and row, the 16 source pixels from the group's `base`
+    /// in both halves of a register, and per tap each lane's pixel shuffled out of them;
+    /// products and sums rounded one by one as in the scalar pass. Returns the columns done.
     ///
     /// # Safety
     /// The CPU must have AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn apply_groups_avx2(&self, line: &[f32], out: &mut [f32]) -> usize {
+    unsafe fn apply_groups_avx2(&self, src: Rows<'_>, out: &mut [f32]) -> usize {
         use std::arch::x86_64::{
-            __m256i, _mm256_add_epi32, _mm256_add_ps, _mm256_blendv_ps, _mm256_castsi256_ps,
-            _mm256_cmpgt_epi32, _mm256_loadu_ps, _mm256_loadu_si256, _mm256_mul_ps,
-            _mm256_permutevar8x32_ps, _mm256_set1_epi32, _mm256_setzero_ps, _mm256_storeu_ps,
+            __m128i, __m256, __m256i, _mm_loadu_si128, _mm256_add_ps, _mm256_broadcastsi128_si256,
+            _mm256_cvtepi32_ps, _mm256_loadu_ps, _mm256_loadu_si256, _mm256_mul_ps,
+            _mm256_setzero_ps, _mm256_setzero_si256, _mm256_shuffle_epi8, _mm256_storeu_ps,
         };
-        let seven = _mm256_set1_epi32(7);
+        let dw = self.start.len();
+        // per tap of a group: the byte shuffle that gives each lane its pixel, and the lanes'
+        // weights (a group has at most `GROUP_REACH` taps)
+        let mut taps = [(_mm256_setzero_si256(), _mm256_setzero_ps()); GROUP_REACH];
         for (g, group) in self.groups.iter().enumerate() {
-            let (pixels, lanes) = (&line[group.base..][..ROW_PADDING], &mut out[8 * g..][..8]);
-            // SAFETY: the loads and the store are within the slices just taken (16 and 8
-            // lanes); the rest are register operations on AVX2, which the caller guarantees.
-            unsafe {
-                let lo = _mm256_loadu_ps(pixels.as_ptr());
-                let hi = _mm256_loadu_ps(pixels[8..].as_ptr());
-                let offset = _mm256_loadu_si256(group.offset.as_ptr().cast::<__m256i>());
-                let mut acc = _mm256_setzero_ps();
-                for (j, w) in group.weight.iter().enumerate() {
-                    let at = _mm256_add_epi32(offset, _mm256_set1_epi32(j as i32));
-                    // `permutevar` reads the low three bits of each index
-                    let high = _mm256_castsi256_ps(_mm256_cmpgt_epi32(at, seven));
-                    let v = _mm256_blendv_ps(
-                        _mm256_permutevar8x32_ps(lo, at),
-                        _mm256_permutevar8x32_ps(hi, at),
-                        high,
-                    );
-                    acc = _mm256_add_ps(acc, _mm256_mul_ps(v, _mm256_loadu_ps(w.as_ptr())));
+            for ((j, w), tap) in group.weight.iter().enumerate().zip(taps.iter_mut()) {
+                // lane `l` (bytes 4l..4l + 4): its pixel in the low byte, zeros above (a
+                // shuffle index with its top bit set gives 0); the two 128-bit halves each
+                // shuffle their own copy of the 16 pixels
+                let mut index = [0x80u8; 32];
+                for (lane, &offset) in group.offset.iter().enumerate() {
+                    index[4 * lane] = (offset as usize + j) as u8;
                 }
-                _mm256_storeu_ps(lanes.as_mut_ptr(), acc);
+                // SAFETY: loads of the 32 indices and the 8 weights, on AVX2, which the caller
+                // guarantees.
+                *tap = unsafe {
+                    (
+                        _mm256_loadu_si256(index.as_ptr().cast::<__m256i>()),
+                        _mm256_loadu_ps(w.as_ptr()),
+                    )
+                };
+            }
+            let taps: &[(__m256i, __m256)] = &taps[..group.weight.len()];
+            // `ROWS` rows at a time: their sums are independent, so the additions of one row
+            // wait on each other while the others' proceed
+            for r in (0..src.height).step_by(ROWS) {
+                let n = (src.height - r).min(ROWS);
+                let mut bytes = [_mm256_setzero_si256(); ROWS];
+                let mut padded = [0u8; GROUP_REACH];
+                for (i, b) in bytes.iter_mut().enumerate().take(n) {
+                    // the 16 pixels from `base` (past the row's end only where no tap reads
+                    // them; near the end of the frame, copied out first)
+                    let from = (r + i) * src.stride + group.base;
+                    let pixels = match src.data.get(from..from + GROUP_REACH) {
+                        Some(pixels) => pixels,
+                        None => {
+                            let have = &src.data[from..];
+                            padded[..have.len()].copy_from_slice(have);
+                            &padded[..]
+                        }
+                    };
+                    // SAFETY: a load of the 16 pixels, on AVX2, which the caller guarantees.
+                    *b = unsafe {
+                        _mm256_broadcastsi128_si256(_mm_loadu_si128(
+                            pixels.as_ptr().cast::<__m128i>(),
+                        ))
+                    };
+                }
+                let mut acc = [_mm256_setzero_ps(); ROWS];
+                for &(index, w) in taps {
+                    for (a, &b) in acc.iter_mut().zip(&bytes) {
+                        let v = _mm256_cvtepi32_ps(_mm256_shuffle_epi8(b, index));
+                        *a = _mm256_add_ps(*a, _mm256_mul_ps(v, w));
+                    }
+                }
+                for (i, a) in acc.iter().enumerate().take(n) {
+                    let lanes = &mut out[(r + i) * dw + 8 * g..][..8];
+                    // SAFETY: a store within the 8 lanes just taken, on AVX2.
+                    unsafe { _mm256_storeu_ps(lanes.as_mut_ptr(), *a) };
+                }
             }
         }
         8 * self.groups.len()
@@ -195,10 +252,10 @@ pub(super) struct AreaScratch {
     key: (usize, usize, usize, usize),
     xtaps: RowTaps,
     ytab: Vec<Tap>,
-    /// One source row as f32.
+    /// One source row as f32 (for the columns the vector pass leaves).
     line: Vec<f32>,
-    /// Horizontally resampled source row `hrow_src`.
-    hrow: Vec<f32>,
+    /// Every source row horizontally resampled: `[source row][destination column]`.
+    rows: Vec<f32>,
     /// Weighted sum of resampled rows for the current destination row.
     acc: Vec<f32>,
 }
@@ -261,27 +318,19 @@ pub(super) fn resize_area(
         area_taps(sh, dh, &mut s.ytab);
         s.key = (sw, sh, dw, dh);
     }
-    // (the padding stays zero: only the first `sw` values are overwritten)
-    s.line.resize(sw + ROW_PADDING, 0.0);
-    s.hrow.resize(dw, 0.0);
+    s.rows.resize(sh * dw, 0.0);
+    s.xtaps.apply_rows(src, &mut s.rows, &mut s.line, unit);
     s.acc.resize(dw, 0.0);
     s.acc.fill(0.0);
     let mut cur = 0; // destination row being accumulated
-    let mut hrow_src = usize::MAX; // source row held in hrow
     for t in &s.ytab {
         if t.dst != cur {
             store_row(&s.acc, &mut dst[cur * dw..(cur + 1) * dw]);
             s.acc.fill(0.0);
             cur = t.dst;
         }
-        if t.src != hrow_src {
-            for (f, &v) in s.line.iter_mut().zip(src.row(t.src)) {
-                *f = f32::from(v);
-            }
-            s.xtaps.apply(&s.line, &mut s.hrow, unit);
-            hrow_src = t.src;
-        }
-        for (a, &v) in s.acc.iter_mut().zip(&s.hrow) {
+        let hrow = &s.rows[t.src * dw..][..dw];
+        for (a, &v) in s.acc.iter_mut().zip(hrow) {
             *a += v * t.alpha;
         }
     }
@@ -361,14 +410,25 @@ mod tests {
                 ssize > 2 * dsize || vectorised == dsize / 8 * 8,
                 "{ssize}->{dsize}"
             );
-            let mut line = vec![0.0f32; ssize + ROW_PADDING];
-            for v in &mut line[..ssize] {
-                seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-                *v = f32::from((seed >> 24) as u8);
-            }
-            let (mut scalar, mut vector) = (vec![0.0; dsize], vec![0.0; dsize]);
-            taps.apply(&line, &mut scalar, VectorUnit::Portable);
-            taps.apply(&line, &mut vector, VectorUnit::Avx2Fma);
+            // rows of a wider frame, the last one ending the frame's pixels (so that the
+            // vector pass must not read past it)
+            let (rows, stride) = (5, ssize + 3);
+            let pixels: Vec<u8> = (0..(rows - 1) * stride + ssize)
+                .map(|_| {
+                    seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                    (seed >> 24) as u8
+                })
+                .collect();
+            let src = Rows {
+                data: &pixels,
+                width: ssize,
+                height: rows,
+                stride,
+            };
+            let (mut scalar, mut vector) = (vec![0.0; rows * dsize], vec![0.0; rows * dsize]);
+            let mut line = Vec::new();
+            taps.apply_rows(src, &mut scalar, &mut line, VectorUnit::Portable);
+            taps.apply_rows(src, &mut vector, &mut line, VectorUnit::Avx2Fma);
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&scalar), bits(&vector), "{ssize}->{dsize}");
         }
