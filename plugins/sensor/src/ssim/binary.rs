@@ -57,7 +57,7 @@ pub(super) fn ssim_sum(
         VectorUnit::Avx2Fma => return unsafe { ssim_sum_avx2_fma(a, b, width, height, s) },
         VectorUnit::Portable => {}
     }
-    ssim_sum_with::<super::Unfused>(a, b, width, height, s)
+    ssim_sum_with::<super::Unfused>(a, b, width, height, s, filter_row::<super::Unfused>)
 }
 
 /// [`ssim_sum`] compiled for AVX-512 (the same fused arithmetic as AVX2 + FMA, wider).
@@ -73,7 +73,10 @@ unsafe fn ssim_sum_avx512(
     height: usize,
     s: &mut BinaryScratch,
 ) -> f64 {
-    ssim_sum_with::<Fused>(a, b, width, height, s)
+    ssim_sum_with::<Fused>(a, b, width, height, s, |line, out, half| {
+        // SAFETY: the CPU supports AVX2 and FMA (this function's contract).
+        unsafe { filter_row_avx2_fma(line, out, half) }
+    })
 }
 
 /// [`ssim_sum`] compiled for AVX2 + FMA.
@@ -89,9 +92,14 @@ unsafe fn ssim_sum_avx2_fma(
     height: usize,
     s: &mut BinaryScratch,
 ) -> f64 {
-    ssim_sum_with::<Fused>(a, b, width, height, s)
+    ssim_sum_with::<Fused>(a, b, width, height, s, |line, out, half| {
+        // SAFETY: the CPU supports AVX2 and FMA (this function's contract).
+        unsafe { filter_row_avx2_fma(line, out, half) }
+    })
 }
 
+/// [`ssim_sum`] with the multiply-adds of `M`; `filter` is the horizontal pass
+/// ([`filter_row`] with the same `M`, or a kernel giving its bits).
 #[inline(always)]
 fn ssim_sum_with<M: MulAdd>(
     a: &[u8],
@@ -99,6 +107,7 @@ fn ssim_sum_with<M: MulAdd>(
     width: usize,
     height: usize,
     s: &mut BinaryScratch,
+    filter: impl Fn(&[f64], &mut [f64], &[f64; RADIUS + 1]),
 ) -> f64 {
     let half = gaussian_half_kernel();
     if s.table.len() != PATTERNS {
@@ -144,12 +153,12 @@ fn ssim_sum_with<M: MulAdd>(
             for (v, &mb) in vb.iter_mut().zip(wb.iter()) {
                 *v = look_up(mb);
             }
-            filter_row::<M>(vb, second, &half);
+            filter(vb, second, &half);
         }
         // horizontal pass of `A` and `P`, and the formula
         let (ha, hp) = s.horizontal.split_at_mut(out_w);
-        filter_row::<M>(va, ha, &half);
-        filter_row::<M>(vp, hp, &half);
+        filter(va, ha, &half);
+        filter(vp, hp, &half);
         total += formula_sum::<M>(ha, second, hp, c1, c2);
     }
     if !kept {
@@ -165,6 +174,48 @@ fn ssim_sum_with<M: MulAdd>(
 fn filter_row<M: MulAdd>(line: &[f64], out: &mut [f64], half: &[f64; RADIUS + 1]) {
     let taps: [&[f64]; TAPS] = std::array::from_fn(|k| &line[k..k + out.len()]);
     filter11::<M>(&taps, out, half);
+}
+
+/// [`filter_row`] with fused multiply-adds, eight outputs at a time: their 18 inputs in 15
+/// overlapping loads (two four-lane outputs share seven of their eleven), where the compiler's
+/// loop loads each output's eleven. The same fused operations in the same order, so the same
+/// bits as [`filter_row::<Fused>`].
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn filter_row_avx2_fma(line: &[f64], out: &mut [f64], half: &[f64; RADIUS + 1]) {
+    use std::arch::x86_64::{
+        __m256d, _mm256_add_pd, _mm256_fmadd_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_set1_pd,
+        _mm256_storeu_pd,
+    };
+    const BLOCK: usize = 8;
+    let n = out.len().min(line.len().saturating_sub(2 * RADIUS));
+    let h = half.map(|w| _mm256_set1_pd(w));
+    // the 11-tap sum of the four outputs whose first input is `x[0]`
+    let taps = |x: &[__m256d]| {
+        let mut acc = _mm256_mul_pd(h[0], x[5]);
+        for d in 1..=RADIUS {
+            acc = _mm256_fmadd_pd(h[d], _mm256_add_pd(x[5 - d], x[5 + d]), acc);
+        }
+        acc
+    };
+    let blocks = n / BLOCK;
+    for k in 0..blocks {
+        let input = &line[BLOCK * k..][..BLOCK + 2 * RADIUS];
+        let o = &mut out[BLOCK * k..][..BLOCK];
+        // SAFETY: the 15 four-lane loads end at `input`'s 18th value, the two stores at
+        // `o`'s 8th; the rest are register operations on AVX2 and FMA (the contract).
+        unsafe {
+            let x: [__m256d; BLOCK + 2 * RADIUS - 3] =
+                std::array::from_fn(|i| _mm256_loadu_pd(input[i..].as_ptr()));
+            _mm256_storeu_pd(o.as_mut_ptr(), taps(&x[..]));
+            _mm256_storeu_pd(o[4..].as_mut_ptr(), taps(&x[4..]));
+        }
+    }
+    let done = BLOCK * blocks;
+    filter_row::<Fused>(&line[done..], &mut out[done..n], half);
 }
 
 /// Adds image row `row` to the column windows: each window keeps its column's last 11
@@ -268,7 +319,14 @@ mod tests {
         let (a, b) = (binary_noise(70, 50, 3, 0.4), binary_noise(70, 50, 4, 0.4));
         let mut s = BinaryScratch::default();
         let dispatched = ssim_sum(&a, &b, 70, 50, &mut s);
-        let portable = ssim_sum_with::<super::super::Unfused>(&a, &b, 70, 50, &mut s);
+        let portable = ssim_sum_with::<super::super::Unfused>(
+            &a,
+            &b,
+            70,
+            50,
+            &mut s,
+            filter_row::<super::super::Unfused>,
+        );
         assert!((dispatched - portable).abs() < 1e-10);
     }
 
@@ -285,6 +343,29 @@ mod tests {
             // SAFETY: the CPU supports AVX2 and FMA, checked just above.
             let avx2 = unsafe { ssim_sum_avx2_fma(&a, &b, 128, 128, &mut s) };
             assert_eq!(dispatched.to_bits(), avx2.to_bits());
+        }
+    }
+
+    #[test]
+    fn the_blocked_filter_gives_the_fused_filters_bits() {
+        #[cfg(target_arch = "x86_64")]
+        if VectorUnit::detect() >= VectorUnit::Avx2Fma {
+            let half = gaussian_half_kernel();
+            let mut seed = 3u64;
+            for len in [11, 18, 19, 26, 33, 128, 131] {
+                let line: Vec<f64> = (0..len)
+                    .map(|_| {
+                        seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+                        (seed >> 11) as f64 / (1u64 << 53) as f64
+                    })
+                    .collect();
+                let (mut plain, mut blocked) = (vec![0.0; len - 10], vec![0.0; len - 10]);
+                filter_row::<Fused>(&line, &mut plain, &half);
+                // SAFETY: the CPU supports AVX2 and FMA, checked just above.
+                unsafe { filter_row_avx2_fma(&line, &mut blocked, &half) };
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&plain), bits(&blocked), "{len} inputs");
+            }
         }
     }
 
