@@ -205,8 +205,18 @@ impl Renderer {
         if self.canvas_for.is_none() {
             self.canvas.copy_from_slice(&self.base);
         } else {
+            let len = self.canvas.len();
             for span in &self.drawn {
-                self.canvas[span.clone()].copy_from_slice(&self.base[span.clone()]);
+                // a stamp's row is short: copy a fixed `STAMP_LANES` values from its start
+                // where they fit (the values past the span are the background already), not a
+                // library copy per row
+                let lanes = span.start..span.start + STAMP_LANES;
+                let span = if span.len() <= STAMP_LANES && lanes.end <= len {
+                    lanes
+                } else {
+                    span.clone()
+                };
+                self.canvas[span.clone()].copy_from_slice(&self.base[span]);
             }
         }
         self.drawn.clear();
@@ -280,6 +290,14 @@ impl Renderer {
         if cols_lo >= cols_hi {
             return;
         }
+        // The row's taps padded with zeros to `STAMP_LANES`, for stamps that narrow: adding
+        // `gy · 0` leaves a pixel as it was, so a fixed-width loop (which vectorises whole)
+        // draws the same pixels as the span's own.
+        let taps = &wx[cols_lo..cols_hi];
+        let mut padded = [0.0f32; STAMP_LANES];
+        if let Some(lanes) = padded.get_mut(..taps.len()) {
+            lanes.copy_from_slice(taps);
+        }
         for (k, &gy) in wy.iter().take(span).enumerate() {
             let row = y0 + k as i64;
             if row < 0 || row >= h {
@@ -288,9 +306,21 @@ impl Renderer {
             let start = (row * w + x0) as usize;
             let span = start + cols_lo..start + cols_hi;
             self.drawn.push(span.clone());
-            let dst = &mut self.canvas[span];
-            for (d, &gx) in dst.iter_mut().zip(&wx[cols_lo..cols_hi]) {
-                *d += gy * gx;
+            let fixed = self
+                .canvas
+                .get_mut(span.start..span.start + STAMP_LANES)
+                .filter(|_| taps.len() <= STAMP_LANES);
+            match fixed {
+                Some(dst) => {
+                    for (d, &gx) in dst.iter_mut().zip(&padded) {
+                        *d += gy * gx;
+                    }
+                }
+                None => {
+                    for (d, &gx) in self.canvas[span].iter_mut().zip(taps) {
+                        *d += gy * gx;
+                    }
+                }
             }
         }
     }
@@ -345,6 +375,10 @@ fn shared_background(
     }
     base
 }
+
+/// Stamp rows at most this wide are drawn and cleared as this many pixels (zero weights past
+/// the stamp), pixels.
+const STAMP_LANES: usize = 16;
 
 /// Widest pin stamp, pixels.
 const MAX_STAMP: usize = 64;
