@@ -205,18 +205,20 @@ impl Renderer {
         if self.canvas_for.is_none() {
             self.canvas.copy_from_slice(&self.base);
         } else {
-            let len = self.canvas.len();
             for span in &self.drawn {
                 // a stamp's row is short: copy a fixed `STAMP_LANES` values from its start
                 // where they fit (the values past the span are the background already), not a
                 // library copy per row
                 let lanes = span.start..span.start + STAMP_LANES;
-                let span = if span.len() <= STAMP_LANES && lanes.end <= len {
-                    lanes
-                } else {
-                    span.clone()
-                };
-                self.canvas[span.clone()].copy_from_slice(&self.base[span]);
+                let fixed = self.canvas.get_mut(lanes.clone()).zip(self.base.get(lanes));
+                match fixed {
+                    Some((to, from)) if span.len() <= STAMP_LANES => {
+                        let to: &mut [f32; STAMP_LANES] = to.try_into().expect("the lanes");
+                        let from: &[f32; STAMP_LANES] = from.try_into().expect("the lanes");
+                        *to = *from;
+                    }
+                    _ => self.canvas[span.clone()].copy_from_slice(&self.base[span.clone()]),
+                }
             }
         }
         self.drawn.clear();
