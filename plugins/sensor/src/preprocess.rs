@@ -386,3 +386,15 @@ pub fn rgb_to_gray(rgb: &RgbImage) -> GrayImage {
     }
     out
 }
+
+/// `count` pseudo-random grey levels from `seed` (a linear congruential generator's top
+/// bytes), for the step modules' tests.
+#[cfg(test)]
+fn test_pixels(count: usize, mut seed: u32) -> Vec<u8> {
+    (0..count)
+        .map(|_| {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (seed >> 24) as u8
+        })
+        .collect()
+}

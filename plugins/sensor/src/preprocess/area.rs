@@ -10,7 +10,8 @@
 use super::Rows;
 use tacpalm_core::VectorUnit;
 
-/// Source columns a group of eight destination columns reads (two 8-lane registers).
+/// Source columns a group of eight destination columns may read: one 16-byte load (so a
+/// group has at most this many taps).
 const GROUP_REACH: usize = 16;
 
 /// Source rows the vector pass resamples at once.
@@ -413,12 +414,8 @@ mod tests {
             // rows of a wider frame, the last one ending the frame's pixels (so that the
             // vector pass must not read past it)
             let (rows, stride) = (5, ssize + 3);
-            let pixels: Vec<u8> = (0..(rows - 1) * stride + ssize)
-                .map(|_| {
-                    seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-                    (seed >> 24) as u8
-                })
-                .collect();
+            seed += 1;
+            let pixels = super::super::test_pixels((rows - 1) * stride + ssize, seed);
             let src = Rows {
                 data: &pixels,
                 width: ssize,

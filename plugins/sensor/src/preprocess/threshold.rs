@@ -157,13 +157,7 @@ mod tests {
     #[test]
     fn the_32_and_64_bit_sums_give_the_same_image() {
         let (w, h) = (97, 83);
-        let mut seed = 11u32;
-        let pixels: Vec<u8> = (0..w * h)
-            .map(|_| {
-                seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-                (seed >> 24) as u8
-            })
-            .collect();
+        let pixels = super::super::test_pixels(w * h, 11);
         let src = Rows {
             data: &pixels,
             width: w,
