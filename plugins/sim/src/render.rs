@@ -334,8 +334,10 @@ type KeyedBackground = ([u64; 7], Arc<[f32]>);
 /// The backgrounds computed so far; a few, most recent last.
 static BACKGROUNDS: Mutex<Vec<KeyedBackground>> = Mutex::new(Vec::new());
 
-/// How many backgrounds [`BACKGROUNDS`] keeps.
-const KEPT_BACKGROUNDS: usize = 4;
+/// How many backgrounds [`BACKGROUNDS`] keeps: more than the cameras any command or test
+/// binary renders with (one in an experiment, six in this crate's tests), so that none is
+/// dropped and computed again while it is still in use.
+const KEPT_BACKGROUNDS: usize = 8;
 
 /// Everything a background depends on: frame size, focal length, grey levels, vignetting and
 /// the disc's radius in the image (pixels), as bits.
@@ -484,16 +486,18 @@ mod tests {
         let c = Renderer::new(brighter, skin, 1).unwrap();
         assert!(!Arc::ptr_eq(&a.base, &c.base));
         assert_eq!(*c.base, *c.background());
-        let thicker = SkinModel {
-            thickness_mm: skin.thickness_mm + 1.0,
+        // a wider skin: the same camera, a larger disc in the image
+        let wider = SkinModel {
+            diameter_mm: skin.diameter_mm + 4.0,
             ..skin
         };
-        let d = Renderer::new(cam, thicker, 1).unwrap();
-        assert_eq!(
-            *d.base,
-            *d.background(),
+        let d = Renderer::new(cam, wider, 1).unwrap();
+        assert_ne!(a.disc_radius_px(), d.disc_radius_px());
+        assert!(
+            !Arc::ptr_eq(&a.base, &d.base),
             "the disc's size is part of the key"
         );
+        assert_eq!(*d.base, *d.background());
     }
 
     #[test]
