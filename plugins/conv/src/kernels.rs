@@ -36,9 +36,16 @@ fn forced_plan() -> Option<&'static str> {
     )
 }
 
+/// Candle's thread count, asked once: candle works it out anew on every call (on Linux by
+/// reading `/proc/cpuinfo`), which cost more than a single frame's convolution.
+fn thread_count() -> usize {
+    static THREADS: OnceLock<usize> = OnceLock::new();
+    *THREADS.get_or_init(candle_core::utils::get_num_threads)
+}
+
 /// Picks the threading for a batch of `n` images with candle's thread count.
 fn plan(n: usize) -> Plan {
-    let threads = candle_core::utils::get_num_threads();
+    let threads = thread_count();
     match forced_plan() {
         Some("serial") => return Plan::Serial,
         Some("batch") if threads > 1 => return Plan::Batch,

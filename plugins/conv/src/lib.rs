@@ -8,9 +8,9 @@
 //! `conv_transpose2d` backward; `loss.backward()` and the `candle_nn` optimizers work through
 //! it. [`conv2d_with_bias`] also fuses a per-channel bias into the same pass (and its gradient
 //! into a direct sum). Work is spread over candle's thread count
-//! (`candle_core::utils::get_num_threads()`: `RAYON_NUM_THREADS`, else the physical cores):
-//! images in parallel with single-threaded GEMMs when the batch has at least that many
-//! images, otherwise on the calling thread (a single frame: splitting its small GEMMs cost
+//! (`candle_core::utils::get_num_threads()`, asked once: `RAYON_NUM_THREADS`, else the physical
+//! cores): images in parallel with single-threaded GEMMs when the batch has at least that
+//! many images, otherwise on the calling thread (a single frame: splitting its small GEMMs cost
 //! more than it saved); `TACPALM_CONV_THREADING=batch|gemm|serial` (read once) forces a
 //! policy, `gemm` being one image at a time with a multi-threaded GEMM, for measurement.
 //! Results are the same bits on every host and thread count, so that a retrain reproduces
