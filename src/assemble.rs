@@ -62,7 +62,8 @@ fn build(scene: &Scene, origin: &str, world: World) -> Result<App, SceneError> {
         .insert_resource(Clock::fixed(scene.frame_period_s()))
         .add_plugins((sensor, contact, RunPlugin::new(scene.max_duration_s)));
     if let Some(p) = &scene.perception {
-        let model = PoseModel::load(&p.models).map_err(|e| invalid(format!("perception: {e}")))?;
+        let model =
+            PoseModel::load_shared(&p.models).map_err(|e| invalid(format!("perception: {e}")))?;
         app.add_plugins(PerceptionPlugin::new(model, p.mirror));
     }
     if let Some(config) = scene.gripper {

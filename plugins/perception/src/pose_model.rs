@@ -3,7 +3,9 @@
 //! set (its card's `merged_into`) picks the class whose outputs' probabilities sum highest.
 //! Each network reads the frame at its own input size ([`Inputs`]).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::{Mutex, PoisonError};
+use std::time::SystemTime;
 
 use candle_core::{Device, Tensor};
 use image::GrayImage;
@@ -29,7 +31,8 @@ pub struct PoseGuess {
     pub flat_top: bool,
 }
 
-/// A loaded model set.
+/// A loaded model set (a clone shares the weights).
+#[derive(Clone)]
 pub struct PoseModel {
     card: ModelCard,
     classifier: Network,
@@ -48,6 +51,7 @@ struct Network {
 
 /// A class's regressor: its network, the targets it estimates, and where they start among
 /// the network's outputs (0 unless the network's trunk is shared with other classes).
+#[derive(Clone)]
 struct Regressor {
     network: Network,
     targets: Vec<Target>,
@@ -173,6 +177,31 @@ impl PoseModel {
             to_input,
             resized: GrayImage::new(1, 1),
         })
+    }
+
+    /// [`Self::load`], sharing the weights of a set this process loaded from the same folder
+    /// before, as long as none of the folder's files has changed size or modification time
+    /// since: the experiments build an app per trial from one scene, and reading and checking
+    /// the weights each time cost about 1 % of a grasp trial.
+    pub fn load_shared(dir: &Path) -> Result<Self, CardError> {
+        static LOADED: Mutex<Vec<(PathBuf, FilesStamp, PoseModel)>> = Mutex::new(Vec::new());
+        let Some((path, stamp)) = std::fs::canonicalize(dir).ok().zip(files_stamp(dir)) else {
+            return Self::load(dir);
+        };
+        let loaded = |held: &(PathBuf, FilesStamp, PoseModel)| held.0 == path && held.1 == stamp;
+        if let Some((.., model)) = LOADED
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .iter()
+            .find(|held| loaded(held))
+        {
+            return Ok(model.clone());
+        }
+        let model = Self::load(dir)?;
+        let mut held = LOADED.lock().unwrap_or_else(PoisonError::into_inner);
+        held.retain(|(p, ..)| *p != path);
+        held.push((path, stamp, model.clone()));
+        Ok(model)
     }
 
     /// The card it was loaded from.
@@ -384,5 +413,57 @@ impl PoseModel {
             sizes.push((px, Tensor::from_vec(data, (1, 1, px, px), &Device::Cpu)?));
         }
         Inputs::new(sizes)
+    }
+}
+
+/// Each file of a folder by name, with its size (bytes) and modification time.
+type FilesStamp = Vec<(std::ffi::OsString, u64, SystemTime)>;
+
+/// The [`FilesStamp`] of `dir`, sorted by name; `None` if the folder or a file's details
+/// cannot be read.
+fn files_stamp(dir: &Path) -> Option<FilesStamp> {
+    let mut stamp = std::fs::read_dir(dir)
+        .ok()?
+        .map(|entry| {
+            let entry = entry.ok()?;
+            let meta = entry.metadata().ok()?;
+            Some((entry.file_name(), meta.len(), meta.modified().ok()?))
+        })
+        .collect::<Option<FilesStamp>>()?;
+    stamp.sort();
+    Some(stamp)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A copy of the shipped M2 set in a fresh folder.
+    fn copied_m2() -> tempfile::TempDir {
+        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/models/m2");
+        let dir = tempfile::tempdir().expect("a temporary folder");
+        for entry in std::fs::read_dir(&shipped).expect("the shipped M2 set") {
+            let entry = entry.expect("a file of the set");
+            std::fs::copy(entry.path(), dir.path().join(entry.file_name())).expect("copied");
+        }
+        dir
+    }
+
+    #[test]
+    fn a_shared_set_guesses_as_a_fresh_one_and_a_changed_folder_is_read_again() {
+        let dir = copied_m2();
+        let frame = GrayImage::from_fn(64, 64, |x, y| image::Luma([((x * 7 + y * 3) % 256) as u8]));
+        let mut fresh = PoseModel::load(dir.path()).expect("loads");
+        let mut first = PoseModel::load_shared(dir.path()).expect("loads");
+        let mut second = PoseModel::load_shared(dir.path()).expect("shared");
+        let want = fresh.estimate(&frame).expect("a guess");
+        assert_eq!(first.estimate(&frame).expect("a guess"), want);
+        assert_eq!(second.estimate(&frame).expect("a guess"), want);
+        // broken weights of another size: the next load reads the folder again and says so
+        std::fs::write(dir.path().join("edge.safetensors"), b"not weights").expect("written");
+        assert!(matches!(
+            PoseModel::load_shared(dir.path()),
+            Err(CardError::Weights { .. })
+        ));
     }
 }
