@@ -187,7 +187,8 @@ impl ObjectSpec {
     }
 
     /// Height of the top surface at body-frame point (u, v), mm relative to the top's highest
-    /// point; `None` where the top does not reach (off the object).
+    /// point, so never above 0 (the indentation field relies on it); `None` where the top does
+    /// not reach (off the object).
     pub fn surface_height(&self, u: f64, v: f64) -> Option<f64> {
         let s = self.size_mm;
         match self.family {
@@ -463,6 +464,14 @@ mod tests {
             assert_eq!(o.surface_height(0.0, 0.0), Some(0.0), "{f:?}");
             let h = o.surface_height(10.0, 10.0).unwrap();
             assert!(h <= 0.0);
+            // nowhere above the peak, on a 0.5 mm grid across and beyond the object
+            for k in 0..(161 * 161) {
+                let (u, v) = ((k % 161) as f64 * 0.5 - 40.0, (k / 161) as f64 * 0.5 - 40.0);
+                assert!(
+                    o.surface_height(u, v).is_none_or(|h| h <= 0.0),
+                    "{f:?} at {u}, {v}"
+                );
+            }
         }
         let sphere = obj(Family::Hemisphere, 50.0);
         assert!(sphere.surface_height(26.0, 0.0).is_none());

@@ -406,7 +406,7 @@ mod tests {
 
     fn free_field() -> IndentationField {
         let mut f = IndentationField::default();
-        f.compute(&SkinModel::default(), |_, _| None);
+        f.compute(&SkinModel::default(), f64::NEG_INFINITY, |_, _| None);
         f
     }
 
@@ -434,7 +434,9 @@ mod tests {
         let skin = SkinModel::default();
         let dome = |cx: f64| {
             let mut f = IndentationField::default();
-            f.compute(&skin, |x, y| Some(2.0 - ((x - cx).powi(2) + y * y) / 40.0));
+            f.compute(&skin, 2.0, |x, y| {
+                Some(2.0 - ((x - cx).powi(2) + y * y) / 40.0)
+            });
             f
         };
         let (pressed, moved) = (dome(0.0), dome(6.0));

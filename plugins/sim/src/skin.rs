@@ -113,6 +113,8 @@ pub struct IndentationField {
     deflection: Vec<f64>,
     kernel: Vec<f64>,
     sag: Vec<f64>,
+    /// The cells on the skin's disc by rising sag (ties by index).
+    apex_outwards: Vec<u32>,
     bulge: Vec<f64>,
     peak_mm: f64,
     bulge_gain: f64,
@@ -126,12 +128,19 @@ static NEXT_VERSION: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64
 
 impl IndentationField {
     /// Fills the field from `object_height(x, y)`: the object's top height in the palm frame at
-    /// palm-frame point (x, y), mm, or `None` where there is no object. Returns the true
-    /// indentation depth: the largest interpenetration of object and undeformed skin over the
-    /// skin's disc, mm (negative: the gap to the nearest point).
+    /// palm-frame point (x, y), mm, or `None` where there is no object; it is never above
+    /// `ceiling_mm` (`f64::INFINITY` when not known). Returns the true indentation depth: the
+    /// largest interpenetration of object and undeformed skin over the skin's disc, mm
+    /// (negative: the gap to the nearest point).
+    ///
+    /// The cells are visited from the apex outwards, the skin rising all the way: once even
+    /// an object reaching `ceiling_mm` everywhere could neither touch a cell nor come nearer to
+    /// it than the deepest point found, no cell further out can either, and the rest are left
+    /// untouched (the same field and depth as visiting every cell, with fewer evaluations).
     pub fn compute(
         &mut self,
         skin: &SkinModel,
+        ceiling_mm: f64,
         object_height: impl Fn(f64, f64) -> Option<f64>,
     ) -> f64 {
         self.resize(skin);
@@ -140,27 +149,25 @@ impl IndentationField {
         let (n, cell, half) = (self.n, self.cell_mm, self.half_mm);
         let mut deepest = f64::NEG_INFINITY;
         let mut bbox = [usize::MAX, usize::MAX, 0, 0];
-        for j in 0..n {
-            let y = j as f64 * cell - half;
-            for i in 0..n {
-                let x = i as f64 * cell - half;
-                // The skin's sag, precomputed per cell; NaN outside the disc.
-                let sag = self.sag[j * n + i];
-                let d = if sag.is_nan() {
-                    f64::NEG_INFINITY
-                } else {
-                    object_height(x, y).map_or(f64::NEG_INFINITY, |z| z - sag)
-                };
-                deepest = deepest.max(d);
-                self.penetration[j * n + i] = d.max(0.0);
-                if d > 0.0 {
-                    bbox = [
-                        bbox[0].min(i),
-                        bbox[1].min(j),
-                        bbox[2].max(i),
-                        bbox[3].max(j),
-                    ];
-                }
+        self.penetration.fill(0.0);
+        for &k in &self.apex_outwards {
+            let k = k as usize;
+            let sag = self.sag[k];
+            if ceiling_mm - sag <= deepest.min(0.0) {
+                break;
+            }
+            let (i, j) = (k % n, k / n);
+            let (x, y) = (i as f64 * cell - half, j as f64 * cell - half);
+            let d = object_height(x, y).map_or(f64::NEG_INFINITY, |z| z - sag);
+            deepest = deepest.max(d);
+            self.penetration[k] = d.max(0.0);
+            if d > 0.0 {
+                bbox = [
+                    bbox[0].min(i),
+                    bbox[1].min(j),
+                    bbox[2].max(i),
+                    bbox[3].max(j),
+                ];
             }
         }
         self.peak_mm = deepest.max(0.0);
@@ -283,6 +290,11 @@ impl IndentationField {
                     }
                 })
                 .collect();
+            let on_disc = (0..n * n).filter(|&k| !self.sag[k].is_nan());
+            self.apex_outwards = on_disc.map(|k| k as u32).collect();
+            let sag = &self.sag;
+            self.apex_outwards
+                .sort_by(|&a, &b| sag[a as usize].total_cmp(&sag[b as usize]).then(a.cmp(&b)));
             self.bulge = (0..n * n)
                 .map(|k| (1.0 - (at(k) / r_skin).powi(2)).max(0.0))
                 .collect();
@@ -378,7 +390,7 @@ mod tests {
     fn flat_plate_indents_by_its_overlap_and_never_below_it() {
         let skin = SkinModel::default();
         let mut field = IndentationField::default();
-        let depth = field.compute(&skin, |_, _| Some(2.0));
+        let depth = field.compute(&skin, 2.0, |_, _| Some(2.0));
         assert!((depth - 2.0).abs() < 1e-9);
         let (w, gx, gy) = field.sample(0.0, 0.0);
         assert!((w - 2.0).abs() < 1e-6, "{w}");
@@ -396,17 +408,71 @@ mod tests {
     fn no_object_no_indentation() {
         let skin = SkinModel::default();
         let mut field = IndentationField::default();
-        let depth = field.compute(&skin, |_, _| Some(-1.0));
+        let depth = field.compute(&skin, -1.0, |_, _| Some(-1.0));
         assert!((depth + 1.0).abs() < 1e-9);
         assert_eq!(field.sample(1.0, 2.0), (0.0, 0.0, 0.0));
-        assert_eq!(field.compute(&skin, |_, _| None), f64::NEG_INFINITY);
+        assert_eq!(
+            field.compute(&skin, f64::NEG_INFINITY, |_, _| None),
+            f64::NEG_INFINITY
+        );
     }
 
     #[test]
     fn deflection_is_capped_at_the_skin_thickness() {
         let skin = SkinModel::default();
         let mut field = IndentationField::default();
-        field.compute(&skin, |_, _| Some(9.0));
+        field.compute(&skin, 9.0, |_, _| Some(9.0));
         assert!(field.sample(0.0, 0.0).0 <= skin.thickness_mm + 1e-12);
+    }
+
+    #[test]
+    fn a_ceiling_gives_the_field_and_depth_of_visiting_every_cell() {
+        let skin = SkinModel::default();
+        // a ball off-centre (pressed in, grazing, clear), a tilted plate and an edge that
+        // leaves part of the disc bare: (ceiling, height)
+        let ball = |top: f64| {
+            move |x: f64, y: f64| {
+                let d2 = (x - 4.0).powi(2) + (y + 2.5).powi(2);
+                (d2 < 400.0).then(|| top + (400.0 - d2).sqrt() - 20.0)
+            }
+        };
+        let plate = |x: f64, y: f64| Some(1.5 - 0.05 * x - 0.02 * y);
+        let edge = |x: f64, _: f64| (x < 3.0).then_some(2.0);
+        type Height = Box<dyn Fn(f64, f64) -> Option<f64>>;
+        let cases: [(f64, Height); 6] = [
+            (3.0, Box::new(ball(3.0))),
+            (0.01, Box::new(ball(0.01))),
+            (-4.0, Box::new(ball(-4.0))),
+            (1.5 + 0.05 * 20.0 + 0.02 * 20.0, Box::new(plate)),
+            (2.0, Box::new(edge)),
+            (-2.0, Box::new(|x: f64, _: f64| (x > 12.0).then_some(-2.0))),
+        ];
+        for (ceiling, height) in &cases {
+            let (mut every, mut pruned) =
+                (IndentationField::default(), IndentationField::default());
+            let want = every.compute(&skin, f64::INFINITY, height);
+            assert_eq!(
+                pruned.compute(&skin, *ceiling, height),
+                want,
+                "ceiling {ceiling}"
+            );
+            assert_eq!(pruned.penetration, every.penetration);
+            assert_eq!(pruned.deflection, every.deflection);
+            assert_eq!(pruned.peak_mm, every.peak_mm);
+        }
+        // and it does leave cells out: a 3 mm press of the ball reaches well inside the rim
+        let visits = std::cell::Cell::new(0);
+        let counted = |x: f64, y: f64| {
+            visits.set(visits.get() + 1);
+            ball(3.0)(x, y)
+        };
+        IndentationField::default().compute(&skin, 3.0, counted);
+        let mut disc = IndentationField::default();
+        disc.resize(&skin);
+        assert!(
+            visits.get() < disc.apex_outwards.len() * 3 / 4,
+            "{} visits",
+            visits.get()
+        );
     }
 }

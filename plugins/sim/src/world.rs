@@ -172,7 +172,8 @@ impl World {
     pub fn contact(&mut self, palm: &Pose) -> Contact {
         let Some(obj) = self.object else {
             self.field_cache = None;
-            self.field.compute(&self.skin, |_, _| None);
+            self.field
+                .compute(&self.skin, f64::NEG_INFINITY, |_, _| None);
             return Contact {
                 indentation_mm: f64::NEG_INFINITY,
                 relative_pose: None,
@@ -182,7 +183,8 @@ impl World {
         let top = self.table_z_mm + self.lift_mm + spec.height_mm() - palm.z;
         let (ps, pc) = palm.yaw.to_radians().sin_cos();
         let (os, oc) = obj.yaw_deg.to_radians().sin_cos();
-        // Palm-frame point → world → body frame → top height in the palm frame.
+        // Palm-frame point → world → body frame → top height in the palm frame (at most `top`:
+        // every top surface lies at or below its highest point).
         let height = |x: f64, y: f64| {
             let wx = palm.x + pc * x - ps * y - obj.x_mm;
             let wy = palm.y + ps * x + pc * y - obj.y_mm;
@@ -209,7 +211,7 @@ impl World {
             }
             (_, Some((k, deepest))) if k == full_key => deepest,
             _ => {
-                let deepest = self.field.compute(&self.skin, height);
+                let deepest = self.field.compute(&self.skin, top, height);
                 self.reach_cache = Some((key, deepest - top));
                 self.field_cache = Some((full_key, deepest));
                 deepest
