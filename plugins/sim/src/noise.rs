@@ -6,7 +6,7 @@
 //! 64-bit draw, so the frame's noise is fixed by the generator's stream alone. The draws are
 //! made a block at a time so that the per-pixel arithmetic vectorises, and on x86-64 the
 //! loop runs on the widest vector unit the CPU has (chosen at run time; every variant gives
-//! the same bytes).
+//! the same bytes); on AVX2 four draws are made at once, one in each 64-bit lane.
 
 use crate::rng::SimRng;
 #[cfg(target_arch = "x86_64")]
@@ -41,24 +41,67 @@ unsafe fn quantise_avx512(canvas: &[f32], gain: f32, scale: f32, rng: &mut SimRn
     quantise_with(canvas, gain, scale, rng, out, levels);
 }
 
-/// [`quantise_with`] compiled for AVX2, its grey levels by [`levels_avx2`].
+/// [`quantise_with`] on AVX2: each whole block's draws by [`draw_block_avx2`], its grey
+/// levels by [`levels_avx2`]; a last, partial block as [`quantise_with`] does.
 ///
 /// # Safety
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn quantise_avx2(canvas: &[f32], gain: f32, scale: f32, rng: &mut SimRng, out: &mut [u8]) {
+    let n = out.len().min(canvas.len());
+    let blocks = n / BLOCK;
+    let mut noise = [0u16; BLOCK];
+    for (block_out, block_in) in out[..n]
+        .chunks_exact_mut(BLOCK)
+        .zip(canvas.chunks_exact(BLOCK))
+    {
+        draw_block_avx2(rng.skip(BLOCK as u64 / 4), &mut noise);
+        // SAFETY: the caller guarantees AVX2.
+        unsafe { levels_avx2(block_in, &noise, gain, scale, block_out) };
+    }
+    let done = blocks * BLOCK;
     quantise_with(
-        canvas,
+        &canvas[done..n],
         gain,
         scale,
         rng,
-        out,
+        &mut out[done..n],
         |canvas, noise, gain, scale, out| {
             // SAFETY: the caller guarantees AVX2.
             unsafe { levels_avx2(canvas, noise, gain, scale, out) }
         },
     );
+}
+
+/// The byte-pair sums of a block's `BLOCK / 4` draws, the first made at the generator's state
+/// `before` plus one step, four at a time in the lanes of [`mix_avx2`]: the same sums as
+/// drawing them one by one. (What the compiler made of the one-by-one loop reloaded and
+/// broadcast the state every four draws and took a sixth longer.)
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn draw_block_avx2(before: u64, noise: &mut [u16; BLOCK]) {
+    use crate::rng::{GAMMA, mix_avx2};
+    use std::arch::x86_64::{
+        __m256i, _mm256_add_epi64, _mm256_and_si256, _mm256_set1_epi64x, _mm256_setr_epi64x,
+        _mm256_srli_epi64, _mm256_storeu_si256,
+    };
+    // lane k draws at `before + (k + 1)·GAMMA`, then every lane steps four draws on
+    let lane = |k: u64| before.wrapping_add(k.wrapping_mul(GAMMA)) as i64;
+    let mut states = _mm256_setr_epi64x(lane(1), lane(2), lane(3), lane(4));
+    let step = _mm256_set1_epi64x(GAMMA.wrapping_mul(4) as i64);
+    let low_bytes = _mm256_set1_epi64x(0x00FF_00FF_00FF_00FF);
+    for sums in noise.chunks_exact_mut(16) {
+        let bits = mix_avx2(states);
+        states = _mm256_add_epi64(states, step);
+        // `byte_pair_sums` lane by lane: the 16 pixels' sums in order
+        let pairs = _mm256_add_epi64(
+            _mm256_and_si256(bits, low_bytes),
+            _mm256_and_si256(_mm256_srli_epi64::<8>(bits), low_bytes),
+        );
+        // SAFETY: the store writes the 16 values of `sums`.
+        unsafe { _mm256_storeu_si256(sums.as_mut_ptr().cast::<__m256i>(), pairs) };
+    }
 }
 
 /// The quantisation loop; `scale` converts a byte-pair sum's spread to grey levels, and
@@ -201,20 +244,20 @@ mod tests {
         // odd length (a partial last group), values beyond both ends and a NaN
         let mut canvas: Vec<f32> = (0..1003).map(|i| (i % 300) as f32 - 20.0).collect();
         canvas[7] = f32::NAN;
-        let expected = reference(&canvas, 1.02, 3.0, &mut SimRng::new(9));
+        let mut defined = SimRng::new(9);
+        let expected = reference(&canvas, 1.02, 3.0, &mut defined);
+        // each variant must also leave the generator where the definition does
+        let after = defined.next_u64();
+        let mut rng = SimRng::new(9);
         let mut out = vec![0u8; canvas.len()];
-        quantise(&canvas, 1.02, 3.0, &mut SimRng::new(9), &mut out);
+        quantise(&canvas, 1.02, 3.0, &mut rng, &mut out);
         assert_eq!(out, expected);
+        assert_eq!(rng.next_u64(), after);
+        let mut rng = SimRng::new(9);
         let mut portable = vec![0u8; canvas.len()];
-        quantise_with(
-            &canvas,
-            1.02,
-            3.0 / 104.5,
-            &mut SimRng::new(9),
-            &mut portable,
-            levels,
-        );
+        quantise_with(&canvas, 1.02, 3.0 / 104.5, &mut rng, &mut portable, levels);
         assert_eq!(portable, expected);
+        assert_eq!(rng.next_u64(), after);
     }
 
     #[test]

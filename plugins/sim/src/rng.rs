@@ -1,6 +1,9 @@
 //! A small seeded random number generator (SplitMix64), so every stochastic part of the world
 //! is reproducible from one seed without pulling in a dependency.
 
+/// SplitMix64's step between two states (the golden ratio's 64-bit fraction).
+pub(crate) const GAMMA: u64 = 0x9E37_79B9_7F4A_7C15;
+
 /// SplitMix64: fast, statistically decent, fully determined by its seed.
 #[derive(Debug, Clone)]
 pub struct SimRng {
@@ -18,11 +21,16 @@ impl SimRng {
     /// The next 64 random bits.
     #[inline]
     pub fn next_u64(&mut self) -> u64 {
-        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.state = self.state.wrapping_add(GAMMA);
+        mix(self.state)
+    }
+
+    /// Moves past the next `draws` draws without making them and returns the state before
+    /// them: the `k`-th skipped draw (from 1) would have been `mix(state + k·GAMMA)`.
+    pub(crate) fn skip(&mut self, draws: u64) -> u64 {
+        let before = self.state;
+        self.state = before.wrapping_add(draws.wrapping_mul(GAMMA));
+        before
     }
 
     /// Uniform in [0, 1).
@@ -49,6 +57,51 @@ impl SimRng {
     }
 }
 
+/// SplitMix64's output for a state: the bits [`SimRng::next_u64`] returns on reaching it.
+#[inline(always)]
+pub(crate) fn mix(state: u64) -> u64 {
+    let mut z = state;
+    z = (z ^ (z >> 30)).wrapping_mul(MIX_1);
+    z = (z ^ (z >> 27)).wrapping_mul(MIX_2);
+    z ^ (z >> 31)
+}
+
+/// The first multiplier of [`mix`].
+const MIX_1: u64 = 0xBF58_476D_1CE4_E5B9;
+/// The second multiplier of [`mix`].
+const MIX_2: u64 = 0x94D0_49BB_1331_11EB;
+
+/// [`mix`] of the four 64-bit lanes of `states` on AVX2, which has no 64-bit multiply: each
+/// product is put together from three 32-bit ones (the high half of `high · high` falls
+/// outside 64 bits). For CPUs with AVX2 (elsewhere a call needs `unsafe` and a check).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub(crate) fn mix_avx2(states: std::arch::x86_64::__m256i) -> std::arch::x86_64::__m256i {
+    use std::arch::x86_64::{
+        __m256i, _mm256_add_epi64, _mm256_mul_epu32, _mm256_set1_epi64x, _mm256_slli_epi64,
+        _mm256_srli_epi64, _mm256_xor_si256,
+    };
+    let times = |z: __m256i, c: u64| {
+        let (c_low, c_high) = (
+            _mm256_set1_epi64x((c & 0xFFFF_FFFF) as i64),
+            _mm256_set1_epi64x((c >> 32) as i64),
+        );
+        let low = _mm256_mul_epu32(z, c_low);
+        let cross = _mm256_add_epi64(
+            _mm256_mul_epu32(_mm256_srli_epi64::<32>(z), c_low),
+            _mm256_mul_epu32(z, c_high),
+        );
+        _mm256_add_epi64(low, _mm256_slli_epi64::<32>(cross))
+    };
+    let z = times(
+        _mm256_xor_si256(states, _mm256_srli_epi64::<30>(states)),
+        MIX_1,
+    );
+    let z = times(_mm256_xor_si256(z, _mm256_srli_epi64::<27>(z)), MIX_2);
+    _mm256_xor_si256(z, _mm256_srli_epi64::<31>(z))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -61,6 +114,39 @@ mod tests {
             assert_eq!(a.next_u64(), b.next_u64());
         }
         assert_ne!(SimRng::new(7).next_u64(), SimRng::new(8).next_u64());
+    }
+
+    #[test]
+    fn skipping_lands_where_drawing_does() {
+        let (mut drawn, mut skipped) = (SimRng::new(3), SimRng::new(3));
+        let before = skipped.skip(5);
+        for k in 1..=5u64 {
+            assert_eq!(
+                drawn.next_u64(),
+                mix(before.wrapping_add(k.wrapping_mul(GAMMA)))
+            );
+        }
+        assert_eq!(drawn.next_u64(), skipped.next_u64());
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_avx2_mix_matches_the_scalar_one() {
+        use std::arch::x86_64::{__m256i, _mm256_loadu_si256, _mm256_storeu_si256};
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let mut rng = SimRng::new(11);
+        for _ in 0..64 {
+            let states = [rng.next_u64(), rng.next_u64(), u64::MAX, 0];
+            let mut lanes = [0u64; 4];
+            // SAFETY: the CPU has AVX2 (checked above); the load and store are of 4 u64s.
+            unsafe {
+                let mixed = mix_avx2(_mm256_loadu_si256(states.as_ptr().cast::<__m256i>()));
+                _mm256_storeu_si256(lanes.as_mut_ptr().cast::<__m256i>(), mixed);
+            }
+            assert_eq!(lanes, states.map(mix));
+        }
     }
 
     #[test]
