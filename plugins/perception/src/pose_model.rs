@@ -188,17 +188,12 @@ impl PoseModel {
         let Some((path, stamp)) = std::fs::canonicalize(dir).ok().zip(files_stamp(dir)) else {
             return Self::load(dir);
         };
-        let loaded = |held: &(PathBuf, FilesStamp, PoseModel)| held.0 == path && held.1 == stamp;
-        if let Some((.., model)) = LOADED
-            .lock()
-            .unwrap_or_else(PoisonError::into_inner)
-            .iter()
-            .find(|held| loaded(held))
-        {
+        // Held through the load, so that trials starting together read the files once.
+        let mut held = LOADED.lock().unwrap_or_else(PoisonError::into_inner);
+        if let Some((.., model)) = held.iter().find(|(p, s, _)| *p == path && *s == stamp) {
             return Ok(model.clone());
         }
         let model = Self::load(dir)?;
-        let mut held = LOADED.lock().unwrap_or_else(PoisonError::into_inner);
         held.retain(|(p, ..)| *p != path);
         held.push((path, stamp, model.clone()));
         Ok(model)
