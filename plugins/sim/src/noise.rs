@@ -15,6 +15,9 @@ use tacpalm_core::VectorUnit;
 /// Pixels quantised per batch of noise draws (a multiple of 4).
 const BLOCK: usize = 256;
 
+/// The low byte of each 16-bit lane of a draw.
+const LOW_BYTES: u64 = 0x00FF_00FF_00FF_00FF;
+
 /// Writes `canvas · gain` plus noise of standard deviation `sigma` (grey levels), clamped and
 /// rounded, into `out` (as long as `canvas`); one draw of `rng` per four pixels.
 pub(crate) fn quantise(canvas: &[f32], gain: f32, sigma: f32, rng: &mut SimRng, out: &mut [u8]) {
@@ -90,7 +93,7 @@ fn draw_block_avx2(before: u64, noise: &mut [u16; BLOCK]) {
     let lane = |k: u64| before.wrapping_add(k.wrapping_mul(GAMMA)) as i64;
     let mut states = _mm256_setr_epi64x(lane(1), lane(2), lane(3), lane(4));
     let step = _mm256_set1_epi64x(GAMMA.wrapping_mul(4) as i64);
-    let low_bytes = _mm256_set1_epi64x(0x00FF_00FF_00FF_00FF);
+    let low_bytes = _mm256_set1_epi64x(LOW_BYTES as i64);
     for sums in noise.chunks_exact_mut(16) {
         let bits = mix_avx2(states);
         states = _mm256_add_epi64(states, step);
@@ -215,7 +218,6 @@ fn grey_half_up(v: f32) -> u8 {
 /// (each at most 510).
 #[inline(always)]
 fn byte_pair_sums(bits: u64) -> u64 {
-    const LOW_BYTES: u64 = 0x00FF_00FF_00FF_00FF;
     (bits & LOW_BYTES) + ((bits >> 8) & LOW_BYTES)
 }
 
