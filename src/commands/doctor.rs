@@ -8,6 +8,7 @@ use std::time::Duration;
 use anyhow::Result;
 use mg400::{Command, CommandClient, FeedbackClient, RobotMode};
 use tacpalm_mg400::Mg400Config;
+use tacpalm_mg400::guard::plausible_pose;
 
 use crate::scene::{Scene, WorldConfig};
 
@@ -112,13 +113,14 @@ pub fn check_robot(config: &Mg400Config) -> Vec<Check> {
         format!("feedback {feedback}"),
         FeedbackClient::connect(feedback, timeout)
             .and_then(|mut c| c.next_packet())
-            .map(|f| {
-                format!(
-                    "streams; tool at x {:.1}, y {:.1}, z {:.1} mm, r {:.1}°",
-                    f.tool_actual[0], f.tool_actual[1], f.tool_actual[2], f.tool_actual[3]
-                )
-            })
-            .map_err(|e| e.to_string()),
+            .map_err(|e| e.to_string())
+            .and_then(|f| {
+                let [x, y, z, r] = plausible_pose(&f, &config.workspace)
+                    .map_err(|b| format!("streams, but {b}"))?;
+                Ok(format!(
+                    "streams; tool at x {x:.1}, y {y:.1}, z {z:.1} mm, r {r:.1}°"
+                ))
+            }),
     );
     checks
 }
@@ -187,5 +189,34 @@ mod tests {
         assert!(checks.iter().all(|c| !c.ok), "{checks:?}");
         assert!(checks[0].detail.contains("check the cable"), "{checks:?}");
         assert!(!check_camera().ok);
+    }
+
+    #[test]
+    fn a_controller_that_streams_nan_poses_or_never_ends_a_reply_fails_its_checks() {
+        use mg400::fake::{Faults, FeedbackFault};
+        let fake = FakeServer::start(FakeConfig {
+            faults: Faults {
+                feedback_fault: Some((0, FeedbackFault::ToolPose([f64::NAN, 0.0, 0.0, 0.0]))),
+                stream_reply_to: Some("RobotMode"),
+                ..Faults::default()
+            },
+            ..FakeConfig::loopback_any_port()
+        })
+        .unwrap();
+        let start = std::time::Instant::now();
+        let checks = check_robot(&config_for(&fake));
+        assert!(
+            start.elapsed() < Duration::from_secs(3),
+            "{:?}",
+            start.elapsed()
+        );
+        assert!(
+            !checks[0].ok && checks[0].detail.contains("without ending its reply"),
+            "{checks:?}"
+        );
+        assert!(
+            !checks[2].ok && checks[2].detail.contains("not a finite pose"),
+            "{checks:?}"
+        );
     }
 }

@@ -35,6 +35,15 @@ pub struct FakeMg400Args {
     /// Fault: stop the feedback stream after this many packets.
     #[arg(long)]
     pub stall_feedback_after: Option<usize>,
+    /// Fault: write every reply this many ms late.
+    #[arg(long, default_value_t = 0)]
+    pub reply_delay_ms: u64,
+    /// Fault: acknowledge ResetRobot() but keep moving (EmergencyStop() still stops).
+    #[arg(long)]
+    pub ignore_reset: bool,
+    /// Fault: refuse DisableRobot() (the robot stays enabled).
+    #[arg(long)]
+    pub refuse_disable: bool,
 }
 
 /// Starts the fake controller and serves until the process is interrupted.
@@ -52,6 +61,10 @@ pub fn fake_mg400(args: &FakeMg400Args) -> Result<()> {
             error_after_motion_ms: args.error_after_motion_ms,
             drop_after_commands: args.drop_after_commands,
             stall_feedback_after: args.stall_feedback_after,
+            reply_delay_ms: args.reply_delay_ms,
+            ignore_reset: args.ignore_reset,
+            refuse_disable: args.refuse_disable,
+            ..Faults::default()
         },
         ..FakeConfig::default()
     };

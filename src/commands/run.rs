@@ -57,6 +57,13 @@ pub fn run_scene(args: &RunArgs) -> Result<RunReport> {
         app.add_plugins(recorder(&scene, &origin, path)?);
     }
     let report = run_to_end(&mut app);
+    // The robot's exit sequence, checked, before anything else can fail the command.
+    if let Some(exit) = tacpalm_mg400::shut_down_robot(app.world_mut()) {
+        if !exit.is_clean() {
+            bail!("the run ended ({:?}), and then {exit}", report.outcome);
+        }
+        tracing::info!("{exit}");
+    }
     if let Some(status) = app.world().get_resource::<RecordingStatus>() {
         match &status.error {
             None => tracing::info!(

@@ -35,6 +35,31 @@ pub struct ContactState {
     pub declared_at: Option<Pose>,
 }
 
+/// The deepest the palm may be driven now, robot base frame: written every frame by the
+/// contact plugin's guard (`TacPalmSet::Guard`), read by robot plugins to check the
+/// *measured* tool height on their own.
+#[derive(Resource, Debug, Clone, Copy, PartialEq)]
+pub struct DepthLimit {
+    /// Lowest allowed palm height, mm: the z floor, or the first touch / declared contact
+    /// height less the indentation limit, whichever is higher.
+    pub lowest_z_mm: f64,
+    /// Height at which the limit's reference touch happened, mm; `None` before any touch.
+    pub touch_z_mm: Option<f64>,
+    /// The indentation limit past that touch, mm.
+    pub max_indentation_mm: f64,
+}
+
+impl Default for DepthLimit {
+    /// No limit yet: no floor, no touch, the paper's 4 mm.
+    fn default() -> Self {
+        Self {
+            lowest_z_mm: f64::NEG_INFINITY,
+            touch_z_mm: None,
+            max_indentation_mm: 4.0,
+        }
+    }
+}
+
 /// The newest estimate of what the palm touches and where, from the frame at contact.
 #[derive(Component, Debug, Default, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PoseEstimate {

@@ -25,7 +25,7 @@ pub mod sets;
 pub use angle::wrap_deg;
 pub use arm::{Arm, ArmCommand, ArmPose, Pose};
 pub use clock::Clock;
-pub use contact::{ContactState, ContactStatus, PoseEstimate, Similarity};
+pub use contact::{ContactState, ContactStatus, DepthLimit, PoseEstimate, Similarity};
 pub use cpu::VectorUnit;
 pub use gripper::{
     DEFAULT_CLOSING_AXIS_DEG, FingerLayout, FingerState, GripCommand, Gripper, PumpCommand,

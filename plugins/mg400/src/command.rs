@@ -44,6 +44,9 @@ pub enum Command {
     ClearError,
     /// Stop and clear the motion queue.
     ResetRobot,
+    /// Stop at once and disable the motors; the controller then raises an alarm that
+    /// `ClearError()` clears before the robot can be enabled again.
+    EmergencyStop,
     /// Global speed ratio, percent (1–100).
     SpeedFactor(u8),
     /// Set a controller digital output (index from 1) on or off.
@@ -82,6 +85,7 @@ impl Command {
             Command::DisableRobot => "DisableRobot",
             Command::ClearError => "ClearError",
             Command::ResetRobot => "ResetRobot",
+            Command::EmergencyStop => "EmergencyStop",
             Command::SpeedFactor(_) => "SpeedFactor",
             Command::Do { .. } => "DO",
             Command::ToolDo { .. } => "ToolDO",

@@ -150,6 +150,23 @@ impl Reply {
             .is_some_and(|n| n.eq_ignore_ascii_case(command_name))
     }
 
+    /// True if the echo is this very command: the same name (letter case aside) and the same
+    /// parameters, each equal as text or as a number (so `MovL(1.5,…)` echoed as
+    /// `MovL(1.500000,…)` matches, and a late reply to `MovL(a)` never passes for `MovL(b)`).
+    pub fn echoes_wire(&self, wire: &str) -> bool {
+        let (Some((name, params)), Some((echo_name, echo_params))) =
+            (split_call(wire), split_call(&self.echo))
+        else {
+            return false;
+        };
+        name.eq_ignore_ascii_case(echo_name)
+            && params.len() == echo_params.len()
+            && params
+                .iter()
+                .zip(&echo_params)
+                .all(|(a, b)| same_parameter(a, b))
+    }
+
     /// The values as numbers; `None` if any is not one.
     pub fn numbers(&self) -> Option<Vec<f64>> {
         self.values.iter().map(|v| v.trim().parse().ok()).collect()
@@ -193,6 +210,32 @@ fn split_top_level(s: &str) -> Vec<String> {
     }
     out.push(s[start..].trim().to_string());
     out
+}
+
+/// `Name(p1,p2)` → (`Name`, [`p1`, `p2`]), parameters trimmed; `None` if not of that shape.
+fn split_call(text: &str) -> Option<(&str, Vec<&str>)> {
+    let (name, rest) = text.trim().split_once('(')?;
+    let params = rest.strip_suffix(')')?;
+    let params = if params.trim().is_empty() {
+        Vec::new()
+    } else {
+        params.split(',').map(str::trim).collect()
+    };
+    Some((name.trim(), params))
+}
+
+/// Two parameters are the same as text, or as finite numbers within a millionth (the
+/// six decimals commands carry).
+fn same_parameter(a: &str, b: &str) -> bool {
+    if a == b {
+        return true;
+    }
+    match (a.parse::<f64>(), b.parse::<f64>()) {
+        (Ok(x), Ok(y)) => {
+            x.is_finite() && y.is_finite() && (x - y).abs() <= 1e-6 * x.abs().max(1.0)
+        }
+        _ => false,
+    }
 }
 
 /// `Name(params)` with an identifier name and a final `)`.
@@ -241,6 +284,22 @@ mod tests {
                 .to_string()
                 .contains("-40003")
         );
+    }
+
+    #[test]
+    fn a_reply_matches_only_the_very_command_it_echoes() {
+        let r = parse_reply("0,{},MovL(300.000000,0.000000,-50.000000,0.000000);").unwrap();
+        assert!(r.echoes_wire("MovL(300.000000,0.000000,-50.000000,0.000000)"));
+        assert!(r.echoes_wire("movl(300,0,-50,0)"));
+        assert!(!r.echoes_wire("MovL(300.000000,0.000000,-53.000000,0.000000)"));
+        assert!(!r.echoes_wire("MovJ(300.000000,0.000000,-50.000000,0.000000)"));
+        assert!(!r.echoes_wire("MovL(300.000000,0.000000,-50.000000)"));
+        let r = parse_reply("0,{},DO(1,0);").unwrap();
+        assert!(r.echoes_wire("DO(1,0)") && !r.echoes_wire("DO(1,1)") && !r.echoes_wire("DO(2,0)"));
+        let r = parse_reply("0,{},EnableRobot();").unwrap();
+        assert!(r.echoes_wire("EnableRobot()") && !r.echoes_wire("EnableRobot(1)"));
+        let r = parse_reply("0,{},MovL(nan,0,0,0);").unwrap();
+        assert!(!r.echoes_wire("MovL(1,0,0,0)"));
     }
 
     #[test]

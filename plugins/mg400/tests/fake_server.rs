@@ -168,3 +168,78 @@ fn nothing_listening_is_a_connect_error_that_says_what_to_check() {
     let err = CommandClient::connect(addr, TIMEOUT).unwrap_err();
     assert!(err.to_string().contains("check the cable"), "{err}");
 }
+
+#[test]
+fn an_endless_reply_is_cut_off_by_size_and_the_next_command_gets_its_own_reply() {
+    let fake = server(Faults {
+        stream_reply_to: Some("RobotMode"),
+        ..Faults::default()
+    });
+    let mut dash = CommandClient::connect(fake.dashboard, TIMEOUT).unwrap();
+    dash.send(&Command::EnableRobot).unwrap();
+    let start = Instant::now();
+    let err = dash.send(&Command::RobotMode).unwrap_err();
+    assert!(start.elapsed() <= TIMEOUT, "{:?}", start.elapsed());
+    assert!(
+        matches!(
+            err,
+            ClientError::Oversized { .. } | ClientError::Timeout { .. }
+        ),
+        "{err}"
+    );
+    // Out of step: the next command opens a fresh connection and reads its own reply.
+    assert_eq!(dash.send(&Command::RobotMode).unwrap().values, vec!["5"]);
+}
+
+#[test]
+fn a_late_reply_times_out_and_is_never_taken_for_a_later_commands_reply() {
+    // The first MovL's reply is fine; the second's comes 700 ms late, past the 500 ms
+    // timeout (the fault names the first command of a name, so send one before).
+    let fake = server(Faults {
+        late_reply_to: Some(("MovL", 700)),
+        ..Faults::default()
+    });
+    let mut dash = CommandClient::connect(fake.dashboard, TIMEOUT).unwrap();
+    let mut motion = CommandClient::connect(fake.motion, TIMEOUT).unwrap();
+    dash.send(&Command::EnableRobot).unwrap();
+    let start = Instant::now();
+    let err = motion
+        .send(&Command::MovL(pose(300.0, 2.0, 0.0, 0.0)))
+        .unwrap_err();
+    let waited = start.elapsed();
+    assert!(matches!(err, ClientError::Timeout { .. }), "{err}");
+    assert!(waited < TIMEOUT + Duration::from_millis(100), "{waited:?}");
+    std::thread::sleep(Duration::from_millis(300));
+    // The stale `MovL` reply is on the old connection, which is gone; this one matches.
+    motion
+        .send(&Command::MovL(pose(300.0, 3.0, 0.0, 0.0)))
+        .unwrap();
+    assert!(motion.last_latency() < Duration::from_millis(100));
+}
+
+#[test]
+fn a_feedback_stream_that_trickles_is_a_timeout() {
+    // A server that sends one byte every 50 ms: each read succeeds, the packet never does.
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = listener.local_addr().unwrap();
+    let server = std::thread::spawn(move || {
+        let (mut s, _) = listener.accept().unwrap();
+        for _ in 0..40 {
+            if std::io::Write::write_all(&mut s, &[0]).is_err() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    });
+    let mut feedback = FeedbackClient::connect(addr, Duration::from_millis(300)).unwrap();
+    let start = Instant::now();
+    let err = feedback.next_packet().unwrap_err();
+    assert!(matches!(err, ClientError::Timeout { .. }), "{err}");
+    assert!(
+        start.elapsed() < Duration::from_millis(450),
+        "{:?}",
+        start.elapsed()
+    );
+    drop(feedback);
+    let _ = server.join();
+}

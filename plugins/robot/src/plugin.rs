@@ -7,12 +7,13 @@ use bevy_app::{App, First, Last, Plugin, Startup, Update};
 use bevy_ecs::prelude::*;
 use mg400::{RobotMode, ToolPose, motion_done};
 use tacpalm_core::{
-    Arm, ArmCommand, ArmPose, Clock, Fault, FrameCaptured, Gripper, MotionDone, Pose, PumpCommand,
-    TacPalmSet,
+    Arm, ArmCommand, ArmPose, Clock, DepthLimit, Fault, FrameCaptured, Gripper, MotionDone, Pose,
+    PumpCommand, SafeStop, TacPalmSet,
 };
 
 use mg400::Command;
 
+use crate::stopper::ExitReport;
 use crate::worker::{Event, ON_CONNECT, Request, Workers, commands_for, on_exit, start};
 use crate::{Mg400Config, Mg400ConfigError};
 
@@ -101,7 +102,12 @@ impl Plugin for Mg400Plugin {
         })
         .add_systems(
             Update,
-            (send_motion, send_pump_outputs)
+            (
+                send_motion,
+                send_pump_outputs,
+                halt_on_safe_stop,
+                share_depth_limit,
+            )
                 .chain()
                 .in_set(TacPalmSet::Actuate)
                 .in_set(RobotActuation),
@@ -152,9 +158,27 @@ impl Link {
         if let Some(dry) = &mut self.dry_run {
             dry.send(request);
         } else if let Some(w) = &self.workers {
-            let _ = w.requests.send(request);
+            w.send(request);
         }
     }
+}
+
+/// When the arm was first halted after a fault (wall clock), if it was: from then on no
+/// motion command went out. `None` without a robot, or before a halt.
+pub fn halted_at(world: &World) -> Option<Instant> {
+    let link = world.get_resource::<Link>()?;
+    link.workers.as_ref()?.shared().lock().halted_at
+}
+
+/// Runs the robot's exit sequence now — motion cleared, pump outputs off, the robot disabled
+/// if configured, each confirmed by the controller and then by its feedback — and says what
+/// it left unsafe. `None` when the app drives no robot (or it was shut down already). Call it
+/// once the app has stopped; dropping the app runs the same sequence, reporting only to the
+/// log.
+pub fn shut_down_robot(world: &mut World) -> Option<ExitReport> {
+    let mut link = world.get_resource_mut::<Link>()?;
+    let mut workers = link.workers.take()?;
+    Some(workers.shut_down())
 }
 
 fn start_workers(mut link: ResMut<Link>) {
@@ -190,6 +214,7 @@ fn read_feedback(
         match event {
             Event::Feedback(f) => newest = Some(f),
             Event::Fault(reason) => reasons.push(reason),
+            Event::Warning(reason) => tracing::warn!("mg400: {reason}"),
         }
     }
     for reason in reasons {
@@ -199,7 +224,11 @@ fn read_feedback(
         });
     }
     let Some(f) = newest else { return };
-    arm.0 = to_pose(&f.tool_actual);
+    // A pose the robot cannot be at (the guard has already stopped the arm and said why) is
+    // not taken as the arm's.
+    if crate::guard::plausible_pose(&f, &link.config.workspace).is_ok() {
+        arm.0 = to_pose(&f.tool_actual);
+    }
     if f.mode == RobotMode::Error && !link.in_error {
         faults.write(Fault {
             source: "mg400",
@@ -224,10 +253,12 @@ fn read_feedback(
 fn send_motion(
     mut link: ResMut<Link>,
     command: Single<&ArmCommand, With<Arm>>,
+    stop: Res<SafeStop>,
     mut faults: MessageWriter<Fault>,
 ) {
     let config = link.config;
-    let wanted = command.target;
+    // After the safe stop latched, no motion goes out, whatever a later system asked.
+    let wanted = command.target.filter(|_| !stop.is_stopped());
     let same = match (wanted, link.target) {
         (Some(a), Some(b)) => a.planar_distance(&b) < 1e-6 && a.z == b.z && a.yaw == b.yaw,
         (None, None) => true,
@@ -284,6 +315,26 @@ fn send_pump_outputs(mut link: ResMut<Link>, valves: Option<Single<&PumpCommand,
     link.valves = Some(valves);
 }
 
+/// Once the safe stop has latched, for any reason: the stop connection stops the arm and
+/// switches the pump outputs off, without waiting behind commands on the other connection,
+/// and the command worker sends no motion any more.
+fn halt_on_safe_stop(link: Res<Link>, stop: Res<SafeStop>) {
+    if stop.is_stopped()
+        && let Some(w) = &link.workers
+    {
+        w.halt();
+    }
+}
+
+/// Hands the contact plugin's depth limit to the feedback guard, which checks the measured
+/// tool height against it on every packet.
+fn share_depth_limit(link: Res<Link>, limit: Option<Res<DepthLimit>>) {
+    let (Some(w), Some(limit)) = (&link.workers, limit) else {
+        return;
+    };
+    w.shared().lock().inputs.lowest_z_mm = limit.lowest_z_mm;
+}
+
 /// True when the last palm frame (at `last`) is older than `limit_ms` at `now`.
 pub(crate) fn frames_stalled(last: Instant, now: Instant, limit_ms: u64) -> bool {
     now.saturating_duration_since(last) > std::time::Duration::from_millis(limit_ms)
@@ -310,10 +361,7 @@ fn watch_frames(
     }
     link.watchdog_tripped = true;
     if let Some(w) = &link.workers {
-        let _ = w.requests.send(Request::Stop);
-        for index in [link.config.pump.inflate_do, link.config.pump.vent_do] {
-            let _ = w.requests.send(Request::Output { index, on: false });
-        }
+        w.halt();
     }
     link.target = None;
     link.valves = Some(PumpCommand::Hold);

@@ -11,9 +11,9 @@ use std::net::{IpAddr, Ipv4Addr, SocketAddr, TcpListener, TcpStream};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-pub use robot::{FakeRobot, Faults};
+pub use robot::{FakeRobot, Faults, FeedbackFault};
 
 pub use crate::workspace::Workspace;
 
@@ -86,15 +86,28 @@ pub struct FakeServer {
     pub feedback: SocketAddr,
     stop: Arc<AtomicBool>,
     threads: Vec<JoinHandle<()>>,
+    shared: Arc<Shared>,
+}
+
+/// A command as the fake controller received it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Received {
+    /// When it was read.
+    pub at: Instant,
+    /// Its text, trimmed.
+    pub text: String,
 }
 
 /// How long a blocked socket call waits before it looks at the stop flag.
 const POLL: Duration = Duration::from_millis(20);
 
+#[derive(Debug)]
 struct Shared {
     robot: Mutex<FakeRobot>,
     stop: Arc<AtomicBool>,
     period: Duration,
+    /// Commands received so far, over every connection.
+    received: Mutex<Vec<Received>>,
 }
 
 impl Shared {
@@ -126,6 +139,7 @@ impl FakeServer {
             )),
             stop: stop.clone(),
             period: Duration::from_millis(config.feedback_period_ms.max(1)),
+            received: Mutex::new(Vec::new()),
         });
         let addrs = (
             dash.local_addr()?,
@@ -150,7 +164,33 @@ impl FakeServer {
             feedback: addrs.2,
             stop,
             threads,
+            shared,
         })
+    }
+
+    /// Every command received so far, in order, over every connection.
+    pub fn received(&self) -> Vec<Received> {
+        self.shared
+            .received
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
+    }
+
+    /// The lowest the tool has truly been, mm.
+    pub fn lowest_z(&self) -> f64 {
+        self.shared.robot().lowest_z()
+    }
+
+    /// The tool's true pose now.
+    pub fn pose(&self) -> ToolPose {
+        self.shared.robot().pose()
+    }
+
+    /// The robot's true mode and digital outputs now.
+    pub fn state(&self) -> (crate::feedback::RobotMode, u64) {
+        let f = self.shared.robot().feedback(0);
+        (f.mode, f.digital_outputs)
     }
 }
 
@@ -188,12 +228,13 @@ fn accept(listener: TcpListener, shared: Arc<Shared>, serve: fn(TcpStream, Arc<S
     }
 }
 
-/// One command connection: requests end at their `)`; each gets one write.
+/// One command connection: requests end at their `)`; each gets one write (or, as the faults
+/// say, a late one or an endless stream).
 fn serve_commands(mut stream: TcpStream, shared: Arc<Shared>) {
     if stream.set_read_timeout(Some(POLL)).is_err() || stream.set_nonblocking(false).is_err() {
         return;
     }
-    let drop_after = shared.robot().faults().drop_after_commands;
+    let faults = shared.robot().faults();
     let (mut buf, mut answered) = (Vec::<u8>::new(), 0usize);
     let mut chunk = [0u8; 1024];
     while !shared.stopping() {
@@ -206,17 +247,36 @@ fn serve_commands(mut stream: TcpStream, shared: Arc<Shared>) {
         while let Some(end) = buf.iter().position(|&b| b == b')') {
             let request: Vec<u8> = buf.drain(..=end).collect();
             let text = String::from_utf8_lossy(&request).trim().to_string();
+            // Whether this is the first command of the stream fault's and the late fault's name.
+            let (streamed, late) = {
+                let mut log = shared.received.lock().unwrap_or_else(|e| e.into_inner());
+                let first =
+                    |name: &str| named(&text, name) && !log.iter().any(|r| named(&r.text, name));
+                let streamed = faults.stream_reply_to.is_some_and(first);
+                let late = faults.late_reply_to.filter(|(name, _)| first(name));
+                log.push(Received {
+                    at: Instant::now(),
+                    text: text.clone(),
+                });
+                (streamed, late)
+            };
+            if streamed {
+                stream_forever(&mut stream, &shared);
+                return;
+            }
             if text.to_ascii_lowercase().starts_with("sync(") {
                 while shared.robot().busy() && !shared.stopping() {
                     std::thread::sleep(shared.period);
                 }
             }
             let reply = shared.robot().handle(&text);
+            let delay = faults.reply_delay_ms + late.map_or(0, |(_, ms)| ms);
+            sleep_unless_stopping(&shared, Duration::from_millis(delay));
             if stream.write_all(reply.as_bytes()).is_err() {
                 return;
             }
             answered += 1;
-            if drop_after.is_some_and(|n| answered >= n) {
+            if faults.drop_after_commands.is_some_and(|n| answered >= n) {
                 let _ = stream.shutdown(std::net::Shutdown::Both);
                 return;
             }
@@ -224,21 +284,70 @@ fn serve_commands(mut stream: TcpStream, shared: Arc<Shared>) {
     }
 }
 
-/// One feedback connection: a packet every period, until the stall fault says stop.
+/// True if `text` is a call of `name` (letter case aside).
+fn named(text: &str, name: &str) -> bool {
+    text.split('(')
+        .next()
+        .is_some_and(|n| n.trim().eq_ignore_ascii_case(name))
+}
+
+/// Sleeps `d`, waking early when the server stops.
+fn sleep_unless_stopping(shared: &Shared, d: Duration) {
+    let until = Instant::now() + d;
+    while !shared.stopping() {
+        let left = until.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            return;
+        }
+        std::thread::sleep(left.min(POLL));
+    }
+}
+
+/// Writes bytes with no `;` until the client hangs up or the server stops.
+fn stream_forever(stream: &mut TcpStream, shared: &Shared) {
+    let junk = [b'7'; 256];
+    while !shared.stopping() {
+        if stream.write_all(&junk).is_err() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// One feedback connection: a packet every period, until the stall fault says stop; the
+/// feedback fault makes it lie.
 fn serve_feedback(mut stream: TcpStream, shared: Arc<Shared>) {
-    let stall_after = shared.robot().faults().stall_feedback_after;
+    let faults = shared.robot().faults();
     let mut sent = 0usize;
     while !shared.stopping() {
-        if stall_after.is_none_or(|n| sent < n) {
+        let lying = faults
+            .feedback_fault
+            .filter(|&(after, _)| sent >= after)
+            .map(|(_, how)| how);
+        if faults.stall_feedback_after.is_none_or(|n| sent < n) {
             let now_ms = SystemTime::now()
                 .duration_since(UNIX_EPOCH)
                 .map_or(0, |d| d.as_millis() as i64);
-            let packet = shared.robot().feedback(now_ms).encode();
-            if stream.write_all(&packet).is_err() {
+            let mut packet = shared.robot().feedback(now_ms);
+            match lying {
+                Some(FeedbackFault::ToolPose([x, y, z, r])) => {
+                    packet.tool_actual[..4].copy_from_slice(&[x, y, z, r]);
+                }
+                Some(FeedbackFault::Jump(dx)) => packet.tool_actual[0] += dx,
+                Some(FeedbackFault::Mode(m)) => {
+                    packet.mode = crate::feedback::RobotMode::from_number(m)
+                }
+                Some(FeedbackFault::PeriodMs(_)) | None => {}
+            }
+            if stream.write_all(&packet.encode()).is_err() {
                 return;
             }
             sent += 1;
         }
-        std::thread::sleep(shared.period);
+        let period = match lying {
+            Some(FeedbackFault::PeriodMs(ms)) => Duration::from_millis(ms),
+            _ => shared.period,
+        };
+        sleep_unless_stopping(&shared, period);
     }
 }

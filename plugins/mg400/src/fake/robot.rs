@@ -7,7 +7,8 @@ use crate::command::ToolPose;
 use crate::feedback::{Feedback, RobotMode};
 use crate::workspace::{OutOfReach, Workspace};
 
-/// Faults the fake controller injects, as asked.
+/// Faults the fake controller injects, as asked: the ways a real controller, a network or a
+/// hostile peer can misbehave, for testing the clients against them.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Faults {
     /// Enter error mode (9) after moving this long, ms (a collision mid-motion).
@@ -16,7 +17,39 @@ pub struct Faults {
     pub drop_after_commands: Option<usize>,
     /// Stop sending feedback after this many packets (the connection stays open).
     pub stall_feedback_after: Option<usize>,
+    /// Answer the first command of this name (letter case aside, over every connection)
+    /// with an endless stream of bytes and no `;`, until the client hangs up; the command is
+    /// not carried out (the controller is wedged).
+    pub stream_reply_to: Option<&'static str>,
+    /// Write every reply this late, ms.
+    pub reply_delay_ms: u64,
+    /// Write the reply to the first command of this name this late: (name, ms).
+    pub late_reply_to: Option<(&'static str, u64)>,
+    /// Acknowledge `ResetRobot()` but let the motion queue run on (`EmergencyStop()` and
+    /// `DisableRobot()` still stop it).
+    pub ignore_reset: bool,
+    /// Refuse `DisableRobot()` (ErrorID −1): the robot stays enabled.
+    pub refuse_disable: bool,
+    /// After this many packets, the feedback stream lies in this way.
+    pub feedback_fault: Option<(usize, FeedbackFault)>,
 }
+
+/// How the feedback stream lies (the robot itself moves as commanded).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FeedbackFault {
+    /// Report this tool pose (x, y, z mm, r °) instead of the real one: NaN, infinities,
+    /// 1e300 or zeros.
+    ToolPose([f64; 4]),
+    /// Report the tool this far off in x, mm.
+    Jump(f64),
+    /// Report this robot mode number.
+    Mode(u64),
+    /// Send a packet every this many ms instead of every period.
+    PeriodMs(u64),
+}
+
+/// The alarm code the fake raises on `EmergencyStop()`.
+const EMERGENCY_STOP_ALARM: i32 = 17;
 
 /// Largest |r| a target may have, degrees.
 const R_MAX_DEG: f64 = 360.0;
@@ -44,6 +77,7 @@ pub struct FakeRobot {
     faults: Faults,
     moving_ms: f64,
     error_code: Option<i32>,
+    lowest_z: f64,
 }
 
 impl FakeRobot {
@@ -61,7 +95,18 @@ impl FakeRobot {
             faults,
             moving_ms: 0.0,
             error_code: None,
+            lowest_z: home.z,
         }
+    }
+
+    /// The lowest the tool has been since start, mm (what a test checks a depth limit on).
+    pub fn lowest_z(&self) -> f64 {
+        self.lowest_z
+    }
+
+    /// The tool's true pose now.
+    pub fn pose(&self) -> ToolPose {
+        self.pose
     }
 
     /// The faults it injects.
@@ -108,9 +153,15 @@ impl FakeRobot {
                     self.mode = RobotMode::EnabledIdle;
                 }
             })),
+            "disablerobot" if self.faults.refuse_disable => (error_id::NOT_EXECUTED, String::new()),
             "disablerobot" => done(want(0).map(|_| {
                 self.queue.clear();
                 self.mode = RobotMode::Disabled;
+            })),
+            "emergencystop" => done(want(0).map(|_| {
+                self.queue.clear();
+                self.mode = RobotMode::Error;
+                self.error_code = Some(EMERGENCY_STOP_ALARM);
             })),
             "clearerror" => done(want(0).map(|_| {
                 self.error_code = None;
@@ -118,7 +169,11 @@ impl FakeRobot {
                     self.mode = RobotMode::EnabledIdle;
                 }
             })),
-            "resetrobot" => done(want(0).map(|_| self.queue.clear())),
+            "resetrobot" => done(want(0).map(|_| {
+                if !self.faults.ignore_reset {
+                    self.queue.clear();
+                }
+            })),
             "speedfactor" => done(want(1).and_then(|v| {
                 let n = v[0];
                 if n.fract() != 0.0 {
@@ -248,9 +303,10 @@ impl FakeRobot {
                 r: p.r + r_step,
             };
         }
+        self.lowest_z = self.lowest_z.min(self.pose.z);
     }
 
-    /// The feedback packet for now (`now_ms`: Unix ms).
+    /// The feedback packet for now (`now_ms`: Unix ms), true to the robot's state.
     pub fn feedback(&self, now_ms: i64) -> Feedback {
         let p = self.pose;
         let target = self.queue.front().copied().unwrap_or(p);

@@ -1,71 +1,52 @@
-//! System tests of the robot path: the grasp strategy drives the MG400 plugin against the
+//! The robot path: the grasp strategy drives the MG400 plugin against the
 //! fake controller on 127.0.0.1 (free ports), palm frames from the synthetic world at the pose
 //! the controller reports; and each fault the fake injects (error mode mid-motion, a dropped
 //! connection, stalled feedback, a move refused as out of range), like the z floor, ends the
 //! run in the safe stop with the reason. Nothing but 127.0.0.1 is touched. These run in real
 //! time (a few seconds each).
 
-use std::net::{IpAddr, Ipv4Addr};
-use std::path::Path;
-
+use mg400::ToolPose;
 use mg400::fake::{FakeConfig, FakeServer, Faults};
-use mg400::{Command, CommandClient, ToolPose};
 use tacpalm::assemble::build_app;
-use tacpalm::runner::{Outcome, RunReport, run_headless, run_to_end};
+use tacpalm::runner::{Outcome, RunReport, run_headless};
 use tacpalm::scene::{FrameSource, RobotWorld, Scene, WorldConfig};
 use tacpalm_core::SafeStop;
-use tacpalm_mg400::Mg400Config;
 use tacpalm_sim::hand::Grip;
 use tacpalm_strategy::Approach;
+
+use crate::support::{self, asked_pose};
+
+const GRASP: &str = "scenes/grasp_stability.ron";
 
 /// The grasp-stability scene (its egg under the palm), touching and grasping without the
 /// adjustment and holding 1 s, on the fake controller at `fake`.
 fn robot_scene(fake: &FakeServer) -> Scene {
-    let mut scene = Scene::load(Path::new("scenes/grasp_stability.ron")).expect("the scene");
+    let mut scene = support::robot_scene(GRASP, fake);
     let strategy = scene.strategy.as_mut().expect("a strategy");
     strategy.approach = Approach::Touch;
     strategy.grasp.as_mut().expect("a grasp").hold_s = 1.0;
     scene.max_duration_s = 20.0;
-    let frames = scene.world.sim().expect("a synthetic world").clone();
-    scene.world = WorldConfig::Mg400(RobotWorld {
-        robot: Mg400Config {
-            host: IpAddr::V4(Ipv4Addr::LOCALHOST),
-            dashboard_port: fake.dashboard.port(),
-            motion_port: fake.motion.port(),
-            feedback_port: fake.feedback.port(),
-            timeout_ms: 500,
-            ..Mg400Config::default()
-        },
-        frames: FrameSource::Sim(Box::new(frames)),
-    });
     scene
 }
 
 fn fake_at_start(scene_start: tacpalm_core::Pose, faults: Faults) -> FakeServer {
-    FakeServer::start(FakeConfig {
-        home: ToolPose {
-            x: scene_start.x,
-            y: scene_start.y,
-            z: scene_start.z,
-            r: scene_start.yaw,
-        },
-        faults,
-        ..FakeConfig::loopback_any_port()
-    })
-    .expect("the fake controller starts")
+    support::fake_at(scene_start, faults)
 }
 
 fn start_pose() -> tacpalm_core::Pose {
-    Scene::load(Path::new("scenes/grasp_stability.ron"))
-        .expect("the scene")
-        .world
-        .sim()
-        .expect("a synthetic world")
-        .arm_start
+    support::start_pose(GRASP)
+}
+
+/// Runs `scene`, then a second more (wall clock, the robot's own pace): the report, the
+/// safe stop, and where the fake controller's arm was after the run and a second later.
+fn run_then_watch(scene: &Scene, fake: &FakeServer) -> (RunReport, SafeStop, [f64; 2]) {
+    let run = support::run_robot(scene, fake);
+    (run.report, run.stop, run.z_after)
 }
 
 #[test]
 fn the_grasp_strategy_touches_grasps_and_lifts_through_the_mg400_plugin() {
+    let _machine = support::exclusive();
     let fake = fake_at_start(start_pose(), Faults::default());
     let scene = robot_scene(&fake);
     let report = run_headless(build_app(&scene, "robot").expect("the app builds"));
@@ -73,20 +54,14 @@ fn the_grasp_strategy_touches_grasps_and_lifts_through_the_mg400_plugin() {
     let hold = report.hold.as_ref().expect("a hold record");
     assert!(matches!(hold.grip, Some(Grip::Carried(_))), "{hold:?}");
     assert!(report.max_indentation_mm.expect("sim") <= 4.0, "{report:?}");
-    // The robot really went up by the lift, and the pump outputs are back off (safe) once the
-    // app has stopped.
-    let mut dash = CommandClient::connect(fake.dashboard, std::time::Duration::from_secs(1))
-        .expect("the dashboard");
-    let at = dash
-        .send(&Command::GetPose)
-        .expect("a pose")
-        .numbers()
-        .expect("numbers");
+    // The robot really went up by the lift.
+    let at = asked_pose(&fake);
     assert!(at[2] > start_pose().z, "{at:?}");
 }
 
 #[test]
 fn an_error_mid_motion_ends_the_run_with_the_reason() {
+    let _machine = support::exclusive();
     let fake = fake_at_start(
         start_pose(),
         Faults {
@@ -104,28 +79,9 @@ fn an_error_mid_motion_ends_the_run_with_the_reason() {
     );
 }
 
-/// Runs `scene`, then a second more (wall clock, the robot's own pace): the report, the
-/// safe stop, and where the fake controller's arm was after the run and a second later.
-fn run_then_watch(scene: &Scene, fake: &FakeServer) -> (RunReport, SafeStop, [f64; 2]) {
-    let mut app = build_app(scene, "robot").expect("the app builds");
-    let report = run_to_end(&mut app);
-    let stop = app.world().resource::<SafeStop>().clone();
-    drop(app);
-    let z = || {
-        let mut dash = CommandClient::connect(fake.dashboard, std::time::Duration::from_secs(1))
-            .expect("the dashboard");
-        dash.send(&Command::GetPose)
-            .expect("a pose")
-            .numbers()
-            .expect("numbers")[2]
-    };
-    let before = z();
-    std::thread::sleep(std::time::Duration::from_millis(1000));
-    (report, stop, [before, z()])
-}
-
 #[test]
 fn a_dropped_command_connection_ends_the_run_safely_with_the_reason() {
+    let _machine = support::exclusive();
     let fake = fake_at_start(
         start_pose(),
         Faults {
@@ -143,6 +99,7 @@ fn a_dropped_command_connection_ends_the_run_safely_with_the_reason() {
 
 #[test]
 fn stalled_feedback_ends_the_run_safely_with_the_reason() {
+    let _machine = support::exclusive();
     let fake = fake_at_start(
         start_pose(),
         Faults {
@@ -159,6 +116,7 @@ fn stalled_feedback_ends_the_run_safely_with_the_reason() {
 
 #[test]
 fn the_z_floor_holds_on_the_robot_path() {
+    let _machine = support::exclusive();
     // No object under the palm: the descent goes on until the guard's floor, 3 mm down.
     let start = start_pose();
     let fake = fake_at_start(start, Faults::default());
@@ -185,6 +143,7 @@ fn the_z_floor_holds_on_the_robot_path() {
 
 #[test]
 fn a_move_the_controller_refuses_as_out_of_range_ends_the_run_safely() {
+    let _machine = support::exclusive();
     // The plugin's own workspace is wider than the controller's, which stops 2 mm below the
     // start: the descent's move goes out and comes back refused (parameter out of range).
     let start = start_pose();
@@ -213,6 +172,7 @@ fn a_move_the_controller_refuses_as_out_of_range_ends_the_run_safely() {
 
 #[test]
 fn no_controller_is_a_fault_that_says_what_to_check() {
+    let _machine = support::exclusive();
     let fake = fake_at_start(start_pose(), Faults::default());
     let mut scene = robot_scene(&fake);
     drop(fake);
@@ -226,52 +186,4 @@ fn no_controller_is_a_fault_that_says_what_to_check() {
         "{:?}",
         report.faults
     );
-}
-
-#[cfg(all(target_os = "linux", target_env = "gnu"))]
-#[test]
-fn sigterm_stops_the_arm_switches_the_pump_off_and_disables_the_robot() {
-    let fake = fake_at_start(start_pose(), Faults::default());
-    // The scene, with its files' paths made absolute, written where the binary can read it.
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let mut scene = Scene::load(&root.join("scenes/grasp_stability.ron")).expect("the scene");
-    let robot = robot_scene(&fake);
-    scene.world = robot.world;
-    scene.strategy = robot.strategy;
-    scene.max_duration_s = 60.0;
-    let dir = tempfile::tempdir().expect("a temp dir");
-    let path = dir.path().join("robot.ron");
-    let text = ron::ser::to_string_pretty(&scene, ron::ser::PrettyConfig::default())
-        .expect("the scene serialises");
-    std::fs::write(&path, text).expect("the scene is written");
-    let child = std::process::Command::new(env!("CARGO_BIN_EXE_tacpalm"))
-        .arg("run")
-        .arg(&path)
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .expect("tacpalm runs");
-    // Let it connect, enable and start descending, then ask it to stop.
-    std::thread::sleep(std::time::Duration::from_millis(1500));
-    let mut dash =
-        CommandClient::connect(fake.dashboard, std::time::Duration::from_secs(1)).expect("dash");
-    assert_eq!(dash.send(&Command::RobotMode).unwrap().values, vec!["7"]);
-    // SAFETY: kill(2) on our own child's pid.
-    unsafe {
-        libc::kill(child.id() as libc::pid_t, libc::SIGTERM);
-    }
-    let out = child.wait_with_output().expect("it exits");
-    assert!(!out.status.success());
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("interrupted"), "{stderr}");
-    // Disabled, and every output off.
-    assert_eq!(dash.send(&Command::RobotMode).unwrap().values, vec!["4"]);
-    let mut feedback =
-        mg400::FeedbackClient::connect(fake.feedback, std::time::Duration::from_secs(1))
-            .expect("feedback");
-    // Skip packets queued before the exit.
-    let f = (0..50)
-        .map(|_| feedback.next_packet().expect("a packet"))
-        .last()
-        .expect("one");
-    assert_eq!(f.digital_outputs, 0, "{f:?}");
 }
