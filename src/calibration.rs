@@ -5,6 +5,10 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use tacpalm_sensor::preprocess::Preprocessing;
 
+/// Deepest indentation a calibration may hold, mm: the synthetic skin's thickest setting
+/// (`skin.thickness_mm` ≤ 20); the paper's skin is 5 mm thick.
+pub const MAX_DEPTH_MM: f64 = 20.0;
+
 /// Which detector a calibration is for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum CalibrationKind {
@@ -82,6 +86,14 @@ pub enum CalibrationError {
     /// The file is not a calibration.
     #[error("{0}")]
     Parse(Box<crate::scene::SceneError>),
+    /// A value in the file is out of its range.
+    #[error("calibration file {path}: {message}")]
+    Invalid {
+        /// The file.
+        path: String,
+        /// Which field, its range and what it holds.
+        message: String,
+    },
     /// The file could not be written.
     #[error("cannot write calibration file {path}: {source}")]
     Write {
@@ -99,7 +111,44 @@ impl Calibration {
             path: path.display().to_string(),
             source,
         })?;
-        crate::scene::parse_ron(&text, path).map_err(|e| CalibrationError::Parse(Box::new(e)))
+        let cal: Calibration = crate::scene::parse_ron(&text, path)
+            .map_err(|e| CalibrationError::Parse(Box::new(e)))?;
+        cal.validate()
+            .map_err(|message| CalibrationError::Invalid {
+                path: path.display().to_string(),
+                message,
+            })?;
+        Ok(cal)
+    }
+
+    /// Checks the values a scene takes from the file: the thresholds are SSIMs in (0, 1) and
+    /// the depths finite and within [0, [`MAX_DEPTH_MM`]]; the error names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        let ssim = |field: &str, v: f64| {
+            if v.is_finite() && v > 0.0 && v < 1.0 {
+                Ok(())
+            } else {
+                Err(format!("{field} must be an SSIM in (0, 1) (got {v:?})"))
+            }
+        };
+        let depth = |field: &str, v: f64| {
+            if v.is_finite() && (0.0..=MAX_DEPTH_MM).contains(&v) {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{field} must be finite and in [0, {MAX_DEPTH_MM}] mm (got {v:?})"
+                ))
+            }
+        };
+        ssim("threshold", self.threshold)?;
+        depth("depth_mm", self.depth_mm)?;
+        if let Some(t) = self.touch_threshold {
+            ssim("touch_threshold", t)?;
+        }
+        if let Some(d) = self.touch_depth_mm {
+            depth("touch_depth_mm", d)?;
+        }
+        Ok(())
     }
 
     /// Writes the calibration atomically (temporary file, then rename).
@@ -117,5 +166,37 @@ impl Calibration {
                 source,
             }
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_committed_calibrations_are_valid_and_bad_values_are_named() {
+        for file in ["contact.ron", "loss_of_contact.ron"] {
+            let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("assets/calibration")
+                .join(file);
+            Calibration::load(&path).unwrap_or_else(|e| panic!("{file}: {e}"));
+        }
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/calibration/contact.ron");
+        let good = Calibration::load(&path).expect("the contact calibration");
+        let bad = Calibration {
+            touch_depth_mm: Some(f64::NAN),
+            ..good.clone()
+        };
+        assert!(bad.validate().unwrap_err().starts_with("touch_depth_mm"));
+        let bad = Calibration {
+            threshold: 1.5,
+            ..good.clone()
+        };
+        assert!(bad.validate().unwrap_err().starts_with("threshold"));
+        let bad = Calibration {
+            touch_threshold: Some(f64::INFINITY),
+            ..good
+        };
+        assert!(bad.validate().unwrap_err().starts_with("touch_threshold"));
     }
 }

@@ -116,6 +116,26 @@ impl WorldConfig {
         }
     }
 
+    /// Range-checks the world's settings that this crate's plugins own (the robot's own
+    /// settings are checked by its plugin); the error names the field by its path in the
+    /// scene, e.g. `world.Sim.camera.focal_px_per_rad`.
+    pub fn validate(&self) -> Result<(), String> {
+        match self {
+            WorldConfig::Sim(sim) => sim.validate().map_err(|e| format!("world.Sim.{e}")),
+            WorldConfig::Replay(replay) => {
+                replay.validate().map_err(|e| format!("world.Replay.{e}"))
+            }
+            WorldConfig::Mg400(RobotWorld { frames, .. }) => match frames {
+                FrameSource::Sim(sim) => sim
+                    .validate()
+                    .map_err(|e| format!("world.Mg400.frames.Sim.{e}")),
+                FrameSource::Camera(camera) => camera
+                    .validate()
+                    .map_err(|e| format!("world.Mg400.frames.Camera.{e}")),
+            },
+        }
+    }
+
     /// The same, to change.
     pub fn sim_mut(&mut self) -> Option<&mut SimConfig> {
         match self {
@@ -252,14 +272,17 @@ pub fn parse_ron<T: serde::de::DeserializeOwned>(text: &str, path: &Path) -> Res
 }
 
 impl Scene {
-    /// Reads and checks a scene file.
+    /// Reads and checks a scene file: unknown fields are parse errors, and every setting is
+    /// range-checked ([`Scene::validate`]), the error naming the file and the field.
     pub fn load(path: &Path) -> Result<Self, SceneError> {
         let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
             path: path.display().to_string(),
             source,
         })?;
         let scene: Scene = parse_ron(&text, path)?;
-        scene.resolve_paths(path.parent().unwrap_or(Path::new(".")))
+        let scene = scene.resolve_paths(path.parent().unwrap_or(Path::new(".")))?;
+        scene.validate(&path.display().to_string())?;
+        Ok(scene)
     }
 
     /// Makes relative calibration paths relative to `dir` (the scene file's folder).
@@ -334,6 +357,10 @@ impl Scene {
                 .validate()
                 .map_err(|e| invalid(format!("gripper: {e}")))?;
         }
+        self.world.validate().map_err(invalid)?;
+        self.sensor
+            .validate()
+            .map_err(|e| invalid(format!("sensor.{e}")))?;
         Ok(())
     }
 

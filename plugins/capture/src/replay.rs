@@ -13,9 +13,45 @@ use tacpalm_core::{Arm, ArmPose, Fault, FrameCaptured, Palm, Pose, SensorFrame, 
 pub struct ReplayConfig {
     /// The folder of frames (relative paths: relative to the scene file).
     pub folder: PathBuf,
-    /// The pose the arm is reported at throughout (robot base frame).
-    #[serde(default)]
+    /// The pose the arm is reported at throughout (robot base frame): x, y, z finite and
+    /// within ±2000 mm, yaw within ±3600 degrees.
+    #[serde(default, deserialize_with = "strict_pose")]
     pub arm_pose: Pose,
+}
+
+impl ReplayConfig {
+    /// Checks the arm pose; the error names the coordinate and its range.
+    pub fn validate(&self) -> Result<(), String> {
+        let p = &self.arm_pose;
+        for (field, value, limit, unit) in [
+            ("x", p.x, 2000.0, "mm"),
+            ("y", p.y, 2000.0, "mm"),
+            ("z", p.z, 2000.0, "mm"),
+            ("yaw", p.yaw, 3600.0, "degrees"),
+        ] {
+            if !(value.is_finite() && value.abs() <= limit) {
+                return Err(format!(
+                    "arm_pose.{field} must be finite and in [-{limit}, {limit}] {unit} (got {value:?})"
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The pose as [`Pose`] writes it, read refusing unknown fields.
+#[derive(Deserialize)]
+#[serde(remote = "Pose", deny_unknown_fields)]
+struct StrictPose {
+    x: f64,
+    y: f64,
+    z: f64,
+    yaw: f64,
+}
+
+/// Reads a [`Pose`] refusing unknown fields (a typo is an error naming it, not a silent 0).
+fn strict_pose<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<Pose, D::Error> {
+    StrictPose::deserialize(deserializer)
 }
 
 /// Why a replay cannot start or go on.

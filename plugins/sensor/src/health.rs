@@ -11,16 +11,62 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct HealthLimits {
-    /// No new frame for longer than this (application time) is a fault, ms; absent: unchecked.
+    /// No new frame for longer than this (application time) is a fault, ms, in
+    /// (0, [`MAX_STALL_MS`]]; absent: unchecked.
     pub stall_ms: Option<f64>,
-    /// This many new frames in a row, each identical to the one before, is a fault; absent:
-    /// unchecked.
+    /// This many new frames in a row, each identical to the one before, is a fault, in
+    /// [1, [`MAX_FROZEN_FRAMES`]]; absent: unchecked.
     pub frozen_frames: Option<u32>,
     /// Fewer pins than this in the first processed frame is a fault (the paper's skin has 127;
     /// the default allows ~10 % lost); absent: unchecked. The first frame must show the free
     /// skin (a palm pressed into something merges pins): turn it off for a run that starts
-    /// pressed in. Set it for a sensor with another pin count or a crop that cuts pins off.
+    /// pressed in. Set it for a sensor with another pin count or a crop that cuts pins off;
+    /// at most [`MAX_MIN_PINS`].
     pub min_pins: Option<u32>,
+}
+
+/// Longest stall limit, ms: an hour (a limit past it is no check).
+pub const MAX_STALL_MS: f64 = 3_600_000.0;
+/// Most identical frames in a row the frozen-camera check may wait for: an hour at 30 fps.
+pub const MAX_FROZEN_FRAMES: u32 = 108_000;
+/// Largest `min_pins`: more pins than any TacTip has (the synthetic skin's 30 rings are 2791).
+pub const MAX_MIN_PINS: u32 = 10_000;
+
+/// A health limit out of its range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("health.{field} must be {rule} (got {got})")]
+pub struct BadLimit {
+    /// The limit's field (`stall_ms`).
+    pub field: &'static str,
+    /// The allowed values, with the unit.
+    pub rule: String,
+    /// The value given.
+    pub got: String,
+}
+
+impl HealthLimits {
+    /// Checks each limit that is set lies in the range on its field.
+    pub fn validate(&self) -> Result<(), BadLimit> {
+        if let Some(ms) = self.stall_ms
+            && !(ms.is_finite() && ms > 0.0 && ms <= MAX_STALL_MS)
+        {
+            return Err(BadLimit {
+                field: "stall_ms",
+                rule: format!("finite and in (0, {MAX_STALL_MS}] ms, or absent"),
+                got: format!("{ms:?}"),
+            });
+        }
+        let count = |field: &'static str, v: Option<u32>, lo: u32, hi: u32| match v {
+            Some(n) if !(lo..=hi).contains(&n) => Err(BadLimit {
+                field,
+                rule: format!("in [{lo}, {hi}], or absent"),
+                got: n.to_string(),
+            }),
+            _ => Ok(()),
+        };
+        count("frozen_frames", self.frozen_frames, 1, MAX_FROZEN_FRAMES)?;
+        count("min_pins", self.min_pins, 0, MAX_MIN_PINS)
+    }
 }
 
 impl Default for HealthLimits {

@@ -11,4 +11,4 @@ pub mod ssim;
 
 mod plugin;
 
-pub use plugin::{SensorConfig, SensorPlugin};
+pub use plugin::{SensorConfig, SensorConfigError, SensorPlugin};

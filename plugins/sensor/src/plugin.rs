@@ -7,7 +7,7 @@ use tacpalm_core::{
     Clock, Fault, Palm, ProcessedFrame, ReferenceFrame, SensorFrame, Similarity, TacPalmSet,
 };
 
-use crate::health::{CameraHealth, HealthLimits, check_skin};
+use crate::health::{BadLimit, CameraHealth, HealthLimits, check_skin};
 
 use crate::preprocess::{PreprocessError, Preprocessing, Preprocessor};
 use crate::ssim::SsimScratch;
@@ -21,6 +21,26 @@ pub struct SensorConfig {
     /// When the camera counts as stalled or frozen, or the skin as worn (each a fault: the run
     /// stops safely).
     pub health: HealthLimits,
+}
+
+/// Why a scene's `sensor` section is unusable.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SensorConfigError {
+    /// A preprocessing step is invalid.
+    #[error("preprocessing: {0}")]
+    Preprocessing(#[from] PreprocessError),
+    /// A health limit is out of its range.
+    #[error(transparent)]
+    Health(#[from] BadLimit),
+}
+
+impl SensorConfig {
+    /// Checks the preprocessing steps and the health limits; the error names the field.
+    pub fn validate(&self) -> Result<(), SensorConfigError> {
+        self.preprocessing.validate()?;
+        self.health.validate()?;
+        Ok(())
+    }
 }
 
 /// Preprocesses palm frames and measures SSIM against the reference frame.
@@ -161,6 +181,105 @@ fn measure_similarity(
                 source: "sensor",
                 reason: format!("cannot compare the frame with the reference: {e}"),
             });
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::preprocess::{AdaptiveThreshold, Resize};
+
+    #[test]
+    fn the_default_and_the_bristol_preset_are_valid() {
+        assert_eq!(SensorConfig::default().validate(), Ok(()));
+        let bristol = SensorConfig {
+            preprocessing: Preprocessing::bristol(None),
+            ..SensorConfig::default()
+        };
+        assert_eq!(bristol.validate(), Ok(()));
+    }
+
+    #[test]
+    fn resizes_that_do_not_fit_in_memory_or_time_are_refused() {
+        for (width, height) in [(4_294_967_295, 128), (65_535, 65_535), (128, 1025)] {
+            let config = SensorConfig {
+                preprocessing: Preprocessing {
+                    resize: Some(Resize { width, height }),
+                    ..Preprocessing::default()
+                },
+                ..SensorConfig::default()
+            };
+            let e = config.validate().unwrap_err().to_string();
+            assert!(e.starts_with("preprocessing: resize.width"), "{e}");
+            assert!(e.contains("1024"), "{e}");
+            assert!(SensorPlugin::new(config).is_err());
+        }
+    }
+
+    #[test]
+    fn threshold_offsets_must_be_finite_grey_levels() {
+        for offset in [f32::NAN, f32::INFINITY, 300.0, -256.0] {
+            let pre = Preprocessing {
+                threshold: Some(AdaptiveThreshold { block: 61, offset }),
+                ..Preprocessing::default()
+            };
+            let e = pre.validate().unwrap_err();
+            assert!(
+                matches!(e, PreprocessError::BadOffset { .. }),
+                "{offset}: {e}"
+            );
+        }
+    }
+
+    #[test]
+    fn health_limits_are_checked() {
+        for stall_ms in [f64::NAN, -1.0, 0.0, f64::INFINITY] {
+            let config = SensorConfig {
+                health: HealthLimits {
+                    stall_ms: Some(stall_ms),
+                    ..HealthLimits::default()
+                },
+                ..SensorConfig::default()
+            };
+            let e = config.validate().unwrap_err().to_string();
+            assert!(e.starts_with("health.stall_ms must be"), "{e}");
+        }
+        let frozen = SensorConfig {
+            health: HealthLimits {
+                frozen_frames: Some(0),
+                ..HealthLimits::default()
+            },
+            ..SensorConfig::default()
+        };
+        assert!(
+            frozen
+                .validate()
+                .unwrap_err()
+                .to_string()
+                .contains("frozen_frames")
+        );
+        let unchecked = HealthLimits {
+            stall_ms: None,
+            frozen_frames: None,
+            min_pins: None,
+        };
+        assert_eq!(unchecked.validate(), Ok(()));
+    }
+
+    #[test]
+    fn unknown_fields_are_refused_naming_them() {
+        for text in [
+            r#"{"preprocessing": {"treshold": {"block": 61, "offset": 5.0}}}"#,
+            r#"{"preprocessing": {"crop": {"x": 1, "widht": 3}}}"#,
+            r#"{"preprocessing": {"resize": {"width": 1, "hieght": 3}}}"#,
+            r#"{"preprocessing": {"threshold": {"block": 61, "ofset": 5.0}}}"#,
+            r#"{"health": {"stall": 3.0}}"#,
+        ] {
+            let e = serde_json::from_str::<SensorConfig>(text)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("unknown field"), "{text}: {e}");
         }
     }
 }

@@ -30,7 +30,7 @@ use threshold::{ThresholdScratch, adaptive_threshold};
 ///
 /// `Preprocessing::default()` runs no step (the output is a copy of the input).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct Preprocessing {
     /// Region of the raw frame to keep; `None` keeps all of it.
     pub crop: Option<Crop>,
@@ -65,7 +65,7 @@ impl Preprocessing {
 /// A rectangle of the raw frame, in pixels; `(x, y)` is its top-left corner
 /// (x right, y down, origin at the frame's top-left pixel).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct Crop {
     /// Left column, pixels.
     pub x: u32,
@@ -77,17 +77,23 @@ pub struct Crop {
     pub height: u32,
 }
 
+/// Largest side of a resize target, pixels: eight times the Bristol pipeline's 128. The
+/// output is thresholded and compared by SSIM every frame: at 1024 × 1024 that is some tens
+/// of milliseconds, at 4096 × 4096 about a second a frame (a 20 s scene runs for ten minutes),
+/// 65 535 takes minutes a frame and 2³² − 1 asks for hundreds of gigabytes.
+pub const MAX_RESIZE_SIDE: u32 = 1024;
+
 /// Target size of an area-interpolated resize (OpenCV `INTER_AREA`), pixels.
 ///
 /// Each output pixel is the average of the source area it covers, weighted by
 /// coverage. OpenCV switches to a bilinear variant when enlarging; here
 /// enlarging uses the same coverage rule, which differs from OpenCV.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct Resize {
-    /// Output width, pixels (> 0).
+    /// Output width, pixels; in [1, [`MAX_RESIZE_SIDE`]].
     pub width: u32,
-    /// Output height, pixels (> 0).
+    /// Output height, pixels; in [1, [`MAX_RESIZE_SIDE`]].
     pub height: u32,
 }
 
@@ -98,17 +104,21 @@ pub struct Resize {
 /// edge pixels outside the image), rounded to the nearest integer, and the
 /// offset is rounded up to an integer (OpenCV's `cvCeil(delta)`).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct AdaptiveThreshold {
     /// Side of the averaging square, pixels; odd, ≥ 3 and ≤ [`Self::MAX_BLOCK`].
     pub block: u32,
-    /// Subtracted from the local mean, grey levels (OpenCV's `C`); may be negative.
+    /// Subtracted from the local mean, grey levels (OpenCV's `C`); may be negative; finite
+    /// and within ±[`Self::MAX_OFFSET`].
     pub offset: f32,
 }
 
 impl AdaptiveThreshold {
     /// Largest accepted block side, pixels (keeps the integer sums in range).
     pub const MAX_BLOCK: u32 = 65_535;
+    /// Largest accepted offset magnitude, grey levels: beyond ±255 every pixel comes out the
+    /// same.
+    pub const MAX_OFFSET: f32 = 255.0;
 }
 
 /// Why a configuration or a frame was rejected.
@@ -137,8 +147,18 @@ pub enum PreprocessError {
         /// Configured block side, pixels.
         block: u32,
     },
-    /// The threshold offset is NaN or infinite.
-    #[error("adaptive threshold offset must be finite, got {offset}")]
+    /// The resize target is larger than [`MAX_RESIZE_SIDE`] a side.
+    #[error(
+        "resize.width and resize.height must be at most {MAX_RESIZE_SIDE} pixels, got {width}x{height}"
+    )]
+    ResizeTooLarge {
+        /// Configured width, pixels.
+        width: u32,
+        /// Configured height, pixels.
+        height: u32,
+    },
+    /// The threshold offset is NaN, infinite or beyond [`AdaptiveThreshold::MAX_OFFSET`].
+    #[error("adaptive threshold offset must be finite and within ±255 grey levels, got {offset}")]
     BadOffset {
         /// Configured offset, grey levels.
         offset: f32,
@@ -183,31 +203,45 @@ pub struct Preprocessor {
     thr: ThresholdScratch,
 }
 
-impl Preprocessor {
-    /// Validates `cfg`: threshold block odd and ≥ 3, finite offset, non-empty crop
-    /// and resize sizes.
+impl Preprocessing {
+    /// Checks the steps: threshold block odd and ≥ 3, offset finite and within ±255,
+    /// non-empty crop and resize sizes, resize sides at most [`MAX_RESIZE_SIDE`].
     ///
     /// # Errors
     /// The first invalid setting found.
-    pub fn new(cfg: Preprocessing) -> Result<Self, PreprocessError> {
-        if let Some(Crop { width, height, .. }) = cfg.crop
+    pub fn validate(&self) -> Result<(), PreprocessError> {
+        if let Some(Crop { width, height, .. }) = self.crop
             && (width == 0 || height == 0)
         {
             return Err(PreprocessError::EmptyCrop { width, height });
         }
-        if let Some(Resize { width, height }) = cfg.resize
-            && (width == 0 || height == 0)
-        {
-            return Err(PreprocessError::EmptyResize { width, height });
+        if let Some(Resize { width, height }) = self.resize {
+            if width == 0 || height == 0 {
+                return Err(PreprocessError::EmptyResize { width, height });
+            }
+            if width > MAX_RESIZE_SIDE || height > MAX_RESIZE_SIDE {
+                return Err(PreprocessError::ResizeTooLarge { width, height });
+            }
         }
-        if let Some(t) = cfg.threshold {
+        if let Some(t) = self.threshold {
             if t.block < 3 || t.block.is_multiple_of(2) || t.block > AdaptiveThreshold::MAX_BLOCK {
                 return Err(PreprocessError::BadBlock { block: t.block });
             }
-            if !t.offset.is_finite() {
+            if !(t.offset.is_finite() && t.offset.abs() <= AdaptiveThreshold::MAX_OFFSET) {
                 return Err(PreprocessError::BadOffset { offset: t.offset });
             }
         }
+        Ok(())
+    }
+}
+
+impl Preprocessor {
+    /// Validates `cfg` ([`Preprocessing::validate`]).
+    ///
+    /// # Errors
+    /// The first invalid setting found.
+    pub fn new(cfg: Preprocessing) -> Result<Self, PreprocessError> {
+        cfg.validate()?;
         Ok(Self {
             cfg,
             resize_buf: Vec::new(),

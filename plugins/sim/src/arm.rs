@@ -3,22 +3,33 @@
 use serde::{Deserialize, Serialize};
 use tacpalm_core::Pose;
 
+use crate::check::{self, BadSetting};
+
+/// Largest reach and height magnitude a scene may give the arm, mm: 2 m, several times the
+/// MG400's (reach 440 mm).
+pub const MAX_WORKSPACE_MM: f64 = 2000.0;
+/// Fastest linear speed a scene may give the arm, mm/s (an industrial arm's tool speed).
+pub const MAX_SPEED_MM_S: f64 = 2000.0;
+/// Fastest yaw rate a scene may give the arm, degrees/s (10 turns a second).
+pub const MAX_YAW_RATE_DEG_S: f64 = 3600.0;
+
 /// Workspace and speed limits of the simulated arm, robot base frame. Defaults approximate
 /// the Dobot MG400's published working range (reach 440 mm) and a conservative linear speed.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ArmLimits {
-    /// Smallest horizontal distance of the tool from the base axis, mm.
+    /// Smallest horizontal distance of the tool from the base axis, mm; in [0, 2000].
     pub min_reach_mm: f64,
-    /// Largest horizontal distance of the tool from the base axis, mm.
+    /// Largest horizontal distance of the tool from the base axis, mm; above `min_reach_mm`,
+    /// at most 2000.
     pub max_reach_mm: f64,
-    /// Lowest tool height, mm.
+    /// Lowest tool height, mm; in [−2000, 2000].
     pub z_min_mm: f64,
-    /// Highest tool height, mm.
+    /// Highest tool height, mm; above `z_min_mm`, at most 2000.
     pub z_max_mm: f64,
-    /// Fastest linear speed, mm/s.
+    /// Fastest linear speed, mm/s; in (0, 2000].
     pub max_speed_mm_s: f64,
-    /// Fastest yaw rate, degrees/s.
+    /// Fastest yaw rate, degrees/s; in (0, 3600].
     pub max_yaw_rate_deg_s: f64,
 }
 
@@ -36,6 +47,36 @@ impl Default for ArmLimits {
 }
 
 impl ArmLimits {
+    /// Checks every limit is finite and within the ranges on its field; the error names the
+    /// field (`max_speed_mm_s`).
+    pub fn validate(&self) -> Result<(), BadSetting> {
+        let w = MAX_WORKSPACE_MM;
+        check::closed("min_reach_mm", self.min_reach_mm, 0.0, w, "mm")?;
+        check::above(
+            "max_reach_mm",
+            self.max_reach_mm,
+            self.min_reach_mm,
+            w,
+            "mm",
+        )?;
+        check::closed("z_min_mm", self.z_min_mm, -w, w, "mm")?;
+        check::above("z_max_mm", self.z_max_mm, self.z_min_mm, w, "mm")?;
+        check::above(
+            "max_speed_mm_s",
+            self.max_speed_mm_s,
+            0.0,
+            MAX_SPEED_MM_S,
+            "mm/s",
+        )?;
+        check::above(
+            "max_yaw_rate_deg_s",
+            self.max_yaw_rate_deg_s,
+            0.0,
+            MAX_YAW_RATE_DEG_S,
+            "degrees/s",
+        )
+    }
+
     /// `Ok` if the pose lies in the workspace, else a sentence saying which limit it breaks.
     pub fn check(&self, p: &Pose) -> Result<(), String> {
         let reach = p.x.hypot(p.y);
@@ -59,7 +100,9 @@ impl ArmLimits {
 }
 
 /// Moves `from` towards `to` for `dt_s` seconds: a straight line at `speed_mm_s` (capped by the
-/// limits) and yaw at the limit's rate. Returns the new pose and whether it arrived.
+/// limits) and yaw at the limit's rate. Returns the new pose and whether it arrived. A limit
+/// or step that is NaN, negative or infinite, or a NaN or negative speed, counts as 0 (the
+/// arm stands still) rather than a panic: [`ArmLimits::validate`] refuses such limits at load.
 pub fn step_towards(
     from: Pose,
     to: Pose,
@@ -67,7 +110,14 @@ pub fn step_towards(
     limits: &ArmLimits,
     dt_s: f64,
 ) -> (Pose, bool) {
-    let speed = speed_mm_s.clamp(0.0, limits.max_speed_mm_s);
+    let rate = |v: f64| if v.is_finite() && v > 0.0 { v } else { 0.0 };
+    let dt_s = rate(dt_s);
+    let cap = rate(limits.max_speed_mm_s);
+    let speed = if speed_mm_s.is_nan() {
+        0.0
+    } else {
+        speed_mm_s.clamp(0.0, cap)
+    };
     let (dx, dy, dz) = (to.x - from.x, to.y - from.y, to.z - from.z);
     let dist = (dx * dx + dy * dy + dz * dz).sqrt();
     let step = speed * dt_s;
@@ -78,7 +128,7 @@ pub fn step_towards(
         (from.x + k * dx, from.y + k * dy, from.z + k * dz, false)
     };
     let dyaw = to.yaw - from.yaw;
-    let yaw_step = limits.max_yaw_rate_deg_s * dt_s;
+    let yaw_step = rate(limits.max_yaw_rate_deg_s) * dt_s;
     let (yaw, at_yaw) = if dyaw.abs() <= yaw_step {
         (to.yaw, true)
     } else {
@@ -115,6 +165,72 @@ mod tests {
             0.1,
         );
         assert!((p.z + l.max_speed_mm_s * 0.1).abs() < 1e-9);
+    }
+
+    #[test]
+    fn bad_limits_or_speeds_stand_still_instead_of_panicking() {
+        let (a, b) = (
+            Pose::new(300.0, 0.0, 0.0, 0.0),
+            Pose::new(300.0, 0.0, -10.0, 30.0),
+        );
+        for max_speed_mm_s in [-10.0, f64::NAN, f64::INFINITY] {
+            let l = ArmLimits {
+                max_speed_mm_s,
+                max_yaw_rate_deg_s: f64::NAN,
+                ..ArmLimits::default()
+            };
+            let (p, done) = step_towards(a, b, 5.0, &l, 0.1);
+            assert_eq!((p, done), (a, false), "{max_speed_mm_s}");
+        }
+        let l = ArmLimits::default();
+        for speed in [f64::NAN, -5.0] {
+            assert_eq!(step_towards(a, b, speed, &l, 0.1).0.z, 0.0);
+        }
+    }
+
+    #[test]
+    fn limits_are_validated() {
+        assert!(ArmLimits::default().validate().is_ok());
+        for (limits, field) in [
+            (
+                ArmLimits {
+                    max_speed_mm_s: -10.0,
+                    ..ArmLimits::default()
+                },
+                "max_speed_mm_s",
+            ),
+            (
+                ArmLimits {
+                    max_speed_mm_s: f64::NAN,
+                    ..ArmLimits::default()
+                },
+                "max_speed_mm_s",
+            ),
+            (
+                ArmLimits {
+                    max_reach_mm: 100.0,
+                    ..ArmLimits::default()
+                },
+                "max_reach_mm",
+            ),
+            (
+                ArmLimits {
+                    z_min_mm: f64::NEG_INFINITY,
+                    ..ArmLimits::default()
+                },
+                "z_min_mm",
+            ),
+            (
+                ArmLimits {
+                    max_yaw_rate_deg_s: 0.0,
+                    ..ArmLimits::default()
+                },
+                "max_yaw_rate_deg_s",
+            ),
+        ] {
+            let e = limits.validate().unwrap_err();
+            assert_eq!(e.field, field, "{e}");
+        }
     }
 
     #[test]

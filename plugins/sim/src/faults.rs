@@ -8,6 +8,7 @@ use crate::rng::SimRng;
 
 /// One injected fault. Times are application time, s.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub enum InjectedFault {
     /// From `from_s` until `until_s` the camera delivers no frame with probability `rate` at
     /// each frame (1.0: an outage).

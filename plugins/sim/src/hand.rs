@@ -5,8 +5,9 @@
 
 use serde::{Deserialize, Serialize};
 use tacpalm_core::{Pose, PumpCommand};
-use tacpalm_gripper::Pneumatics;
+use tacpalm_gripper::{GripperError, Pneumatics};
 
+use crate::check::{self, BadSetting};
 use crate::grasp::{
     FallCause, FingerModel, Fingers, ObjectInHand, Support, SupportModel, hold_step, settle,
 };
@@ -23,12 +24,37 @@ pub struct HandModel {
     pub support: SupportModel,
     /// The true pneumatics of a nominal finger.
     pub pneumatics: Pneumatics,
-    /// Each finger's flow rate is the nominal one times a factor drawn from 1 ± this.
+    /// Each finger's flow rate is the nominal one times a factor drawn from 1 ± this; in
+    /// [0, 0.9] (every finger must inflate).
     pub flow_spread: f64,
-    /// Each finger's leak time is the nominal one times a factor drawn from 1 ± this.
+    /// Each finger's leak time is the nominal one times a factor drawn from 1 ± this; in
+    /// [0, 1].
     pub seal_spread: f64,
-    /// The object starts on a fixture's square peg with this play, mm; absent: on the table.
+    /// The object starts on a fixture's square peg with this play, mm, in [0, 50]; absent:
+    /// on the table.
     pub peg_clearance_mm: Option<f64>,
+}
+
+impl HandModel {
+    /// Checks every parameter is finite and within the range on its field; the error names
+    /// the field (`fingers.friction`).
+    pub fn validate(&self) -> Result<(), BadSetting> {
+        self.fingers.validate().map_err(|e| e.within("fingers"))?;
+        self.support.validate().map_err(|e| e.within("support"))?;
+        self.pneumatics.validate().map_err(|e| match e {
+            GripperError::BadSetting { name, value, .. } => {
+                BadSetting::new(name, "positive and finite", check::float(value))
+                    .within("pneumatics")
+            }
+            other => BadSetting::new("pneumatics", other.to_string(), "?"),
+        })?;
+        check::closed("flow_spread", self.flow_spread, 0.0, 0.9, "")?;
+        check::closed("seal_spread", self.seal_spread, 0.0, 1.0, "")?;
+        match self.peg_clearance_mm {
+            Some(play) => check::closed("peg_clearance_mm", play, 0.0, 50.0, "mm"),
+            None => Ok(()),
+        }
+    }
 }
 
 impl Default for HandModel {
@@ -291,3 +317,38 @@ fn carry(
 
 #[cfg(test)]
 mod tests;
+
+#[cfg(test)]
+mod validation {
+    use super::*;
+
+    #[test]
+    fn hands_out_of_range_are_refused_naming_the_field() {
+        assert_eq!(HandModel::default().validate(), Ok(()));
+        let d = HandModel::default();
+        let path = |hand: HandModel| hand.validate().unwrap_err().field;
+        assert_eq!(
+            path(HandModel {
+                flow_spread: f64::NAN,
+                ..d
+            }),
+            "flow_spread"
+        );
+        assert_eq!(
+            path(HandModel {
+                peg_clearance_mm: Some(-1.0),
+                ..d
+            }),
+            "peg_clearance_mm"
+        );
+        let mut fingers = d;
+        fingers.fingers.friction = -1.0;
+        assert_eq!(path(fingers), "fingers.friction");
+        let mut support = d;
+        support.support.creep_n_s_per_mm = 0.0;
+        assert_eq!(path(support), "support.creep_n_s_per_mm");
+        let mut pneumatics = d;
+        pneumatics.pneumatics.stall_kpa = f64::INFINITY;
+        assert_eq!(path(pneumatics), "pneumatics.stall_kpa");
+    }
+}

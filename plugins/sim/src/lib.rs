@@ -11,6 +11,7 @@
 //! - [`skin`]: dome geometry, pin layout, indentation field.
 //! - [`render`]: the camera image of the pins (its noise and quantisation in `noise`).
 //! - [`arm`]: kinematic arm with workspace and speed limits.
+//! - [`check`]: the range checks of the scene's settings, each naming its field.
 //! - [`world`]: all of the above as plain functions; [`SimPlugin`] wraps it.
 //! - [`faults`]: faults the world injects when the scene asks (frame drops, a frozen camera,
 //!   noise bursts, lighting drift, worn pins, a slippery object, an arm error).
@@ -18,6 +19,7 @@
 #![warn(missing_docs)]
 
 pub mod arm;
+pub mod check;
 pub mod faults;
 pub mod grasp;
 pub mod hand;

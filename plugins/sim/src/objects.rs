@@ -122,6 +122,7 @@ pub enum Split {
 
 /// One object: a family and a size.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ObjectSpec {
     /// The shape family.
     pub family: Family,
@@ -129,10 +130,15 @@ pub struct ObjectSpec {
     pub size_mm: f64,
 }
 
+/// Largest object size, mm: half a metre, five times the paper's largest object and more than
+/// the MG400 (reach 440 mm) could place under the palm.
+pub const MAX_SIZE_MM: f64 = 500.0;
+
 impl ObjectSpec {
-    /// An object of `family` and `size_mm`; sizes must be positive and finite.
+    /// An object of `family` and `size_mm`; sizes must be finite, above 2 mm (twice the edge
+    /// rounding) and at most [`MAX_SIZE_MM`].
     pub fn new(family: Family, size_mm: f64) -> Result<Self, ObjectError> {
-        if !(size_mm.is_finite() && size_mm > 2.0 * EDGE_FILLET_MM) {
+        if !(size_mm.is_finite() && size_mm > 2.0 * EDGE_FILLET_MM && size_mm <= MAX_SIZE_MM) {
             return Err(ObjectError::BadSize { size_mm });
         }
         Ok(Self { family, size_mm })
@@ -343,6 +349,7 @@ pub fn wrap_half_turn(deg: f64) -> f64 {
 
 /// An object of a set, with its role.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SetEntry {
     /// The shape family.
     pub family: Family,
@@ -354,6 +361,7 @@ pub struct SetEntry {
 
 /// A list of objects, as read from an objects RON file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ObjectSet {
     /// The objects.
     pub objects: Vec<SetEntry>,
@@ -423,8 +431,8 @@ pub enum ObjectError {
         /// What was given.
         name: String,
     },
-    /// A size that is not a positive number larger than the edge rounding.
-    #[error("object size {size_mm} mm is not valid; give a size above 2 mm")]
+    /// A size that is not a finite number between the edge rounding and [`MAX_SIZE_MM`].
+    #[error("object size {size_mm} mm is not valid; give a size above 2 mm and at most 500 mm")]
     BadSize {
         /// What was given, mm.
         size_mm: f64,

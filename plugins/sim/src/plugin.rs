@@ -8,7 +8,8 @@ use tacpalm_core::{
     Pose, PumpCommand, SensorFrame, TacPalmSet,
 };
 
-use crate::arm::{ArmLimits, step_towards};
+use crate::arm::{ArmLimits, MAX_WORKSPACE_MM, step_towards};
+use crate::check::{self, BadSetting};
 use crate::faults::{self, FrameFate, InjectedFault};
 use crate::hand::{Grip, Hand, HandModel};
 use crate::objects::Pose2;
@@ -23,11 +24,13 @@ use crate::world::{PlacedObject, World};
 pub struct SimConfig {
     /// Seed for every stochastic part (noise, drift).
     pub seed: u64,
-    /// Height of the table top, robot base frame, mm.
+    /// Height of the table top, robot base frame, mm; in [−2000, 2000].
     pub table_z_mm: f64,
     /// The object on the table, if any.
     pub object: Option<PlacedObject>,
-    /// Where the arm starts (robot base frame).
+    /// Where the arm starts (robot base frame): x, y, z in [−2000, 2000] mm, yaw in
+    /// [−3600, 3600] degrees.
+    #[serde(deserialize_with = "check::strict_pose")]
     pub arm_start: Pose,
     /// Workspace and speed limits of the arm.
     pub arm_limits: ArmLimits,
@@ -39,6 +42,31 @@ pub struct SimConfig {
     pub hand: HandModel,
     /// Faults to inject (none by default); the pipeline is not told.
     pub faults: Vec<InjectedFault>,
+}
+
+impl SimConfig {
+    /// Checks every setting is finite and within its range (each field's doc says which);
+    /// the error names the setting by its path in the scene (`camera.focal_px_per_rad`).
+    pub fn validate(&self) -> Result<(), SimError> {
+        let w = MAX_WORKSPACE_MM;
+        check::closed("table_z_mm", self.table_z_mm, -w, w, "mm")?;
+        if let Some(object) = &self.object {
+            object.validate().map_err(|e| e.within("object"))?;
+        }
+        check::pose(&self.arm_start).map_err(|e| e.within("arm_start"))?;
+        self.arm_limits
+            .validate()
+            .map_err(|e| e.within("arm_limits"))?;
+        self.skin.validate().map_err(|e| e.within("skin"))?;
+        self.camera
+            .validate(&self.skin)
+            .map_err(|e| e.within("camera"))?;
+        self.hand.validate().map_err(|e| e.within("hand"))?;
+        for fault in &self.faults {
+            fault.validate().map_err(SimError::Fault)?;
+        }
+        Ok(())
+    }
 }
 
 impl Default for SimConfig {
@@ -108,6 +136,9 @@ pub enum SimError {
     /// An injected fault's numbers are out of range.
     #[error("faults: {0}")]
     Fault(String),
+    /// A setting is out of its range.
+    #[error(transparent)]
+    Setting(#[from] BadSetting),
 }
 
 /// The synthetic world's arm and hand stepping (in `TacPalmSet::Actuate`); an app with
@@ -124,12 +155,10 @@ pub struct SimPlugin {
 }
 
 impl SimPlugin {
-    /// A plugin for this configuration; fails if the camera model is unusable or a fault's
-    /// numbers are out of range.
+    /// A plugin for this configuration; fails if a setting is out of its range
+    /// ([`SimConfig::validate`]).
     pub fn new(config: SimConfig) -> Result<Self, SimError> {
-        for fault in &config.faults {
-            fault.validate().map_err(SimError::Fault)?;
-        }
+        config.validate()?;
         let mut world = World::new(
             config.table_z_mm,
             config.object,
@@ -331,4 +360,77 @@ fn drive_arm(
         done.write(MotionDone { pose: next });
     }
     state.target = arrived.then_some(target);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::objects::Family;
+
+    fn egg() -> PlacedObject {
+        PlacedObject {
+            family: Family::Ellipsoid,
+            size_mm: 70.0,
+            x_mm: 303.0,
+            y_mm: -4.0,
+            yaw_deg: 25.0,
+            mass_g: None,
+        }
+    }
+
+    #[test]
+    fn configs_out_of_range_are_refused_naming_the_setting() {
+        let ok = SimConfig {
+            object: Some(egg()),
+            ..SimConfig::default()
+        };
+        assert!(ok.validate().is_ok());
+        let mut bad = Vec::new();
+        let mut c = ok.clone();
+        c.camera.focal_px_per_rad = f64::INFINITY;
+        bad.push((c, "camera.focal_px_per_rad"));
+        let mut c = ok.clone();
+        c.arm_limits.max_speed_mm_s = -10.0;
+        bad.push((c, "arm_limits.max_speed_mm_s"));
+        let mut c = ok.clone();
+        c.skin.pin_rings = 100_000;
+        bad.push((c, "skin.pin_rings"));
+        let mut c = ok.clone();
+        c.arm_start.z = f64::NAN;
+        bad.push((c, "arm_start.z"));
+        let mut c = ok.clone();
+        c.object = Some(PlacedObject {
+            size_mm: 1e308,
+            ..egg()
+        });
+        bad.push((c, "object.size_mm"));
+        let mut c = ok.clone();
+        c.object = Some(PlacedObject {
+            mass_g: Some(-5.0),
+            ..egg()
+        });
+        bad.push((c, "object.mass_g"));
+        let mut c = ok.clone();
+        c.table_z_mm = f64::NEG_INFINITY;
+        bad.push((c, "table_z_mm"));
+        let mut c = ok.clone();
+        c.hand.seal_spread = f64::NAN;
+        bad.push((c, "hand.seal_spread"));
+        for (config, setting) in bad {
+            let e = config.validate().unwrap_err().to_string();
+            assert!(
+                e.starts_with(&format!("{setting} must be")),
+                "{setting}: {e}"
+            );
+            assert!(SimPlugin::new(config).is_err(), "{setting}");
+        }
+        let mut c = ok;
+        c.faults.push(InjectedFault::PinLoss { fraction: 2.0 });
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .starts_with("faults: ")
+        );
+    }
 }

@@ -15,35 +15,42 @@ use std::sync::{Arc, Mutex};
 use image::GrayImage;
 use serde::{Deserialize, Serialize};
 
+use crate::check::{self, BadSetting};
 use crate::noise::quantise;
 use crate::rng::SimRng;
 use crate::skin::{IndentationField, SkinModel};
+
+/// Largest frame side the synthetic camera renders, pixels: a 4096 × 4096 frame's canvas,
+/// background and image take about 150 MB, and 4096 is more than any TacTip camera's side.
+pub const MAX_SIDE_PX: u32 = 4096;
 
 /// The palm camera and its lighting. Everything is configurable from the scene file.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CameraModel {
-    /// Frame width, pixels.
+    /// Frame width, pixels; in [16, [`MAX_SIDE_PX`]].
     pub width: u32,
-    /// Frame height, pixels.
+    /// Frame height, pixels; in [16, [`MAX_SIDE_PX`]].
     pub height: u32,
-    /// Fisheye focal length, pixels per radian (equidistant projection).
+    /// Fisheye focal length, pixels per radian (equidistant projection); in (0, 100 000].
     pub focal_px_per_rad: f64,
-    /// Distance from the lens to the skin apex along the palm axis, mm.
+    /// Distance from the lens to the skin apex along the palm axis, mm; more than the skin's
+    /// thickness (the camera sits behind the skin), at most 500.
     pub camera_height_mm: f64,
-    /// Grey level between pins at the centre of the disc.
+    /// Grey level between pins at the centre of the disc; in [0, 255].
     pub background: f64,
-    /// Grey level at the centre of an untilted pin in the middle of the disc.
+    /// Grey level at the centre of an untilted pin in the middle of the disc; in [0, 255].
     pub pin_peak: f64,
-    /// Grey level outside the skin's disc (LED ring, housing).
+    /// Grey level outside the skin's disc (LED ring, housing); in [0, 255].
     pub surround: f64,
-    /// Fraction of brightness lost at the rim of the disc (quadratic in view angle).
+    /// Fraction of brightness lost at the rim of the disc (quadratic in view angle); in
+    /// [0, 1].
     pub vignetting: f64,
-    /// Standard deviation of per-pixel temporal noise, grey levels.
+    /// Standard deviation of per-pixel temporal noise, grey levels; in [0, 255].
     pub noise_sigma: f64,
-    /// Relative amplitude of the slow lighting drift (0.03 = ±3 %).
+    /// Relative amplitude of the slow lighting drift (0.03 = ±3 %); in [0, 1].
     pub drift_amplitude: f64,
-    /// Period of the lighting drift, s.
+    /// Period of the lighting drift, s; in (0, 1 000 000].
     pub drift_period_s: f64,
 }
 
@@ -66,6 +73,38 @@ impl Default for CameraModel {
 }
 
 impl CameraModel {
+    /// Checks every setting is finite and within the range on its field, and that the camera
+    /// sits behind `skin`; the error names the field (`focal_px_per_rad`).
+    pub fn validate(&self, skin: &SkinModel) -> Result<(), BadSetting> {
+        check::count("width", self.width, 16, MAX_SIDE_PX, "pixels")?;
+        check::count("height", self.height, 16, MAX_SIDE_PX, "pixels")?;
+        check::above(
+            "focal_px_per_rad",
+            self.focal_px_per_rad,
+            0.0,
+            1e5,
+            "pixels/radian",
+        )?;
+        check::above(
+            "camera_height_mm",
+            self.camera_height_mm,
+            skin.thickness_mm,
+            500.0,
+            "mm (behind the skin: more than its thickness_mm)",
+        )?;
+        for (field, level) in [
+            ("background", self.background),
+            ("pin_peak", self.pin_peak),
+            ("surround", self.surround),
+            ("noise_sigma", self.noise_sigma),
+        ] {
+            check::closed(field, level, 0.0, 255.0, "grey levels")?;
+        }
+        check::closed("vignetting", self.vignetting, 0.0, 1.0, "")?;
+        check::closed("drift_amplitude", self.drift_amplitude, 0.0, 1.0, "")?;
+        check::above("drift_period_s", self.drift_period_s, 0.0, 1e6, "s")
+    }
+
     /// The default camera at another resolution, the lens scaled so the skin fills the frame
     /// alike (focal length proportional to the shorter side).
     pub fn with_resolution(width: u32, height: u32) -> Self {
@@ -83,9 +122,9 @@ impl CameraModel {
 /// What can be wrong with a camera model.
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
-    /// Non-positive or absurd settings.
-    #[error("camera model: {0}")]
-    BadCamera(String),
+    /// A camera or skin setting out of its range (its path: `camera.width`, `skin.grid_mm`).
+    #[error(transparent)]
+    BadSetting(#[from] BadSetting),
 }
 
 /// Renders palm frames; holds the precomputed background and scratch so that a frame costs no
@@ -111,17 +150,8 @@ pub struct Renderer {
 impl Renderer {
     /// A renderer for this camera and skin; all randomness (noise, drift phase) from `seed`.
     pub fn new(camera: CameraModel, skin: SkinModel, seed: u64) -> Result<Self, RenderError> {
-        if camera.width < 16 || camera.height < 16 || camera.width > 8192 || camera.height > 8192 {
-            return Err(RenderError::BadCamera(format!(
-                "frame size {}×{} must be between 16 and 8192 pixels a side",
-                camera.width, camera.height
-            )));
-        }
-        if !(camera.focal_px_per_rad > 0.0 && camera.camera_height_mm > skin.thickness_mm) {
-            return Err(RenderError::BadCamera(
-                "focal length must be positive and the camera must sit behind the skin".into(),
-            ));
-        }
+        skin.validate().map_err(|e| e.within("skin"))?;
+        camera.validate(&skin).map_err(|e| e.within("camera"))?;
         let mut rng = SimRng::new(seed);
         let drift_phase = rng.uniform(0.0, std::f64::consts::TAU);
         let mut r = Self {
@@ -276,7 +306,15 @@ impl Renderer {
         let theta_rim = self.disc_radius_px / c.focal_px_per_rad;
         let tilt = 1.0 / (1.0 + gx * gx + gy * gy).sqrt();
         let amp = (c.pin_peak - c.background) * self.vignette(theta, theta_rim) * tilt;
-        let reach = (2.5 * sigma).ceil() as i64;
+        // A pin the camera cannot place (a lens of infinite focal length, a NaN level) or one
+        // far off the frame draws nothing; the bounds keep the integer arithmetic below in
+        // range whatever the settings (a validated camera never comes near them).
+        let far = MAX_STAMP as f64 + f64::from(c.width.max(c.height));
+        let placed = |v: f64| v.is_finite() && v.abs() <= far;
+        if !(placed(px) && placed(py) && sigma.is_finite() && amp.is_finite()) {
+            return;
+        }
+        let reach = (2.5 * sigma).ceil().min(MAX_REACH_PX) as i64;
         let (x0, y0) = (px.floor() as i64 - reach, py.floor() as i64 - reach);
         let span = (2 * reach + 1).min(MAX_STAMP as i64) as usize;
         let a = 0.5 / (sigma * sigma);
@@ -305,8 +343,9 @@ impl Renderer {
             if row < 0 || row >= h {
                 continue;
             }
-            let start = (row * w + x0) as usize;
-            let span = start + cols_lo..start + cols_hi;
+            // (`x0 + cols_lo` ≥ 0: the span's first pixel lies in the frame)
+            let start = (row * w + x0 + cols_lo as i64) as usize;
+            let span = start..start + (cols_hi - cols_lo);
             self.drawn.push(span.clone());
             let fixed = self
                 .canvas
@@ -386,6 +425,10 @@ const STAMP_LANES: usize = 16;
 
 /// Widest pin stamp, pixels.
 const MAX_STAMP: usize = 64;
+
+/// Largest reach of a pin's stamp from its centre that is computed, pixels (a stamp draws
+/// at most [`MAX_STAMP`] of it): a bound that keeps a huge blob's arithmetic in range.
+const MAX_REACH_PX: f64 = 1e6;
 
 /// Fills `out[k] = scale · exp(−a (d0 + k)²)` with three `exp` calls in all, by the recurrence
 /// g(k+1) = g(k)·q(k), q(k+1) = q(k)·e^(−2a).
@@ -519,5 +562,74 @@ mod tests {
             ..CameraModel::default()
         };
         assert!(Renderer::new(cam, SkinModel::default(), 0).is_err());
+        let skin = SkinModel::default();
+        for (cam, field) in [
+            (
+                CameraModel {
+                    focal_px_per_rad: f64::INFINITY,
+                    ..CameraModel::default()
+                },
+                "camera.focal_px_per_rad",
+            ),
+            (
+                CameraModel {
+                    width: 65_535,
+                    ..CameraModel::default()
+                },
+                "camera.width",
+            ),
+            (
+                CameraModel {
+                    noise_sigma: -1.0,
+                    ..CameraModel::default()
+                },
+                "camera.noise_sigma",
+            ),
+            (
+                CameraModel {
+                    camera_height_mm: 4.0,
+                    ..CameraModel::default()
+                },
+                "camera.camera_height_mm",
+            ),
+            (
+                CameraModel {
+                    drift_period_s: f64::NAN,
+                    ..CameraModel::default()
+                },
+                "camera.drift_period_s",
+            ),
+        ] {
+            let e = Renderer::new(cam, skin, 0).unwrap_err().to_string();
+            assert!(e.starts_with(field), "{field}: {e}");
+        }
+        let bad_skin = SkinModel {
+            pin_rings: 100_000,
+            ..skin
+        };
+        let e = Renderer::new(CameraModel::default(), bad_skin, 0).unwrap_err();
+        assert!(e.to_string().starts_with("skin.pin_rings"), "{e}");
+    }
+
+    #[test]
+    fn pins_the_camera_cannot_place_draw_nothing() {
+        let mut r = Renderer::new(CameraModel::default(), SkinModel::default(), 1).unwrap();
+        // as if the settings had skipped validation: no panic, no pixel drawn
+        r.camera.focal_px_per_rad = f64::INFINITY;
+        r.canvas_for = None;
+        r.clear_pins();
+        r.splat_pin(0.0, 0.0, 0.0, 0.0, 0.0);
+        r.splat_pin(1.0, 2.0, 0.5, 0.1, -0.1);
+        assert!(r.drawn.is_empty());
+        r.camera.focal_px_per_rad = 1e12;
+        r.splat_pin(1.0, 2.0, 0.5, 0.1, -0.1);
+        assert!(r.drawn.is_empty());
+        // a pin at the frame's top-left corner draws only its part on the frame
+        let mut r = Renderer::new(CameraModel::default(), SkinModel::default(), 1).unwrap();
+        r.canvas_for = None;
+        r.clear_pins();
+        let (dx, dy) = (-160.0 / 140.0 * 25.0, -120.0 / 140.0 * 25.0);
+        r.splat_pin(dx, dy, 0.0, 0.0, 0.0);
+        assert!(r.drawn.iter().all(|s| s.end <= r.canvas.len()));
     }
 }

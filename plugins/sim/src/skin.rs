@@ -13,33 +13,48 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::check::{self, BadSetting};
+
+/// Most hexagonal pin rings a skin may have: 30 rings are 2791 pins, far more than a palm's
+/// camera resolves (the paper's TacTip has 6 rings, 127 pins); the pins are drawn every frame.
+pub const MAX_PIN_RINGS: u32 = 30;
+
+/// Finest grid the indentation field may be computed on, mm. The field's cells grow as the
+/// inverse square of the spacing and its smoothing kernel as the inverse, so a frame costs
+/// about (1 mm / grid)³ times the default's: 64× at 0.25 mm (some milliseconds), and at
+/// 0.05 mm (8000×) a run takes minutes.
+pub const MIN_GRID_MM: f64 = 0.25;
+
 /// Geometry and elasticity of the palm skin. Defaults follow the paper's palm; the elastic and
 /// pin parameters are assumptions stated in `docs/sim-model.md`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SkinModel {
-    /// Diameter of the skin, mm (paper: 40).
+    /// Diameter of the skin, mm (paper: 40); in [5, 80].
     pub diameter_mm: f64,
-    /// Radius of curvature of the dome, mm (paper: 41.5).
+    /// Radius of curvature of the dome, mm (paper: 41.5); at least the skin's radius (a
+    /// hemisphere), at most 100 000 (all but flat).
     pub curvature_radius_mm: f64,
-    /// Thickness of skin + gel down to the rigid window, mm (paper: 5).
+    /// Thickness of skin + gel down to the rigid window, mm (paper: 5); in (0, 20].
     pub thickness_mm: f64,
-    /// Number of hexagonal pin rings around the centre pin (paper: 6, i.e. 127 pins).
+    /// Number of hexagonal pin rings around the centre pin (paper: 6, i.e. 127 pins); at
+    /// most [`MAX_PIN_RINGS`].
     pub pin_rings: u32,
-    /// Distance between neighbouring pins, mm.
+    /// Distance between neighbouring pins, mm; in [0.5, 20].
     pub pin_spacing_mm: f64,
-    /// Diameter of a pin tip, mm.
+    /// Diameter of a pin tip, mm; in (0, 10].
     pub pin_diameter_mm: f64,
-    /// How far inside the outer surface the pin tips sit, mm.
+    /// How far inside the outer surface the pin tips sit, mm; in [0, 20].
     pub pin_depth_mm: f64,
-    /// Lever from surface tilt to sideways pin-tip motion, mm.
+    /// Lever from surface tilt to sideways pin-tip motion, mm; in [0, 20].
     pub pin_lever_mm: f64,
-    /// Spread of the skin's deflection around a contact (Gaussian σ), mm.
+    /// Spread of the skin's deflection around a contact (Gaussian σ), mm; in (0, 10].
     pub elastic_spread_mm: f64,
-    /// Spacing of the grid the indentation field is computed on, mm.
+    /// Spacing of the grid the indentation field is computed on, mm; in
+    /// [[`MIN_GRID_MM`], 5]: a frame's cost grows as the cube of its inverse.
     pub grid_mm: f64,
     /// Fraction of the indented volume that bulges the free skin outwards (1: an
-    /// incompressible gel in a sealed dome; 0: no bulging).
+    /// incompressible gel in a sealed dome; 0: no bulging); in [0, 1].
     pub gel_incompressibility: f64,
 }
 
@@ -62,6 +77,34 @@ impl Default for SkinModel {
 }
 
 impl SkinModel {
+    /// Checks every parameter is finite and within the range on its field; the error names
+    /// the field (`grid_mm`).
+    pub fn validate(&self) -> Result<(), BadSetting> {
+        check::closed("diameter_mm", self.diameter_mm, 5.0, 80.0, "mm")?;
+        check::closed(
+            "curvature_radius_mm",
+            self.curvature_radius_mm,
+            self.radius_mm(),
+            1e5,
+            "mm (at least the skin's radius)",
+        )?;
+        check::above("thickness_mm", self.thickness_mm, 0.0, 20.0, "mm")?;
+        check::count("pin_rings", self.pin_rings, 0, MAX_PIN_RINGS, "rings")?;
+        check::closed("pin_spacing_mm", self.pin_spacing_mm, 0.5, 20.0, "mm")?;
+        check::above("pin_diameter_mm", self.pin_diameter_mm, 0.0, 10.0, "mm")?;
+        check::closed("pin_depth_mm", self.pin_depth_mm, 0.0, 20.0, "mm")?;
+        check::closed("pin_lever_mm", self.pin_lever_mm, 0.0, 20.0, "mm")?;
+        check::above("elastic_spread_mm", self.elastic_spread_mm, 0.0, 10.0, "mm")?;
+        check::closed("grid_mm", self.grid_mm, MIN_GRID_MM, 5.0, "mm")?;
+        check::closed(
+            "gel_incompressibility",
+            self.gel_incompressibility,
+            0.0,
+            1.0,
+            "",
+        )
+    }
+
     /// Radius of the skin, mm.
     pub fn radius_mm(&self) -> f64 {
         self.diameter_mm / 2.0
@@ -84,7 +127,8 @@ impl SkinModel {
                 [a.cos(), a.sin()]
             })
             .collect();
-        for ring in 1..=self.pin_rings as usize {
+        // (capped: a scene's `pin_rings` is checked at load, this keeps a bad one in memory)
+        for ring in 1..=self.pin_rings.min(MAX_PIN_RINGS) as usize {
             for side in 0..6 {
                 let a = corners[side];
                 let b = corners[(side + 1) % 6];
@@ -100,6 +144,11 @@ impl SkinModel {
         }
         pins
     }
+}
+
+/// `v` if it is finite, else `fallback`.
+fn finite_or(v: f64, fallback: f64) -> f64 {
+    if v.is_finite() { v } else { fallback }
 }
 
 /// The indentation field over the palm, reused frame to frame (no allocation once sized).
@@ -264,9 +313,12 @@ impl IndentationField {
     }
 
     fn resize(&mut self, skin: &SkinModel) {
-        let cell = skin.grid_mm.max(0.05);
-        let n = (2.0 * (skin.radius_mm() + cell) / cell).ceil() as usize + 1;
-        let sigma_cells = skin.elastic_spread_mm.max(1e-6) / cell;
+        // (clamped to the ranges `SkinModel::validate` enforces at load, so that a skin that
+        // skipped it cannot ask for gigabytes or minutes a frame)
+        let cell = finite_or(skin.grid_mm, 1.0).clamp(MIN_GRID_MM, 5.0);
+        let radius = finite_or(skin.radius_mm(), 20.0).clamp(2.5, 40.0);
+        let n = (2.0 * (radius + cell) / cell).ceil() as usize + 1;
+        let sigma_cells = finite_or(skin.elastic_spread_mm, 2.5).clamp(1e-6, 10.0) / cell;
         let reach = (3.0 * sigma_cells).ceil() as usize;
         if n != self.n || self.kernel.len() != 2 * reach + 1 || self.cell_mm != cell {
             self.n = n;
@@ -360,6 +412,85 @@ impl IndentationField {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn skins_out_of_range_are_refused_naming_the_field() {
+        assert_eq!(SkinModel::default().validate(), Ok(()));
+        let d = SkinModel::default();
+        for (skin, field) in [
+            (
+                SkinModel {
+                    pin_rings: 100_000,
+                    ..d
+                },
+                "pin_rings",
+            ),
+            (SkinModel { grid_mm: 1e-9, ..d }, "grid_mm"),
+            (
+                SkinModel {
+                    grid_mm: f64::NAN,
+                    ..d
+                },
+                "grid_mm",
+            ),
+            (
+                SkinModel {
+                    diameter_mm: f64::NAN,
+                    ..d
+                },
+                "diameter_mm",
+            ),
+            (
+                SkinModel {
+                    thickness_mm: -1.0,
+                    ..d
+                },
+                "thickness_mm",
+            ),
+            (
+                SkinModel {
+                    curvature_radius_mm: 10.0,
+                    ..d
+                },
+                "curvature_radius_mm",
+            ),
+            (
+                SkinModel {
+                    gel_incompressibility: 2.0,
+                    ..d
+                },
+                "gel_incompressibility",
+            ),
+            (
+                SkinModel {
+                    elastic_spread_mm: f64::INFINITY,
+                    ..d
+                },
+                "elastic_spread_mm",
+            ),
+        ] {
+            assert_eq!(skin.validate().unwrap_err().field, field);
+        }
+    }
+
+    #[test]
+    fn an_unchecked_skin_stays_within_memory_and_time() {
+        // as if `validate` had been skipped: the layout and the grid stay at their bounds
+        let skin = SkinModel {
+            pin_rings: 100_000,
+            grid_mm: 1e-9,
+            elastic_spread_mm: f64::NAN,
+            ..SkinModel::default()
+        };
+        assert_eq!(skin.pin_layout().len(), 1 + 3 * 30 * 31);
+        let mut field = IndentationField::default();
+        field.compute(&skin, 1.0, |_, _| Some(1.0));
+        assert!(
+            field.n <= 2 * (20.0 / MIN_GRID_MM) as usize + 3,
+            "{}",
+            field.n
+        );
+    }
 
     #[test]
     fn seven_rings_make_127_pins_inside_the_skin() {

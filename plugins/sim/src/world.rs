@@ -5,7 +5,9 @@ use image::GrayImage;
 use serde::{Deserialize, Serialize};
 use tacpalm_core::Pose;
 
-use crate::objects::{Family, ObjectSpec, Pose2};
+use crate::arm::MAX_WORKSPACE_MM;
+use crate::check::{self, BadSetting};
+use crate::objects::{EDGE_FILLET_MM, Family, MAX_SIZE_MM, ObjectSpec, Pose2};
 use crate::render::{CameraModel, RenderError, Renderer};
 use crate::skin::{IndentationField, SkinModel};
 
@@ -15,20 +17,39 @@ use crate::skin::{IndentationField, SkinModel};
 pub struct PlacedObject {
     /// The shape family.
     pub family: Family,
-    /// Its size, mm (see [`Family`]).
+    /// Its size, mm (see [`Family`]); above 2, at most [`MAX_SIZE_MM`].
     pub size_mm: f64,
-    /// Body-frame origin, robot base frame x, mm.
+    /// Body-frame origin, robot base frame x, mm; in [−2000, 2000].
     pub x_mm: f64,
-    /// Body-frame origin, robot base frame y, mm.
+    /// Body-frame origin, robot base frame y, mm; in [−2000, 2000].
     pub y_mm: f64,
-    /// Body-frame yaw, degrees.
+    /// Body-frame yaw, degrees; in [−3600, 3600].
     pub yaw_deg: f64,
-    /// Its mass, g; absent: printed at [`PRINT_DENSITY_G_CM3`](crate::objects::PRINT_DENSITY_G_CM3).
+    /// Its mass, g, in (0, 20 000]; absent: printed at
+    /// [`PRINT_DENSITY_G_CM3`](crate::objects::PRINT_DENSITY_G_CM3).
     #[serde(default)]
     pub mass_g: Option<f64>,
 }
 
 impl PlacedObject {
+    /// Checks its size, place and mass; the error names the field (`size_mm`).
+    pub fn validate(&self) -> Result<(), BadSetting> {
+        if ObjectSpec::new(self.family, self.size_mm).is_err() {
+            let rule = format!(
+                "finite, above {} and at most {MAX_SIZE_MM} mm",
+                2.0 * EDGE_FILLET_MM
+            );
+            return Err(BadSetting::new("size_mm", rule, check::float(self.size_mm)));
+        }
+        check::closed("x_mm", self.x_mm, -MAX_WORKSPACE_MM, MAX_WORKSPACE_MM, "mm")?;
+        check::closed("y_mm", self.y_mm, -MAX_WORKSPACE_MM, MAX_WORKSPACE_MM, "mm")?;
+        check::closed("yaw_deg", self.yaw_deg, -3600.0, 3600.0, "degrees")?;
+        match self.mass_g {
+            Some(mass) => check::above("mass_g", mass, 0.0, 20_000.0, "g"),
+            None => Ok(()),
+        }
+    }
+
     /// The object's shape.
     pub fn spec(&self) -> ObjectSpec {
         ObjectSpec {

@@ -26,7 +26,7 @@
 use serde::{Deserialize, Serialize};
 use tacpalm_core::{Pose, wrap_deg};
 
-use crate::{StrategyError, check_positive, touch::retouch};
+use crate::{StrategyError, check_positive, check_range, check_steps, touch::retouch};
 
 /// Settings of the tapping exploration, as written in a scene file.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -36,9 +36,11 @@ pub struct TapConfig {
     pub up_mm: f64,
     /// Horizontal length of each tap, mm (paper: 24, the width of the perceptual field).
     pub across_mm: f64,
-    /// Taps allowed per search (first edge, then opposite edge) before the trial fails.
+    /// Taps allowed per search (first edge, then opposite edge) before the trial fails; in
+    /// [1, 1000].
     pub max_taps: u32,
-    /// Direction of the first-edge search, palm frame, degrees from the palm's x axis.
+    /// Direction of the first-edge search, palm frame, degrees from the palm's x axis; in
+    /// [−3600, 3600].
     pub search_direction_deg: f64,
     /// After the paper's pass, find a rim's centre: the pass crossed the rim on a chord, off
     /// its centre by (R − D1)·sin δ (δ the first normal's error); one tap or two along the
@@ -73,7 +75,14 @@ impl TapConfig {
             ("up_mm", self.up_mm),
             ("across_mm", self.across_mm),
             ("round_tolerance_mm", self.round_tolerance_mm),
-        ])
+        ])?;
+        check_steps("max_taps", self.max_taps, 1)?;
+        check_range(
+            &[("search_direction_deg", self.search_direction_deg)],
+            -3600.0,
+            3600.0,
+            "finite and in [-3600, 3600] degrees",
+        )
     }
 }
 

@@ -7,7 +7,7 @@
 use serde::{Deserialize, Serialize};
 use tacpalm_core::{ContactStatus, FingerState, GripCommand, Pose};
 
-use crate::{StrategyError, check_positive};
+use crate::{MAX_TRAVEL_MM, StrategyError, check_positive, check_range};
 
 /// How the trial's grasp is done, as written in a scene file (`strategy: (grasp: (…))`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -17,7 +17,7 @@ pub struct GraspConfig {
     /// default, 25 kPa, is where the unloaded fingertips of the default fingers just reach the
     /// palm's rim: any object as wide as the palm is touched, with little force.
     pub pressure_kpa: f64,
-    /// Wait after the pressure is reached before lifting, s.
+    /// Wait after the pressure is reached before lifting, s; in [0, 3600].
     pub settle_s: f64,
     /// Lift after grasping, mm.
     pub lift_mm: f64,
@@ -53,9 +53,10 @@ impl Default for GraspConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlaceConfig {
-    /// Offset of the target fixture from the one the object stands on, robot base x, mm.
+    /// Offset of the target fixture from the one the object stands on, robot base x, mm; in
+    /// [−2000, 2000].
     pub dx_mm: f64,
-    /// Offset, robot base y, mm.
+    /// Offset, robot base y, mm; in [−2000, 2000].
     pub dy_mm: f64,
 }
 
@@ -68,7 +69,25 @@ impl GraspConfig {
             ("grasp.speed_mm_s", self.speed_mm_s),
             ("grasp.hold_s", self.hold_s),
             ("grasp.step_interval_s", self.step_interval_s),
-        ])
+        ])?;
+        check_range(
+            &[("grasp.settle_s", self.settle_s)],
+            0.0,
+            3600.0,
+            "finite and in [0, 3600] s",
+        )?;
+        if let Some(place) = &self.place {
+            check_range(
+                &[
+                    ("grasp.place.dx_mm", place.dx_mm),
+                    ("grasp.place.dy_mm", place.dy_mm),
+                ],
+                -MAX_TRAVEL_MM,
+                MAX_TRAVEL_MM,
+                "finite and in [-2000, 2000] mm",
+            )?;
+        }
+        Ok(())
     }
 }
 
@@ -155,5 +174,39 @@ mod tests {
         );
         assert_eq!(across, Pose::new(300.0, -70.0, -30.0, 25.0));
         assert_eq!(down, Pose::new(300.0, -70.0, -60.0, 25.0));
+    }
+
+    #[test]
+    fn grasp_settings_are_checked() {
+        assert_eq!(GraspConfig::default().validate(), Ok(()));
+        for (config, name) in [
+            (
+                GraspConfig {
+                    settle_s: f64::NAN,
+                    ..GraspConfig::default()
+                },
+                "grasp.settle_s",
+            ),
+            (
+                GraspConfig {
+                    place: Some(PlaceConfig {
+                        dx_mm: 1e308,
+                        dy_mm: 0.0,
+                    }),
+                    ..GraspConfig::default()
+                },
+                "grasp.place.dx_mm",
+            ),
+            (
+                GraspConfig {
+                    lift_mm: -1.0,
+                    ..GraspConfig::default()
+                },
+                "grasp.lift_mm",
+            ),
+        ] {
+            let e = config.validate().unwrap_err().to_string();
+            assert!(e.contains(name), "{name}: {e}");
+        }
     }
 }

@@ -68,6 +68,60 @@ pub enum StrategyError {
         /// Its value.
         value: f64,
     },
+    /// A setting is outside its range.
+    #[error("strategy setting `{name}` = {value} must be {rule}")]
+    OutOfRange {
+        /// The setting.
+        name: &'static str,
+        /// Its value, as written.
+        value: String,
+        /// The allowed values, with the unit.
+        rule: &'static str,
+    },
+}
+
+/// Largest distance a strategy setting may move the palm, mm: 2 m, several times the MG400's
+/// reach (440 mm).
+pub const MAX_TRAVEL_MM: f64 = 2000.0;
+
+/// Most adjustments or taps a trial may allow: at a few seconds each, a run of an hour.
+pub const MAX_STEPS: u32 = 1000;
+
+/// Checks that every named setting is finite and within `[lo, hi]`; `rule` says so in words.
+pub(crate) fn check_range(
+    settings: &[(&'static str, f64)],
+    lo: f64,
+    hi: f64,
+    rule: &'static str,
+) -> Result<(), StrategyError> {
+    match settings
+        .iter()
+        .find(|(_, v)| !(v.is_finite() && (lo..=hi).contains(v)))
+    {
+        Some(&(name, value)) => Err(StrategyError::OutOfRange {
+            name,
+            value: format!("{value:?}"),
+            rule,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Checks that a count is in [`lo`, [`MAX_STEPS`]], `lo` 0 or 1.
+pub(crate) fn check_steps(name: &'static str, value: u32, lo: u32) -> Result<(), StrategyError> {
+    if (lo..=MAX_STEPS).contains(&value) {
+        Ok(())
+    } else {
+        Err(StrategyError::OutOfRange {
+            name,
+            value: value.to_string(),
+            rule: if lo == 0 {
+                "in [0, 1000]"
+            } else {
+                "in [1, 1000]"
+            },
+        })
+    }
 }
 
 /// Checks that every named setting is positive and finite.

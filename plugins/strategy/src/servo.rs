@@ -16,7 +16,7 @@
 use serde::{Deserialize, Serialize};
 use tacpalm_core::{Pose, wrap_deg};
 
-use crate::{StrategyError, check_positive, touch::retouch};
+use crate::{StrategyError, check_positive, check_steps, touch::retouch};
 
 /// Settings of the curved-top servo, as written in a scene file.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -26,7 +26,7 @@ pub struct ServoConfig {
     pub tolerance_mm: f64,
     /// Converged when the estimated yaw is below this, degrees (paper: 1).
     pub tolerance_deg: f64,
-    /// Adjustments allowed before the trial fails.
+    /// Adjustments allowed before the trial fails; in [0, 1000].
     pub max_adjustments: u32,
     /// How far the palm lifts off the object to move, mm.
     pub lift_mm: f64,
@@ -54,7 +54,8 @@ impl ServoConfig {
             ("tolerance_mm", self.tolerance_mm),
             ("tolerance_deg", self.tolerance_deg),
             ("lift_mm", self.lift_mm),
-        ])
+        ])?;
+        check_steps("max_adjustments", self.max_adjustments, 0)
     }
 }
 
@@ -305,6 +306,15 @@ mod tests {
                 .unwrap_err()
                 .to_string()
                 .contains("tolerance_mm")
+        );
+        let config = ServoConfig {
+            max_adjustments: 1_000_000,
+            ..ServoConfig::default()
+        };
+        let e = config.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("max_adjustments") && e.contains("[0, 1000]"),
+            "{e}"
         );
     }
 }

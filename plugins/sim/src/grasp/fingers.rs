@@ -4,24 +4,26 @@
 use serde::{Deserialize, Serialize};
 
 use super::section::{normal_elevation_deg, section_at, widest_depth_mm};
+use crate::check::{self, BadSetting};
 use crate::objects::{ObjectSpec, Pose2};
 
 /// The fingers' mechanics, as written in a scene file (`world: Sim((fingers: (…)))`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FingerModel {
-    /// Distance of the finger roots from the palm axis, mm.
+    /// Distance of the finger roots from the palm axis, mm; in (0, 500].
     pub root_radius_mm: f64,
-    /// How far an unloaded fingertip closes towards the palm axis per kPa, mm/kPa.
+    /// How far an unloaded fingertip closes towards the palm axis per kPa, mm/kPa; in
+    /// (0, 100].
     pub closing_mm_per_kpa: f64,
-    /// Force per mm a finger is held back from its free position, N/mm.
+    /// Force per mm a finger is held back from its free position, N/mm; in (0, 100].
     pub stiffness_n_per_mm: f64,
     /// Depth of the closed fingertip below the skin's apex, mm: a finger is blocked where the
-    /// object is widest above this depth and wraps down to it.
+    /// object is widest above this depth and wraps down to it; in (0, 500].
     pub tip_depth_mm: f64,
-    /// Friction coefficient of the textured silicone on the object.
+    /// Friction coefficient of the textured silicone on the object; in [0, 10].
     pub friction: f64,
-    /// Torsional friction radius of a fingertip's contact patch, mm.
+    /// Torsional friction radius of a fingertip's contact patch, mm; in [0, 100].
     pub patch_radius_mm: f64,
 }
 
@@ -39,6 +41,29 @@ impl Default for FingerModel {
 }
 
 impl FingerModel {
+    /// Checks every parameter is finite and within the range on its field; the error names
+    /// the field (`friction`).
+    pub fn validate(&self) -> Result<(), BadSetting> {
+        check::above("root_radius_mm", self.root_radius_mm, 0.0, 500.0, "mm")?;
+        check::above(
+            "closing_mm_per_kpa",
+            self.closing_mm_per_kpa,
+            0.0,
+            100.0,
+            "mm/kPa",
+        )?;
+        check::above(
+            "stiffness_n_per_mm",
+            self.stiffness_n_per_mm,
+            0.0,
+            100.0,
+            "N/mm",
+        )?;
+        check::above("tip_depth_mm", self.tip_depth_mm, 0.0, 500.0, "mm")?;
+        check::closed("friction", self.friction, 0.0, 10.0, "")?;
+        check::closed("patch_radius_mm", self.patch_radius_mm, 0.0, 100.0, "mm")
+    }
+
     /// Where an unloaded fingertip at `pressure_kpa` would be, mm from the palm axis (it
     /// stops at the axis).
     pub fn free_radius_mm(&self, pressure_kpa: f64) -> f64 {

@@ -5,6 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::fingers::{FingerModel, Squeeze, squeeze};
+use crate::check::{self, BadSetting};
 use crate::objects::{Family, ObjectSpec, Pose2};
 
 /// Standard gravity, m/s² (= N/kg).
@@ -14,20 +15,54 @@ pub const GRAVITY: f64 = 9.81;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SupportModel {
-    /// Force per mm of skin indentation, N/mm.
+    /// Force per mm of skin indentation, N/mm; in (0, 100].
     pub palm_stiffness_n_per_mm: f64,
-    /// Friction coefficient of the skin on the object.
+    /// Friction coefficient of the skin on the object; in [0, 10].
     pub palm_friction: f64,
-    /// Lever of the palm's contact about a two-finger grip's axis, mm.
+    /// Lever of the palm's contact about a two-finger grip's axis, mm; in [0, 500].
     pub palm_lever_mm: f64,
-    /// Friction coefficient of the object on the table.
+    /// Friction coefficient of the object on the table; in [0, 10].
     pub table_friction: f64,
-    /// Rolling resistance of a rollable object on the table (force per normal force).
+    /// Rolling resistance of a rollable object on the table (force per normal force); in
+    /// [0, 10].
     pub rolling_resistance: f64,
-    /// Radius over which support friction resists turning, mm.
+    /// Radius over which support friction resists turning, mm; in [0, 500].
     pub support_radius_mm: f64,
-    /// Viscous resistance of the silicone contacts to the object sinking in the grip, N·s/mm.
+    /// Viscous resistance of the silicone contacts to the object sinking in the grip, N·s/mm;
+    /// in (0, 1000].
     pub creep_n_s_per_mm: f64,
+}
+
+impl SupportModel {
+    /// Checks every parameter is finite and within the range on its field; the error names
+    /// the field (`creep_n_s_per_mm`).
+    pub fn validate(&self) -> Result<(), BadSetting> {
+        check::above(
+            "palm_stiffness_n_per_mm",
+            self.palm_stiffness_n_per_mm,
+            0.0,
+            100.0,
+            "N/mm",
+        )?;
+        check::closed("palm_friction", self.palm_friction, 0.0, 10.0, "")?;
+        check::closed("palm_lever_mm", self.palm_lever_mm, 0.0, 500.0, "mm")?;
+        check::closed("table_friction", self.table_friction, 0.0, 10.0, "")?;
+        check::closed("rolling_resistance", self.rolling_resistance, 0.0, 10.0, "")?;
+        check::closed(
+            "support_radius_mm",
+            self.support_radius_mm,
+            0.0,
+            500.0,
+            "mm",
+        )?;
+        check::above(
+            "creep_n_s_per_mm",
+            self.creep_n_s_per_mm,
+            0.0,
+            1000.0,
+            "N·s/mm",
+        )
+    }
 }
 
 impl Default for SupportModel {

@@ -293,3 +293,34 @@ fn the_cross_pass_leaves_a_box_after_one_tap_along_its_length() {
     // One tap along the length from the middle, then the move back to it.
     assert_eq!(touches, paper_touches + 1);
 }
+
+#[test]
+fn tap_settings_are_checked() {
+    assert_eq!(TapConfig::default().validate(), Ok(()));
+    for (config, name) in [
+        (
+            TapConfig {
+                max_taps: 0,
+                ..TapConfig::default()
+            },
+            "max_taps",
+        ),
+        (
+            TapConfig {
+                search_direction_deg: f64::NAN,
+                ..TapConfig::default()
+            },
+            "search_direction_deg",
+        ),
+        (
+            TapConfig {
+                across_mm: f64::INFINITY,
+                ..TapConfig::default()
+            },
+            "across_mm",
+        ),
+    ] {
+        let e = config.validate().unwrap_err().to_string();
+        assert!(e.contains(name), "{name}: {e}");
+    }
+}
