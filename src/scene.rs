@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use tacpalm_capture::{CameraConfig, ReplayConfig};
-use tacpalm_contact::{ContactConfig, Threshold};
+use tacpalm_contact::{ContactConfig, Threshold, TouchGuard};
 use tacpalm_gripper::GripperConfig;
 use tacpalm_mg400::Mg400Config;
 use tacpalm_sensor::SensorConfig;
@@ -173,7 +173,8 @@ pub struct ContactScene {
     /// Frames to wait before taking the reference frame.
     #[serde(default = "default_settle_frames")]
     pub settle_frames: u32,
-    /// Indentation limit past the contact point, mm.
+    /// Indentation limit past the first touch (with the touch guard) or the declared contact,
+    /// whichever comes first, mm; in (0, 5), the skin being 5 mm thick.
     #[serde(default = "default_max_indentation")]
     pub max_indentation_mm: f64,
     /// Lowest palm height any command may ask for, robot base frame, mm.
@@ -188,7 +189,56 @@ pub struct ContactScene {
     /// touch, then press on to a target depth.
     #[serde(default)]
     pub touch: Option<TouchScene>,
+    /// The first-touch guard's noise floor: every descent's indentation limit counts from the
+    /// first frame whose SSIM falls below the free skin's noise floor, and a descent that
+    /// reaches the limit without a declared contact stops with a fault. Default: from the
+    /// contact calibration the scene already names.
+    #[serde(default)]
+    pub touch_guard: TouchGuardSource,
+    /// Time from a command leaving the app to the arm acting on it, s; the descent stops short
+    /// of the limit by one frame's travel plus this. Default: 0 for the synthetic arm (it acts
+    /// in the frame it is given), [`MG400_LATENCY_S`] for the robot.
+    #[serde(default)]
+    pub actuation_latency_s: Option<f64>,
 }
+
+/// Where the first-touch guard's noise floor comes from.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub enum TouchGuardSource {
+    /// The contact calibration the scene names already (`touch.calibration`, else the
+    /// `Calibrated` contact threshold's file): its `touch_threshold`, and
+    /// [`FELT_WITHIN_FACTOR`] × its `touch_depth_mm`.
+    #[default]
+    Scene,
+    /// The same from this contact calibration file (relative paths: relative to the scene
+    /// file).
+    Calibrated(PathBuf),
+    /// These values.
+    Value(TouchGuardValues),
+    /// No guard: the limit counts from a declared contact only, and a descent whose contact is
+    /// never declared presses on to the floor (or the skin's own limit). Not for a robot.
+    Off,
+}
+
+/// A first-touch guard given directly.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TouchGuardValues {
+    /// The free skin's noise floor: SSIM below it ⇒ the skin touches something, in (0, 1).
+    pub threshold: f64,
+    /// Deepest the skin can be indented while its SSIM stays above `threshold`, mm.
+    pub felt_within_mm: f64,
+}
+
+/// The guard's allowance over a calibration's mean touch depth: the skin is taken to be felt
+/// by the time it is this many times the mean depth at which SSIM first fell below the noise
+/// floor (in the committed calibration, 2 × 0.33 = 0.65 mm; the held-out test objects were
+/// felt at 0.19–0.51 mm, one frame's travel included, `results/light-contact.md`).
+pub const FELT_WITHIN_FACTOR: f64 = 2.0;
+
+/// The default actuation latency of the MG400 path, s: a command's trip through the command
+/// worker and the controller's queue (an allowance, not measured on the robot yet).
+pub const MG400_LATENCY_S: f64 = 0.1;
 
 /// Touch-then-press settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -307,6 +357,11 @@ impl Scene {
         }
         if let Some(t) = &mut self.contact.loss_threshold {
             fix(t);
+        }
+        if let TouchGuardSource::Calibrated(p) = &mut self.contact.touch_guard
+            && p.is_relative()
+        {
+            *p = dir.join(&*p);
         }
         if let WorldConfig::Replay(r) = &mut self.world
             && r.folder.is_relative()
@@ -435,9 +490,11 @@ impl Scene {
                 (t, Some(press))
             }
         };
+        let touch_guard = self.touch_guard(origin)?;
         Ok(ContactConfig {
             threshold,
             press_mm,
+            touch_guard,
             loss_threshold: c
                 .loss_threshold
                 .as_ref()
@@ -450,5 +507,62 @@ impl Scene {
             descend: c.descend,
             detect: c.detect,
         })
+    }
+
+    /// The first-touch guard's settings: its noise floor from [`ContactScene::touch_guard`],
+    /// the latency from [`ContactScene::actuation_latency_s`] or the world's default.
+    fn touch_guard(&self, origin: &str) -> Result<Option<TouchGuard>, SceneError> {
+        let invalid = |message: String| SceneError::Invalid {
+            scene: origin.to_string(),
+            message,
+        };
+        let c = &self.contact;
+        let from_file = |path: &Path| -> Result<(f64, f64), SceneError> {
+            let cal = Calibration::load(path).map_err(|source| SceneError::Calibration {
+                scene: origin.to_string(),
+                source,
+            })?;
+            match (cal.kind, cal.touch_threshold, cal.touch_depth_mm) {
+                (CalibrationKind::Contact, Some(threshold), Some(depth)) => {
+                    Ok((threshold, FELT_WITHIN_FACTOR * depth))
+                }
+                _ => Err(invalid(format!(
+                    "contact.touch_guard: {} has no touch threshold (it is a {:?} calibration); run `tacpalm calibrate contact` and name its file in `touch_guard: Calibrated(\"…\")`",
+                    path.display(),
+                    cal.kind
+                ))),
+            }
+        };
+        let (threshold, felt_within_mm) = match &c.touch_guard {
+            TouchGuardSource::Off => return Ok(None),
+            TouchGuardSource::Value(v) => (v.threshold, v.felt_within_mm),
+            TouchGuardSource::Calibrated(path) => from_file(path)?,
+            TouchGuardSource::Scene => match (&c.touch, &c.threshold) {
+                (Some(touch), _) => from_file(&touch.calibration)?,
+                (None, ThresholdSource::Calibrated(path)) => from_file(path)?,
+                (None, ThresholdSource::Value(_)) => {
+                    return Err(invalid(
+                        "contact.touch_guard: the scene names no contact calibration to take the free skin's noise floor from; add `touch_guard: Calibrated(\"…/contact.ron\")`, or `touch_guard: Value((threshold: 0.96, felt_within_mm: 0.65))`, or (not on a robot) `touch_guard: Off`".into(),
+                    ));
+                }
+            },
+        };
+        let threshold = Threshold::new(threshold)
+            .map_err(|e| invalid(format!("contact.touch_guard.threshold: {e}")))?;
+        let latency_s = c.actuation_latency_s.unwrap_or(match self.world {
+            WorldConfig::Mg400(_) => MG400_LATENCY_S,
+            WorldConfig::Sim(_) | WorldConfig::Replay(_) => 0.0,
+        });
+        if !(0.0..=tacpalm_contact::detect::MAX_LATENCY_S).contains(&latency_s) {
+            return Err(invalid(format!(
+                "contact.actuation_latency_s must lie in [0, {}] s, got {latency_s}",
+                tacpalm_contact::detect::MAX_LATENCY_S
+            )));
+        }
+        Ok(Some(TouchGuard {
+            threshold,
+            felt_within_mm,
+            latency_s,
+        }))
     }
 }

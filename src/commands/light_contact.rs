@@ -2,7 +2,9 @@
 //! object is placed under the palm at a random Table 1 pose; the palm starts a random gap above
 //! it, captures its reference, descends, and stops when SSIM falls below the calibrated
 //! threshold. The true indentation at the moment of detection is read from the synthetic
-//! world. Writes `trials.csv`, `summary.json` and `depths.png`.
+//! world. A descent whose SSIM never crosses the threshold is stopped by the first-touch
+//! guard within the indentation limit (a fault, counted as `guard_stops`, never as a
+//! detection). Writes `trials.csv`, `summary.json` and `depths.png`.
 
 use std::path::{Path, PathBuf};
 
@@ -20,6 +22,9 @@ use crate::trials::{random_feature, run_parallel, run_placed};
 
 /// The paper's ideal range of contact depth, mm.
 pub const IDEAL_DEPTH_MM: (f64, f64) = (2.0, 4.0);
+
+/// What the contact plugin's first-touch guard says when it stops a descent.
+const GUARD_FAULT_MARK: &str = "past first touch without SSIM crossing";
 
 /// Options of `experiment light-contact`.
 #[derive(Debug, Clone, clap::Args)]
@@ -66,6 +71,9 @@ pub struct TrialRow {
     pub start_gap_mm: f64,
     /// Whether contact was declared.
     pub detected: bool,
+    /// Whether the first-touch guard stopped the descent at the indentation limit, SSIM never
+    /// having crossed the contact threshold.
+    pub guard_stopped: bool,
     /// SSIM at detection.
     pub ssim: Option<f64>,
     /// True indentation of the triggering frame, mm (negative would be a false detection).
@@ -88,6 +96,8 @@ pub struct ObjectSummary {
     pub trials: usize,
     /// Trials with a detection.
     pub detected: usize,
+    /// Trials the first-touch guard stopped without a detection.
+    pub guard_stops: usize,
     /// Mean contact (rest) depth, mm.
     pub mean_depth_mm: f64,
     /// Shallowest, mm.
@@ -111,6 +121,8 @@ pub struct Summary {
     pub detected: usize,
     /// Detections whose true depth was ≤ 0 (no touch yet).
     pub false_detections: usize,
+    /// Descents the first-touch guard stopped at the indentation limit without a detection.
+    pub guard_stops: usize,
     /// Mean true depth at the moment of detection, mm.
     pub mean_detection_depth_mm: f64,
     /// Contacts whose rest depth lies in the ideal 2–4 mm.
@@ -220,6 +232,7 @@ fn run_trial(scene: &Scene, origin: &str, plan: &TrialPlan) -> Result<TrialRow> 
         yaw_deg: plan.feature.yaw_deg,
         start_gap_mm: plan.gap_mm,
         detected: contact.is_some(),
+        guard_stopped: report.faults.iter().any(|f| f.contains(GUARD_FAULT_MARK)),
         ssim: contact.map(|c| c.ssim),
         depth_at_detection_mm: contact.and_then(|c| c.true_indentation_mm),
         rest_depth_mm: contact.and(report.final_indentation_mm),
@@ -231,10 +244,15 @@ fn run_trial(scene: &Scene, origin: &str, plan: &TrialPlan) -> Result<TrialRow> 
 fn summarise(rows: &[TrialRow], threshold: f64, scene: &str, seed: u64) -> Summary {
     let depths =
         |rows: &[&TrialRow]| -> Vec<f64> { rows.iter().filter_map(|r| r.rest_depth_mm).collect() };
+    // Mean, min, max; none of them (NaN, ±inf: `null` in the JSON) without any depth.
     let stats = |d: &[f64]| {
-        let n = d.len().max(1) as f64;
+        let n = d.len() as f64;
         (
-            d.iter().sum::<f64>() / n,
+            if d.is_empty() {
+                f64::NAN
+            } else {
+                d.iter().sum::<f64>() / n
+            },
             d.iter().copied().fold(f64::INFINITY, f64::min),
             d.iter().copied().fold(f64::NEG_INFINITY, f64::max),
         )
@@ -251,6 +269,7 @@ fn summarise(rows: &[TrialRow], threshold: f64, scene: &str, seed: u64) -> Summa
                 object: name.clone(),
                 trials: mine.len(),
                 detected: mine.iter().filter(|r| r.detected).count(),
+                guard_stops: mine.iter().filter(|r| r.guard_stopped).count(),
                 mean_depth_mm: mean,
                 min_depth_mm: min,
                 max_depth_mm: max,
@@ -271,6 +290,7 @@ fn summarise(rows: &[TrialRow], threshold: f64, scene: &str, seed: u64) -> Summa
             .filter_map(|r| r.depth_at_detection_mm)
             .filter(|&x| x <= 0.0)
             .count(),
+        guard_stops: rows.iter().filter(|r| r.guard_stopped).count(),
         mean_detection_depth_mm: stats(
             &rows
                 .iter()
@@ -300,12 +320,12 @@ fn summarise(rows: &[TrialRow], threshold: f64, scene: &str, seed: u64) -> Summa
 
 fn write_outputs(out: &Path, rows: &[TrialRow], summary: &Summary) -> Result<()> {
     let mut csv = String::from(
-        "object,trial,x_mm,y_mm,yaw_deg,start_gap_mm,detected,ssim,depth_at_detection_mm,rest_depth_mm,max_depth_mm,time_s\n",
+        "object,trial,x_mm,y_mm,yaw_deg,start_gap_mm,detected,guard_stopped,ssim,depth_at_detection_mm,rest_depth_mm,max_depth_mm,time_s\n",
     );
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.4}"));
     for r in rows {
         csv.push_str(&format!(
-            "{},{},{:.3},{:.3},{:.2},{:.3},{},{},{},{},{},{}\n",
+            "{},{},{:.3},{:.3},{:.2},{:.3},{},{},{},{},{},{},{}\n",
             r.object,
             r.trial,
             r.x_mm,
@@ -313,6 +333,7 @@ fn write_outputs(out: &Path, rows: &[TrialRow], summary: &Summary) -> Result<()>
             r.yaw_deg,
             r.start_gap_mm,
             r.detected,
+            r.guard_stopped,
             opt(r.ssim),
             opt(r.depth_at_detection_mm),
             opt(r.rest_depth_mm),

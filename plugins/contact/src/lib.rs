@@ -3,8 +3,11 @@
 //! reference falls below a calibrated threshold, stopping the arm. The inverse detector (loss
 //! of contact: SSIM rising above a second threshold) is here too, for the hold phase.
 //!
-//! - [`detect`]: the detectors and the safety rule as plain functions.
-//! - [`ContactPlugin`]: systems for reference capture, detection, descent and the guard.
+//! - [`detect`]: the detectors and the safety rule as plain functions, with the first-touch
+//!   guard ([`TouchGuard`], [`FirstTouch`]): every descent's indentation limit counts from the
+//!   first frame below the free skin's noise floor, whatever the contact threshold.
+//! - [`ContactPlugin`]: systems for reference capture, detection, descent and the guard, which
+//!   publishes the limit as `tacpalm_core::DepthLimit`.
 
 #![warn(missing_docs)]
 
@@ -12,5 +15,7 @@ pub mod detect;
 
 mod plugin;
 
-pub use detect::{ContactError, Threshold};
-pub use plugin::{ContactConfig, ContactPlugin, Descent};
+pub use detect::{ContactError, FirstTouch, Threshold, TouchGuard};
+pub use plugin::{
+    ContactConfig, ContactPlugin, Descent, MAX_DESCENT_SPEED_MM_S, SKIN_THICKNESS_MM,
+};

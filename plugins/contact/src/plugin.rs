@@ -1,16 +1,28 @@
 //! The contact plugin: reference capture, contact and loss-of-contact detection, the
-//! descent that stops on contact, and the guard that enforces the indentation limit.
+//! descent that stops on contact, and the guard that enforces the indentation limit — from
+//! the first touch of every descent (SSIM below the free skin's noise floor) or the declared
+//! contact, whichever comes first.
 
 use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
 use tacpalm_core::{
-    Arm, ArmCommand, ArmPose, ContactDetected, ContactLost, ContactRegained, ContactSettled,
-    ContactState, ContactStatus, Fault, MotionDone, Palm, Pose, ProcessedFrame, ReferenceFrame,
-    Similarity, TacPalmSet, TouchRequested,
+    Arm, ArmCommand, ArmPose, Clock, ContactDetected, ContactLost, ContactRegained, ContactSettled,
+    ContactState, ContactStatus, DepthLimit, Fault, MotionDone, Palm, Pose, ProcessedFrame,
+    ReferenceFrame, Similarity, TacPalmSet, TouchRequested,
 };
 
-use crate::detect::{ContactError, Threshold, is_contact, is_loss_of_contact, lowest_safe_z};
+use crate::detect::{
+    ContactError, FirstTouch, Threshold, TouchGuard, depth_limit, is_contact, is_loss_of_contact,
+    limit_reference_z, stop_short_z,
+};
+
+/// The skin's thickness, mm: the indentation limit must stay below it.
+pub const SKIN_THICKNESS_MM: f64 = 5.0;
+
+/// The fastest descent the contact plugin drives, mm/s: at 50 mm/s one 30 Hz frame is already
+/// 1.7 mm of a 4 mm budget.
+pub const MAX_DESCENT_SPEED_MM_S: f64 = 50.0;
 
 /// Contact settings, as written in a scene file (thresholds usually come from a calibration).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -24,8 +36,9 @@ pub struct ContactConfig {
     pub descent_speed_mm_s: f64,
     /// Frames to wait at the start (camera settling) before taking the reference.
     pub settle_frames: u32,
-    /// Deepest the palm may be driven past the point where contact was declared, mm
-    /// (paper: 4, the 5 mm skin less a 1 mm margin).
+    /// Deepest the palm may be driven past the first touch (with `touch_guard`) or the point
+    /// where contact was declared, whichever came first, mm (paper: 4, the 5 mm skin less a
+    /// 1 mm margin); in (0, 5).
     pub max_indentation_mm: f64,
     /// Lowest palm height any command may ask for, robot base frame, mm.
     pub z_floor_mm: f64,
@@ -37,18 +50,43 @@ pub struct ContactConfig {
     /// Touch-then-press: after contact is declared, press on by this much more, mm, then
     /// stop. `None`: stop at the moment of contact (the paper's method).
     pub press_mm: Option<f64>,
+    /// The first-touch guard: the indentation limit counts from the first frame below the free
+    /// skin's noise floor, and a descent that reaches it without a declared contact stops with
+    /// a fault. `None`: the limit counts from a declared contact only (a descent whose contact
+    /// is never declared goes on to the floor).
+    #[serde(default)]
+    pub touch_guard: Option<TouchGuard>,
 }
 
 impl ContactConfig {
-    /// Checks the settings that thresholds' own types cannot.
+    /// Checks the settings that thresholds' own types cannot (they are in (0, 1), so finite).
     pub fn validate(&self) -> Result<(), ContactError> {
-        for (name, value) in [
-            ("descent_speed_mm_s", self.descent_speed_mm_s),
-            ("max_indentation_mm", self.max_indentation_mm),
-        ] {
-            if !(value > 0.0 && value.is_finite()) {
-                return Err(ContactError::NotPositive { name, value });
-            }
+        if !(self.max_indentation_mm > 0.0 && self.max_indentation_mm < SKIN_THICKNESS_MM) {
+            return Err(ContactError::OutOfRange {
+                name: "max_indentation_mm",
+                value: self.max_indentation_mm,
+                range: "(0, 5) mm",
+                why: ": the skin is 5 mm thick (the paper's rule is 4 mm)",
+            });
+        }
+        if !(self.descent_speed_mm_s > 0.0 && self.descent_speed_mm_s <= MAX_DESCENT_SPEED_MM_S) {
+            return Err(ContactError::OutOfRange {
+                name: "descent_speed_mm_s",
+                value: self.descent_speed_mm_s,
+                range: "(0, 50] mm/s",
+                why: ": a faster descent travels most of the 4 mm budget between two frames",
+            });
+        }
+        if !self.z_floor_mm.is_finite() {
+            return Err(ContactError::OutOfRange {
+                name: "z_floor_mm",
+                value: self.z_floor_mm,
+                range: "finite mm",
+                why: "",
+            });
+        }
+        if let Some(guard) = &self.touch_guard {
+            guard.validate(self.max_indentation_mm)?;
         }
         if let Some(press) = self.press_mm
             && !(press >= 0.0 && press <= self.max_indentation_mm)
@@ -74,10 +112,26 @@ pub enum Descent {
     Pressing(Pose),
     /// Contact was declared and the arm stopped at this pose.
     Stopped(Pose),
-    /// The palm reached the z floor without contact.
+    /// The palm reached the z floor, or the first-touch guard's stop short of the indentation
+    /// limit, without a declared contact (a fault says which).
     Failed,
     /// Not driven by this plugin (`descend: false`).
     Idle,
+}
+
+/// The first touch of the current descent, as the guard follows it.
+#[derive(Resource, Debug, Clone, Copy, Default)]
+struct TouchWatch {
+    first: FirstTouch,
+    /// The similarity sequence last observed: each frame counts once.
+    seen: Option<u64>,
+}
+
+impl TouchWatch {
+    /// The first touch's reference height, mm, if the guard is on and the skin touched.
+    fn reference_z(&self, guard: Option<&TouchGuard>) -> Option<f64> {
+        guard.and_then(|g| self.first.reference_z(g.felt_within_mm))
+    }
 }
 
 /// Light-contact detection and the descent onto an object.
@@ -99,13 +153,17 @@ struct Settings(ContactConfig);
 
 impl Plugin for ContactPlugin {
     fn build(&self, app: &mut App) {
-        app.insert_resource(Settings(self.config))
+        let c = self.config;
+        app.insert_resource(Settings(c))
             .init_resource::<Descent>()
+            .init_resource::<TouchWatch>()
+            .insert_resource(depth_limit(c.z_floor_mm, None, c.max_indentation_mm))
             .add_systems(
                 Update,
                 (
                     capture_reference,
                     start_retouch,
+                    watch_first_touch,
                     detect_contact,
                     detect_loss_of_contact,
                 )
@@ -140,18 +198,45 @@ fn capture_reference(
     }
 }
 
-/// A re-touch: forgets the last contact and lowers the palm again from where it is.
+/// A re-touch: forgets the last contact and first touch, and lowers the palm again from where
+/// it is.
 fn start_retouch(
     mut requests: MessageReader<TouchRequested>,
     mut descent: ResMut<Descent>,
+    mut watch: ResMut<TouchWatch>,
     mut state: Single<&mut ContactState, With<Palm>>,
 ) {
     if requests.read().count() == 0 {
         return;
     }
     **state = ContactState::default();
+    watch.first = FirstTouch::default();
     *descent = Descent::Descending;
     tracing::debug!("re-touch: descending again");
+}
+
+/// Follows each new frame's SSIM against the free skin's noise floor, for the guard: the
+/// height of the last frame that looked free, and of the first that did not.
+fn watch_first_touch(
+    settings: Res<Settings>,
+    mut watch: ResMut<TouchWatch>,
+    similarity: Single<&Similarity, With<Palm>>,
+    arm: Single<&ArmPose, With<Arm>>,
+) {
+    let (Some(guard), Some(ssim)) = (settings.0.touch_guard, similarity.ssim) else {
+        return;
+    };
+    if !settings.0.detect || watch.seen == Some(similarity.sequence) {
+        return;
+    }
+    watch.seen = Some(similarity.sequence);
+    if watch.first.observe(ssim, arm.0.z, guard.threshold) {
+        tracing::info!(
+            ssim,
+            z_mm = arm.0.z,
+            "first touch: SSIM below the free skin's noise floor"
+        );
+    }
 }
 
 /// Declares contact when SSIM falls below the threshold.
@@ -214,10 +299,15 @@ fn detect_loss_of_contact(
 /// after pressing on by `press_mm` (touch-then-press). The palm moves down only on ticks with
 /// a new frame: while frames are dropped it waits, so it never goes more than one frame's
 /// travel past the last frame the detector has seen (else each lost frame would let it press
-/// deeper before contact is declared).
+/// deeper before contact is declared). With the first-touch guard, once the skin has touched
+/// the descent aims no lower than one frame's travel and the latency's above the indentation
+/// limit, and arriving there without a declared contact is a fault: the contact threshold is
+/// too low for this object.
 #[allow(clippy::too_many_arguments)]
 fn descend_until_contact(
     settings: Res<Settings>,
+    clock: Res<Clock>,
+    watch: Res<TouchWatch>,
     mut descent: ResMut<Descent>,
     mut contacts: MessageReader<ContactDetected>,
     mut arrivals: MessageReader<MotionDone>,
@@ -232,7 +322,15 @@ fn descend_until_contact(
     *last_seen = Some(palm.sequence);
     let arrived = arrivals.read().count() > 0;
     let contact = contacts.read().last().copied();
-    let speed = settings.0.descent_speed_mm_s;
+    let c = &settings.0;
+    let speed = c.descent_speed_mm_s;
+    // Once the skin has touched: where the descent stops short of the limit (if above the floor).
+    let guard_stop_z = c.touch_guard.and_then(|g| {
+        let reference = watch.reference_z(Some(&g))?;
+        let limit = depth_limit(c.z_floor_mm, Some(reference), c.max_indentation_mm);
+        let stop = stop_short_z(limit.lowest_z_mm, speed, clock.step_s, g.latency_s);
+        (stop > c.z_floor_mm).then_some(stop)
+    });
     match *descent {
         Descent::Descending => {
             if let Some(contact) = contact {
@@ -253,6 +351,17 @@ fn descend_until_contact(
                         settled.write(ContactSettled { pose: contact.pose });
                     }
                 }
+            } else if let Some(stop_z) = guard_stop_z
+                && (arrived || pose.0.z <= stop_z + 1e-9)
+            {
+                *command = ArmCommand::stop();
+                *descent = Descent::Failed;
+                let reason = guard_fault_reason(c, &watch.first, pose.0.z);
+                tracing::warn!("{reason}");
+                faults.write(Fault {
+                    source: "contact",
+                    reason,
+                });
             } else if arrived && pose.0.z <= settings.0.z_floor_mm + 1e-9 {
                 *command = ArmCommand::stop();
                 *descent = Descent::Failed;
@@ -268,7 +377,7 @@ fn descend_until_contact(
             } else {
                 *command = ArmCommand::move_to(
                     Pose {
-                        z: settings.0.z_floor_mm,
+                        z: guard_stop_z.unwrap_or(c.z_floor_mm),
                         ..pose.0
                     },
                     speed,
@@ -284,20 +393,41 @@ fn descend_until_contact(
     }
 }
 
+/// Why the guard stopped a descent: how far past the first touch, and what to do.
+fn guard_fault_reason(c: &ContactConfig, first: &FirstTouch, z_mm: f64) -> String {
+    let past = first.touch_z_mm.map_or(0.0, |t| t - z_mm);
+    let lowest = first
+        .min_ssim
+        .map_or(String::new(), |s| format!(" (lowest SSIM {s:.3})"));
+    format!(
+        "pressed {past:.1} mm past first touch without SSIM crossing the contact threshold {:.3}{lowest}; the threshold is too low for this object: the palm stopped short of the {} mm indentation limit. Use touch-then-press (`contact.touch`) or a threshold calibrated on objects like this one",
+        c.threshold.get(),
+        c.max_indentation_mm
+    )
+}
+
 /// The safety rule: no command goes below the z floor or deeper than the indentation limit
-/// past the point where contact was declared.
+/// past the first touch or the declared contact, whichever came first. Publishes the limit
+/// as [`DepthLimit`] every frame, for robot plugins to check the measured pose against.
 fn limit_indentation(
     settings: Res<Settings>,
+    watch: Res<TouchWatch>,
+    mut limit: ResMut<DepthLimit>,
     palm: Single<&ContactState, With<Palm>>,
     mut arm: Single<&mut ArmCommand, With<Arm>>,
     mut warned_for: Local<Option<f64>>,
 ) {
-    let Some(target) = arm.target else { return };
-    let lowest = lowest_safe_z(
-        settings.0.z_floor_mm,
+    let c = &settings.0;
+    let reference = limit_reference_z(
+        watch.reference_z(c.touch_guard.as_ref()),
         palm.declared_at.map(|p| p.z),
-        settings.0.max_indentation_mm,
     );
+    let now = depth_limit(c.z_floor_mm, reference, c.max_indentation_mm);
+    if *limit != now {
+        *limit = now;
+    }
+    let Some(target) = arm.target else { return };
+    let lowest = now.lowest_z_mm;
     if target.z < lowest {
         // Once per command, not once per frame it stays clamped.
         if *warned_for != Some(target.z) {
@@ -312,5 +442,89 @@ fn limit_indentation(
             z: lowest,
             ..target
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config() -> ContactConfig {
+        ContactConfig {
+            threshold: Threshold::new(0.62).unwrap(),
+            loss_threshold: None,
+            descent_speed_mm_s: 5.0,
+            settle_frames: 5,
+            max_indentation_mm: 4.0,
+            z_floor_mm: -95.0,
+            descend: true,
+            detect: true,
+            press_mm: None,
+            touch_guard: Some(TouchGuard {
+                threshold: Threshold::new(0.963).unwrap(),
+                felt_within_mm: 0.65,
+                latency_s: 0.0,
+            }),
+        }
+    }
+
+    /// A way to break the settings, the field it breaks, and the range the error must name.
+    type Case = (fn(&mut ContactConfig), &'static str, &'static str);
+
+    #[test]
+    fn settings_out_of_their_physical_range_are_refused_naming_field_and_range() {
+        assert!(config().validate().is_ok());
+        let cases: [Case; 8] = [
+            (
+                |c| c.max_indentation_mm = 1e9,
+                "max_indentation_mm",
+                "(0, 5) mm",
+            ),
+            (
+                |c| c.max_indentation_mm = 5.0,
+                "max_indentation_mm",
+                "(0, 5) mm",
+            ),
+            (
+                |c| c.max_indentation_mm = f64::NAN,
+                "max_indentation_mm",
+                "(0, 5) mm",
+            ),
+            (
+                |c| c.descent_speed_mm_s = 0.0,
+                "descent_speed_mm_s",
+                "(0, 50] mm/s",
+            ),
+            (
+                |c| c.descent_speed_mm_s = 51.0,
+                "descent_speed_mm_s",
+                "(0, 50] mm/s",
+            ),
+            (
+                |c| c.descent_speed_mm_s = f64::INFINITY,
+                "descent_speed_mm_s",
+                "(0, 50] mm/s",
+            ),
+            (|c| c.z_floor_mm = f64::NAN, "z_floor_mm", "finite"),
+            (
+                |c| c.touch_guard.as_mut().unwrap().felt_within_mm = 4.5,
+                "touch_guard.felt_within_mm",
+                "[0, max_indentation_mm) mm",
+            ),
+        ];
+        for (break_it, field, range) in cases {
+            let mut c = config();
+            break_it(&mut c);
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains(field) && e.contains(range), "{field}: {e}");
+        }
+        let mut c = config();
+        c.press_mm = Some(4.5);
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("indentation limit")
+        );
     }
 }
