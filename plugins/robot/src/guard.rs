@@ -106,7 +106,7 @@ pub enum Breach {
     },
     /// The robot went below where its last acknowledged command should have left it.
     #[error(
-        "the robot went down to z {z_mm:.2} mm, past {expected_mm:.2} mm where its last acknowledged command ({command}) should have stopped it: it is not obeying"
+        "the robot went down to z {z_mm:.3} mm, below {expected_mm:.3} mm where its last acknowledged command ({command}) should have stopped it: it is not obeying"
     )]
     Disobeying {
         /// Measured height, mm.

@@ -147,6 +147,10 @@ impl Workers {
 
 impl Drop for Workers {
     fn drop(&mut self) {
+        // Only a sequence nobody asked for is reported here; `shut_down`'s caller has its own.
+        if self.exit.is_some() {
+            return;
+        }
         let report = self.shut_down();
         if !report.is_clean() {
             tracing::error!("{report}");
