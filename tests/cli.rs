@@ -233,3 +233,16 @@ fn a_recorded_run_replays_from_the_command_line_and_a_non_recording_is_refused()
     ]);
     assert_clean_failure(&o, &["--record /no/such/dir/x.tprec", "No such file"]);
 }
+
+#[test]
+fn logs_to_a_pipe_carry_no_colour_codes() {
+    // stderr is a pipe here, as in `tacpalm run … 2>&1 | cat`: no ANSI escapes.
+    let o = tacpalm(&["run", "scenes/default.ron"]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("INFO") && err.contains("contact declared"),
+        "{err}"
+    );
+    assert!(!err.contains('\u{1b}'), "{err:?}");
+}
