@@ -4,8 +4,8 @@
 
 use std::path::Path;
 
-use bevy_app::{App, Update};
-use bevy_ecs::schedule::{LogLevel, ScheduleBuildSettings};
+use bevy_app::App;
+use bevy_ecs::schedule::{LogLevel, ScheduleBuildSettings, Schedules};
 use tacpalm::assemble::{build_app, build_dry_run_app, build_playback_app};
 use tacpalm::commands::run::{RunArgs, run_scene};
 use tacpalm::scene::Scene;
@@ -16,17 +16,42 @@ fn load(name: &str) -> Scene {
     Scene::load(Path::new(&format!("scenes/{name}.ron"))).expect("the scene loads")
 }
 
-/// Builds `app`'s `Update` schedule with ambiguities as errors (a panic names the pairs).
+/// Builds every schedule of `app` (`Startup`, `First`, `Update`, `Last`, …) with ambiguities
+/// as errors, and runs a frame of it (a panic names the pairs).
 fn assert_unambiguous(mut app: App) {
-    app.edit_schedule(Update, |schedule| {
-        schedule.set_build_settings(ScheduleBuildSettings {
-            ambiguity_detection: LogLevel::Error,
-            ..ScheduleBuildSettings::default()
-        });
-    });
+    set_ambiguity_detection(&mut app, LogLevel::Error);
     app.finish();
     app.cleanup();
     app.update();
+}
+
+fn set_ambiguity_detection(app: &mut App, level: LogLevel) {
+    let mut schedules = app.world_mut().resource_mut::<Schedules>();
+    for (_, schedule) in schedules.iter_mut() {
+        schedule.set_build_settings(ScheduleBuildSettings {
+            ambiguity_detection: level.clone(),
+            ..ScheduleBuildSettings::default()
+        });
+    }
+}
+
+#[test]
+fn the_check_covers_every_schedule_and_fails_on_an_unordered_pair() {
+    use bevy_ecs::prelude::*;
+    #[derive(Resource, Default)]
+    struct Counter(u32);
+    fn a(mut c: ResMut<Counter>) {
+        c.0 += 1;
+    }
+    fn b(mut c: ResMut<Counter>) {
+        c.0 *= 2;
+    }
+    // Two systems that write the same resource, unordered, in `Last`: the check must panic.
+    let mut app = App::new();
+    app.init_resource::<Counter>()
+        .add_systems(bevy_app::Last, (a, b));
+    let caught = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| assert_unambiguous(app)));
+    assert!(caught.is_err(), "an unordered pair in Last went unnoticed");
 }
 
 #[test]
@@ -58,7 +83,9 @@ fn recording_and_playback_add_no_ambiguity() {
     })
     .expect("the recorded run");
     let (reader, _) = RecordingReader::open(&file).unwrap();
-    let playback = build_playback_app(&scene, "grasp_egg", PlaybackPlugin::new(reader));
+    // Played through the scene it was recorded with.
+    let recorded = load("default");
+    let playback = build_playback_app(&recorded, "default", PlaybackPlugin::new(reader));
     assert_unambiguous(playback.expect("the playback app builds"));
 }
 

@@ -77,7 +77,11 @@ impl Plugin for CorePlugin {
                     .chain(),
             )
             .init_resource::<SafeStop>()
-            .add_systems(First, clock::tick_clock)
+            // After bevy's message update (an exclusive system in `First`), in a fixed order.
+            .add_systems(
+                First,
+                clock::tick_clock.after(bevy_ecs::message::MessageUpdateSystems),
+            )
             .add_systems(Update, safety::stop_on_fault.in_set(TacPalmSet::Halt));
     }
 }

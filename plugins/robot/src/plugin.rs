@@ -119,7 +119,10 @@ impl Plugin for Mg400Plugin {
             app.add_systems(Startup, print_connect);
         } else {
             app.add_systems(Startup, start_workers)
-                .add_systems(First, read_feedback)
+                .add_systems(
+                    First,
+                    read_feedback.after(bevy_ecs::message::MessageUpdateSystems),
+                )
                 .add_systems(Last, (watch_frames, pace_to_wall_clock).chain());
         }
     }
