@@ -29,7 +29,7 @@ fn set_ambiguity_detection(app: &mut App, level: LogLevel) {
     let mut schedules = app.world_mut().resource_mut::<Schedules>();
     for (_, schedule) in schedules.iter_mut() {
         schedule.set_build_settings(ScheduleBuildSettings {
-            ambiguity_detection: level.clone(),
+            ambiguity_detection: level,
             ..ScheduleBuildSettings::default()
         });
     }
