@@ -28,8 +28,16 @@ impl Activation {
     }
 }
 
+/// Largest input side a network may take, pixels.
+pub const MAX_INPUT_PX: usize = 1024;
+/// Largest channel count of a convolution, and width of the dense layer.
+pub const MAX_WIDTH: usize = 1024;
+/// Most outputs a network may have.
+pub const MAX_OUTPUTS: usize = 1024;
+
 /// The shape of a network.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct NetConfig {
     /// Side of the square input, pixels (a multiple of 32: 32, 64 or 128).
     pub input_px: usize,
@@ -55,13 +63,29 @@ impl NetConfig {
         }
     }
 
-    /// Checks the input size divides down through five pools.
+    /// Checks the input size divides down through five pools and every width lies within
+    /// [`MAX_INPUT_PX`], [`MAX_WIDTH`] and [`MAX_OUTPUTS`] (far beyond any network of the
+    /// paper's, small enough that a network's size cannot overflow or exhaust memory).
     pub fn validate(&self) -> Result<()> {
-        if self.input_px < 32 || !self.input_px.is_multiple_of(32) || self.outputs == 0 {
+        if self.input_px < 32
+            || !self.input_px.is_multiple_of(32)
+            || self.input_px > MAX_INPUT_PX
+            || self.outputs == 0
+            || self.outputs > MAX_OUTPUTS
+        {
             candle_core::bail!(
-                "network input must be a multiple of 32 pixels (got {}) and have outputs (got {})",
+                "network input must be a multiple of 32 pixels up to {MAX_INPUT_PX} (got {}) \
+                 and have 1 to {MAX_OUTPUTS} outputs (got {})",
                 self.input_px,
                 self.outputs
+            );
+        }
+        let widths = self.channels.iter().chain(std::iter::once(&self.dense));
+        if widths.clone().any(|&w| w == 0 || w > MAX_WIDTH) {
+            candle_core::bail!(
+                "network channels {:?} and dense width {} must each lie in 1..={MAX_WIDTH}",
+                self.channels,
+                self.dense
             );
         }
         Ok(())
@@ -112,8 +136,19 @@ impl TactileNet {
     /// fails if the file is missing or lacks a tensor of the shape, or has one of the wrong
     /// size. The weights are the file's tensors themselves (nothing is initialised first and
     /// then overwritten), for inference: a network to train comes from a [`VarMap`].
+    /// Every weight must be finite: a tensor holding NaN or an infinity is refused, named.
     pub fn load(config: &NetConfig, path: &std::path::Path) -> Result<Self> {
         let tensors = candle_core::safetensors::load(path, &Device::Cpu)?;
+        let mut names: Vec<&String> = tensors.keys().collect();
+        names.sort();
+        for name in names {
+            if let Some(i) = first_non_finite(&tensors[name])? {
+                candle_core::bail!(
+                    "tensor {name} holds a non-finite weight (NaN or infinite) at index {i}; \
+                     the weights are damaged or training diverged: train the set again"
+                );
+            }
+        }
         TactileNet::new(
             config,
             VarBuilder::from_tensors(tensors, DType::F32, &Device::Cpu),
@@ -136,6 +171,15 @@ impl TactileNet {
         let x = self.act(&self.dense.forward(&x.flatten_from(1)?)?)?;
         self.head.forward(&x)
     }
+}
+
+/// Index (in row-major order) of the first NaN or infinite value of `t`, if any.
+fn first_non_finite(t: &Tensor) -> Result<Option<usize>> {
+    if !t.dtype().is_float() {
+        return Ok(None);
+    }
+    let values = t.flatten_all()?.to_dtype(DType::F64)?.to_vec1::<f64>()?;
+    Ok(values.iter().position(|v| !v.is_finite()))
 }
 
 /// Re-initialises every trainable weight of `vars` from `seed` (He-normal weights, small uniform

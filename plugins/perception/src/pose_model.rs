@@ -127,12 +127,14 @@ impl PoseModel {
                 .collect();
             let offset = n.head_offset.unwrap_or(0);
             let width: usize = targets.iter().map(|t| t.width()).sum();
-            if offset + width > n.config.outputs {
+            // Checked by the card's validation too; never trusted to index with.
+            if offset
+                .checked_add(width)
+                .is_none_or(|end| end > n.config.outputs)
+            {
                 return Err(invalid(format!(
-                    "{}'s outputs {offset}..{} lie beyond its network's {}",
-                    n.name,
-                    offset + width,
-                    n.config.outputs
+                    "{}'s outputs start at {offset} and take {width}, beyond its network's {}",
+                    n.name, n.config.outputs
                 )));
             }
             let network = match loaded
@@ -442,6 +444,81 @@ mod tests {
             std::fs::copy(entry.path(), dir.path().join(entry.file_name())).expect("copied");
         }
         dir
+    }
+
+    /// `dir`'s card with `from` replaced by `to` (once).
+    fn edit_card(dir: &Path, from: &str, to: &str) {
+        let path = dir.join(crate::card::CARD_FILE);
+        let text = std::fs::read_to_string(&path).expect("read");
+        assert!(text.contains(from), "the card holds {from:?}");
+        std::fs::write(&path, text.replacen(from, to, 1)).expect("written");
+    }
+
+    #[test]
+    fn a_huge_head_offset_is_refused_not_a_panic() {
+        let dir = tempfile::tempdir().expect("a temporary folder");
+        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/models/m3");
+        for entry in std::fs::read_dir(&shipped).expect("the shipped M3 set") {
+            let entry = entry.expect("a file of the set");
+            std::fs::copy(entry.path(), dir.path().join(entry.file_name())).expect("copied");
+        }
+        PoseModel::load(dir.path()).expect("the copy loads");
+        edit_card(
+            dir.path(),
+            "head_offset: Some(0)",
+            "head_offset: Some(18446744073709551615)",
+        );
+        let e = PoseModel::load(dir.path())
+            .err()
+            .expect("refused")
+            .to_string();
+        assert!(e.contains("beyond"), "{e}");
+    }
+
+    #[test]
+    fn a_missing_network_or_one_of_other_shapes_is_refused() {
+        let dir = copied_m2();
+        std::fs::remove_file(dir.path().join("cylinder.safetensors")).expect("removed");
+        let e = PoseModel::load(dir.path()).err().expect("refused");
+        assert!(
+            matches!(&e, CardError::Weights { file, .. } if file == "cylinder.safetensors"),
+            "{e}"
+        );
+        let dir = copied_m2();
+        // the sphere's weights where the card names the ellipsoid's (3 outputs, not 4)
+        std::fs::copy(
+            dir.path().join("sphere.safetensors"),
+            dir.path().join("ellipsoid.safetensors"),
+        )
+        .expect("copied");
+        let e = PoseModel::load(dir.path())
+            .err()
+            .expect("refused")
+            .to_string();
+        assert!(
+            e.contains("ellipsoid.safetensors") && e.contains("shape"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn non_finite_weights_are_refused_by_tensor() {
+        let dir = copied_m2();
+        let path = dir.path().join("edge.safetensors");
+        let mut tensors =
+            candle_core::safetensors::load(&path, &Device::Cpu).expect("the shipped weights");
+        let head = tensors.get("head.bias").expect("a head bias").clone();
+        let nan = Tensor::full(f32::NAN, head.shape(), &Device::Cpu).expect("a tensor");
+        tensors.insert("head.bias".into(), nan);
+        candle_core::safetensors::save(&tensors, &path).expect("saved");
+        let e = PoseModel::load(dir.path())
+            .err()
+            .expect("refused")
+            .to_string();
+        assert!(
+            e.contains("edge.safetensors") && e.contains("head.bias") && e.contains("non-finite"),
+            "{e}"
+        );
     }
 
     #[test]

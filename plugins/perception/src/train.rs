@@ -20,7 +20,7 @@ pub enum Objective {
 
 /// Training settings (paper: 80/20 split, 100 epochs, patience 10, Adam 1e-4, batch 16–64).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct TrainOptions {
     /// Most epochs.
     pub epochs: usize,
@@ -302,6 +302,12 @@ pub fn train_views(
     }
     let (best_epoch, best_val_loss, weights) =
         best.ok_or_else(|| candle_core::Error::Msg("no epoch was run; give at least one".into()))?;
+    if !best_val_loss.is_finite() {
+        candle_core::bail!(
+            "training diverged: the validation loss is {best_val_loss} (epoch {best_epoch}); \
+             check the dataset's targets and lower the learning rate"
+        );
+    }
     restore(&vars, &weights)?;
     Ok(Trained {
         vars,
