@@ -3,9 +3,15 @@
 //! Every chunk is a little-endian `u32` length followed by that many bytes. The header chunk
 //! is RON ([`RecordingHeader`]); a frame is two chunks, its [`FrameRecord`] as RON and the palm
 //! frame as PNG (an empty chunk when no new palm frame arrived that app frame). RON keeps
-//! every `f64` exactly (shortest round-trip text, `NaN` included). The writer flushes after
-//! every frame, so a run that dies leaves all its finished frames readable; the reader reports
-//! a cut-off last frame as [`RecordingError::Truncated`].
+//! every `f64` exactly (shortest round-trip text, `NaN` included). The header and each frame
+//! are followed by their checksum: the CRC-32 (IEEE) of their chunks, length prefixes
+//! included, as a little-endian `u32`; the reader checks it before it parses anything, and a
+//! mismatch is [`RecordingError::Corrupt`] naming the frame. The writer flushes after every
+//! frame, so a run that dies leaves all its finished frames readable; the reader reports a
+//! cut-off last frame as [`RecordingError::Truncated`].
+//!
+//! Format 1 (before checksums) is refused with a message to re-record: a replay is only
+//! worth what its file is, and a format-1 file's damage cannot be told from its content.
 
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Write};
@@ -17,9 +23,12 @@ use serde::{Deserialize, Serialize};
 use crate::snapshot::FrameRecord;
 
 /// The first bytes of every recording.
-const MAGIC: &[u8] = b"TACPALM-RECORDING\n";
-/// The format version this build writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+pub const MAGIC: &[u8] = b"TACPALM-RECORDING\n";
+/// The format version this build writes and reads (2: a CRC-32 after the header and each
+/// frame).
+pub const FORMAT_VERSION: u32 = 2;
+/// Size of a checksum, bytes.
+const CHECKSUM_BYTES: usize = 4;
 /// Largest chunk the reader accepts (a 4K grey frame as PNG is far below it), bytes.
 const MAX_CHUNK: u32 = 256 << 20;
 
@@ -110,7 +119,9 @@ impl RecordingWriter {
         };
         let text = writer.serialise(header, "the header")?;
         writer.write_bytes(MAGIC)?;
-        writer.write_chunk(text.as_bytes())?;
+        let mut crc = crc32fast::Hasher::new();
+        writer.write_chunk(text.as_bytes(), &mut crc)?;
+        writer.write_bytes(&crc.finalize().to_le_bytes())?;
         writer.flush()?;
         Ok(writer)
     }
@@ -131,9 +142,11 @@ impl RecordingWriter {
             })?;
         }
         let png = std::mem::take(&mut self.png);
+        let mut crc = crc32fast::Hasher::new();
         let written = self
-            .write_chunk(text.as_bytes())
-            .and_then(|()| self.write_chunk(&png))
+            .write_chunk(text.as_bytes(), &mut crc)
+            .and_then(|()| self.write_chunk(&png, &mut crc))
+            .and_then(|()| self.write_bytes(&crc.finalize().to_le_bytes()))
             .and_then(|()| self.flush());
         self.png = png;
         written?;
@@ -154,12 +167,19 @@ impl RecordingWriter {
         })
     }
 
-    fn write_chunk(&mut self, bytes: &[u8]) -> Result<(), RecordingError> {
+    /// Writes one chunk (length prefix and bytes), adding both to `crc`.
+    fn write_chunk(
+        &mut self,
+        bytes: &[u8],
+        crc: &mut crc32fast::Hasher,
+    ) -> Result<(), RecordingError> {
         let len = u32::try_from(bytes.len()).map_err(|_| RecordingError::Corrupt {
             path: self.path.display().to_string(),
             what: "a chunk".into(),
             message: format!("{} bytes is too large for one chunk", bytes.len()),
         })?;
+        crc.update(&len.to_le_bytes());
+        crc.update(bytes);
         self.write_bytes(&len.to_le_bytes())?;
         self.write_bytes(bytes)
     }
@@ -204,7 +224,8 @@ impl RecordingReader {
                 detail: String::new(),
             });
         }
-        let header: RecordingHeader = match reader.read_chunk()? {
+        let mut crc = crc32fast::Hasher::new();
+        let header: RecordingHeader = match reader.read_chunk(&mut crc)? {
             Some(bytes) => reader.parse(&bytes, "the header")?,
             None => {
                 return Err(RecordingError::NotARecording {
@@ -213,6 +234,16 @@ impl RecordingReader {
                 });
             }
         };
+        if header.format == 1 {
+            return Err(RecordingError::NotARecording {
+                path: shown,
+                detail: format!(
+                    " this build can replay: it was recorded by an older version (TacPalm {}, \
+                     format 1, without checksums); re-record it with `tacpalm run --record`",
+                    header.tacpalm_version
+                ),
+            });
+        }
         if header.format != FORMAT_VERSION {
             return Err(RecordingError::NotARecording {
                 path: shown,
@@ -222,18 +253,22 @@ impl RecordingReader {
                 ),
             });
         }
+        reader.check_sum(crc, "the header")?;
         Ok((reader, header))
     }
 
     /// The next frame, or `None` at the end of the file.
+    /// A frame whose checksum does not match its bytes is [`RecordingError::Corrupt`].
     pub fn next_frame(&mut self) -> Result<Option<RecordedFrame>, RecordingError> {
-        let Some(meta) = self.read_chunk()? else {
+        let mut crc = crc32fast::Hasher::new();
+        let Some(meta) = self.read_chunk(&mut crc)? else {
             return Ok(None);
         };
-        let Some(png) = self.read_chunk()? else {
+        let Some(png) = self.read_chunk(&mut crc)? else {
             return Err(self.truncated());
         };
         let what = format!("frame {}", self.frames);
+        self.check_sum(crc, &what)?;
         let record: FrameRecord = self.parse(&meta, &what)?;
         let image = if png.is_empty() {
             None
@@ -253,31 +288,74 @@ impl RecordingReader {
     }
 
     /// A chunk, `None` at a clean end of file; a cut-off chunk is [`RecordingError::Truncated`].
-    fn read_chunk(&mut self) -> Result<Option<Vec<u8>>, RecordingError> {
+    /// Its length prefix and bytes are added to `crc`.
+    fn read_chunk(
+        &mut self,
+        crc: &mut crc32fast::Hasher,
+    ) -> Result<Option<Vec<u8>>, RecordingError> {
         let mut len = [0u8; 4];
+        if !self.read_full(&mut len)? {
+            return Ok(None);
+        }
+        crc.update(&len);
+        let len = u32::from_le_bytes(len);
+        if len > MAX_CHUNK {
+            return Err(self.corrupt(
+                &format!("frame {}", self.frames),
+                format!("a chunk claims {len} bytes (at most {MAX_CHUNK}): the file is damaged"),
+            ));
+        }
+        // Read as far as the file goes, not allocated up front: a damaged length costs only
+        // what the file holds.
+        let mut bytes = Vec::new();
+        match (&mut self.input)
+            .take(u64::from(len))
+            .read_to_end(&mut bytes)
+        {
+            Ok(n) if n == len as usize => {
+                crc.update(&bytes);
+                Ok(Some(bytes))
+            }
+            Ok(_) => Err(self.truncated()),
+            Err(source) => Err(io_error(&self.path, source)),
+        }
+    }
+
+    /// Fills `buf` from the file: `false` at a clean end of file (nothing read), a cut-off
+    /// read is [`RecordingError::Truncated`].
+    fn read_full(&mut self, buf: &mut [u8]) -> Result<bool, RecordingError> {
         let mut got = 0;
-        while got < len.len() {
-            match self.input.read(&mut len[got..]) {
-                Ok(0) if got == 0 => return Ok(None),
+        while got < buf.len() {
+            match self.input.read(&mut buf[got..]) {
+                Ok(0) if got == 0 => return Ok(false),
                 Ok(0) => return Err(self.truncated()),
                 Ok(n) => got += n,
                 Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
                 Err(source) => return Err(io_error(&self.path, source)),
             }
         }
-        let len = u32::from_le_bytes(len);
-        if len > MAX_CHUNK {
+        Ok(true)
+    }
+
+    /// Reads the checksum that follows `what` and compares it with `crc`, the checksum of
+    /// what was read.
+    fn check_sum(&mut self, crc: crc32fast::Hasher, what: &str) -> Result<(), RecordingError> {
+        let mut stored = [0u8; CHECKSUM_BYTES];
+        if !self.read_full(&mut stored)? {
+            return Err(self.truncated());
+        }
+        let (stored, computed) = (u32::from_le_bytes(stored), crc.finalize());
+        if stored != computed {
             return Err(self.corrupt(
-                &format!("frame {}", self.frames),
-                format!("a chunk claims {len} bytes"),
+                what,
+                format!(
+                    "checksum mismatch (stored {stored:08x}, computed {computed:08x}): the file \
+                     is damaged from here on; the {} frames before it are intact",
+                    self.frames
+                ),
             ));
         }
-        let mut bytes = vec![0; len as usize];
-        match self.input.read_exact(&mut bytes) {
-            Ok(()) => Ok(Some(bytes)),
-            Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => Err(self.truncated()),
-            Err(source) => Err(io_error(&self.path, source)),
-        }
+        Ok(())
     }
 
     fn parse<T: serde::de::DeserializeOwned>(
@@ -306,6 +384,18 @@ impl RecordingReader {
             frames: self.frames,
         }
     }
+}
+
+/// The checksum a recording stores after these chunks (the header's, or a frame's record
+/// and image): the CRC-32 (IEEE) of each chunk's little-endian `u32` length and bytes, in
+/// order. For tools that write or check recordings by hand; a chunk is at most 4 GiB.
+pub fn chunk_checksum(chunks: &[&[u8]]) -> u32 {
+    let mut crc = crc32fast::Hasher::new();
+    for chunk in chunks {
+        crc.update(&u32::try_from(chunk.len()).unwrap_or(u32::MAX).to_le_bytes());
+        crc.update(chunk);
+    }
+    crc.finalize()
 }
 
 /// `value` as one line of RON (exact for every `f64`), for comparing and showing values; a
@@ -400,6 +490,122 @@ mod tests {
             "{err}"
         );
         assert!(err.to_string().contains("after frame 1"), "{err}");
+    }
+
+    /// A recording of three frames, the first with an image; its bytes.
+    fn small_recording(path: &Path) -> Vec<u8> {
+        let image = GrayImage::from_fn(12, 10, |x, y| image::Luma([(x * 9 + y) as u8]));
+        let mut writer = RecordingWriter::create(path, &header()).unwrap();
+        writer.write_frame(&record(0), Some(&image)).unwrap();
+        writer.write_frame(&record(1), None).unwrap();
+        writer.write_frame(&record(2), None).unwrap();
+        drop(writer);
+        std::fs::read(path).unwrap()
+    }
+
+    /// Every frame of the recording at `path`, or the first error.
+    fn read_all(path: &Path) -> Result<Vec<RecordedFrame>, RecordingError> {
+        let (mut reader, _) = RecordingReader::open(path)?;
+        let mut frames = Vec::new();
+        while let Some(frame) = reader.next_frame()? {
+            frames.push(frame);
+        }
+        Ok(frames)
+    }
+
+    #[test]
+    fn every_flipped_bit_is_caught() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.tprec");
+        let bytes = small_recording(&path);
+        assert_eq!(read_all(&path).unwrap().len(), 3);
+        let flipped = dir.path().join("flipped.tprec");
+        for i in 0..bytes.len() {
+            for bit in [0, 3, 7] {
+                let mut damaged = bytes.clone();
+                damaged[i] ^= 1 << bit;
+                std::fs::write(&flipped, &damaged).unwrap();
+                assert!(
+                    read_all(&flipped).is_err(),
+                    "a flip of bit {bit} of byte {i} (of {}) read as intact",
+                    bytes.len()
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_stored_checksums_are_those_of_the_chunks() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.tprec");
+        let mut writer = RecordingWriter::create(&path, &header()).unwrap();
+        writer.write_frame(&record(0), None).unwrap();
+        drop(writer);
+        let header_text = ron::to_string(&header()).unwrap();
+        let meta = ron::to_string(&record(0)).unwrap();
+        let mut want = MAGIC.to_vec();
+        for chunks in [vec![header_text.as_bytes()], vec![meta.as_bytes(), &[]]] {
+            for c in &chunks {
+                want.extend_from_slice(&(c.len() as u32).to_le_bytes());
+                want.extend_from_slice(c);
+            }
+            want.extend_from_slice(&chunk_checksum(&chunks).to_le_bytes());
+        }
+        assert_eq!(std::fs::read(&path).unwrap(), want);
+    }
+
+    #[test]
+    fn a_damaged_frame_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.tprec");
+        let mut bytes = small_recording(&path);
+        // the last frame's record: its time is text near the end (before an empty PNG chunk
+        // and the checksum)
+        let at = bytes.len() - CHECKSUM_BYTES - 4 - 3;
+        bytes[at] ^= 0x01;
+        std::fs::write(&path, &bytes).unwrap();
+        let err = read_all(&path).unwrap_err();
+        assert!(matches!(err, RecordingError::Corrupt { .. }), "{err}");
+        let said = err.to_string();
+        assert!(
+            said.contains("frame 2") && said.contains("checksum mismatch"),
+            "{said}"
+        );
+    }
+
+    #[test]
+    fn format_1_recordings_are_refused_with_a_re_record_message() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("old.tprec");
+        let text = ron::to_string(&RecordingHeader {
+            format: 1,
+            ..header()
+        })
+        .unwrap();
+        let mut bytes = MAGIC.to_vec();
+        bytes.extend_from_slice(&(text.len() as u32).to_le_bytes());
+        bytes.extend_from_slice(text.as_bytes());
+        std::fs::write(&path, &bytes).unwrap();
+        let err = RecordingReader::open(&path).unwrap_err().to_string();
+        assert!(
+            err.contains("older version") && err.contains("re-record"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn a_damaged_length_reads_no_further_than_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.tprec");
+        let mut bytes = small_recording(&path);
+        let header_len =
+            u32::from_le_bytes(bytes[MAGIC.len()..MAGIC.len() + 4].try_into().unwrap());
+        // the first frame's length prefix claims 200 MB
+        let first = MAGIC.len() + 4 + header_len as usize + CHECKSUM_BYTES;
+        bytes[first..first + 4].copy_from_slice(&(200u32 << 20).to_le_bytes());
+        std::fs::write(&path, &bytes).unwrap();
+        let err = read_all(&path).unwrap_err();
+        assert!(matches!(err, RecordingError::Truncated { .. }), "{err}");
     }
 
     #[test]
