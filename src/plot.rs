@@ -22,6 +22,39 @@ fn register_font() {
 /// Width and height of figures, pixels.
 const SIZE: (u32, u32) = (900, 560);
 
+/// Largest magnitude an axis of a figure reaches, in the axis's unit: values beyond it are
+/// drawn at it. The plotting library's tick computation loops without end on an infinite
+/// range and for a very long time on absurd ones; no value a figure of ours shows comes near.
+const AXIS_LIMIT: f64 = 1e6;
+
+/// `v` clamped to ±[`AXIS_LIMIT`], or `None` if it is NaN or infinite (not drawn).
+fn plottable(v: f64) -> Option<f64> {
+    v.is_finite().then(|| v.clamp(-AXIS_LIMIT, AXIS_LIMIT))
+}
+
+/// An axis range from `lo` to `hi` that the plotting library can always tick: both ends
+/// finite and within ±[`AXIS_LIMIT`] (a non-finite end becomes `fallback`'s), and at least
+/// `min_width` wide (widened about the middle).
+fn axis_range(lo: f64, hi: f64, min_width: f64, fallback: (f64, f64)) -> std::ops::Range<f64> {
+    let lo = plottable(lo).unwrap_or(fallback.0);
+    let hi = plottable(hi).unwrap_or(fallback.1);
+    let (lo, hi) = if lo <= hi { (lo, hi) } else { (hi, lo) };
+    let min_width = plottable(min_width).filter(|w| *w > 0.0).unwrap_or(1.0);
+    if hi - lo >= min_width {
+        return lo..hi;
+    }
+    let mid = lo / 2.0 + hi / 2.0;
+    (mid - min_width / 2.0)..(mid + min_width / 2.0)
+}
+
+/// The pairs of `points` with both values plottable ([`plottable`]), clamped.
+fn plottable_points(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    points
+        .iter()
+        .filter_map(|&(a, b)| plottable(a).zip(plottable(b)))
+        .collect()
+}
+
 /// Draws one figure twice, with the same code: as PNG at `path` and as SVG beside it
 /// (`path` with the extension `svg`). The body is expanded once per backend.
 macro_rules! figure {
@@ -86,22 +119,36 @@ pub fn depth_histogram(
     mean: f64,
 ) -> Result<()> {
     const BIN: f64 = 0.1;
+    /// Widest histogram drawn, mm (1000 bins); depths beyond fall in the end bins.
+    const SPAN_MM: f64 = 100.0;
+    let detected = depths.len();
+    let depths: Vec<f64> = depths
+        .iter()
+        .filter_map(|&d| plottable(d).map(|d| d.clamp(-SPAN_MM, SPAN_MM)))
+        .collect();
     let x_max = depths.iter().copied().fold(5.0f64, f64::max).ceil();
     let x_min = depths.iter().copied().fold(0.0f64, f64::min).floor();
+    let x_min = x_min.max(x_max - SPAN_MM);
     let nbins = ((x_max - x_min) / BIN).round() as usize;
     let mut counts = vec![0u32; nbins.max(1)];
-    for &d in depths {
-        let i = (((d - x_min) / BIN).floor() as usize).min(counts.len() - 1);
+    for &d in &depths {
+        let i = (((d - x_min) / BIN).floor().max(0.0) as usize).min(counts.len() - 1);
         counts[i] += 1;
     }
     let y_max = counts.iter().copied().max().unwrap_or(1).max(1) as f64 * 1.15;
+    let (mean_x, band) = (
+        plottable(mean).unwrap_or(0.0).clamp(x_min, x_max),
+        (
+            plottable(ideal.0).unwrap_or(0.0).clamp(x_min, x_max),
+            plottable(ideal.1).unwrap_or(0.0).clamp(x_min, x_max),
+        ),
+    );
     figure!(path, SIZE, |root| {
         let e = |e: DrawingAreaErrorKind<_>| anyhow!("drawing: {e}");
         let mut chart = ChartBuilder::on(root)
             .caption(
                 format!(
-                    "Light contact: true contact depth ({} of {trials} detected, mean {mean:.2} mm)",
-                    depths.len()
+                    "Light contact: true contact depth ({detected} of {trials} detected, mean {mean:.2} mm)"
                 ),
                 ("sans-serif", 22),
             )
@@ -119,7 +166,7 @@ pub fn depth_histogram(
             .map_err(e)?;
         chart
             .draw_series(std::iter::once(Rectangle::new(
-                [(ideal.0, 0.0), (ideal.1, y_max)],
+                [(band.0, 0.0), (band.1, y_max)],
                 RGBColor(200, 235, 200).filled(),
             )))
             .map_err(e)?
@@ -147,7 +194,7 @@ pub fn depth_histogram(
             .map_err(e)?;
         chart
             .draw_series(LineSeries::new(
-                [(mean, 0.0), (mean, y_max)],
+                [(mean_x, 0.0), (mean_x, y_max)],
                 RED.stroke_width(2),
             ))
             .map_err(e)?
@@ -185,14 +232,12 @@ pub fn predicted_vs_true(path: &Path, caption: &str, panels: &[Panel]) -> Result
             .iter()
             .zip(panels)
         {
-            let (lo, hi) = panel
-                .points
-                .iter()
-                .fold((0.0f64, 0.0f64), |(lo, hi), &(t, p)| {
-                    (lo.min(t).min(p), hi.max(t).max(p))
-                });
+            let points = plottable_points(&panel.points);
+            let (lo, hi) = points.iter().fold((0.0f64, 0.0f64), |(lo, hi), &(t, p)| {
+                (lo.min(t).min(p), hi.max(t).max(p))
+            });
             let pad = ((hi - lo) * 0.05).max(0.5);
-            let range = (lo - pad)..(hi + pad);
+            let range = axis_range(lo - pad, hi + pad, 1.0, (-1.0, 1.0));
             let mut chart = ChartBuilder::on(area)
                 .margin(12)
                 .x_label_area_size(40)
@@ -208,8 +253,7 @@ pub fn predicted_vs_true(path: &Path, caption: &str, panels: &[Panel]) -> Result
                 .map_err(e)?;
             chart
                 .draw_series(
-                    panel
-                        .points
+                    points
                         .iter()
                         .map(|&p| Circle::new(p, 2, RGBColor(60, 100, 170).mix(0.5).filled())),
                 )
@@ -279,7 +323,7 @@ pub fn adjustment_errors(
         for (area, (title, pick)) in areas.iter().zip(panels) {
             let top = runs
                 .iter()
-                .flat_map(|r| pick(r).iter().copied())
+                .flat_map(|r| pick(r).iter().copied().filter_map(plottable))
                 .fold(1.0f64, f64::max);
             let mut chart = ChartBuilder::on(area)
                 .margin(12)
@@ -301,12 +345,16 @@ pub fn adjustment_errors(
                 let points = pick(r)
                     .iter()
                     .enumerate()
-                    .map(|(i, &v)| ((i + 1) as f64, v));
+                    .filter_map(|(i, &v)| Some(((i + 1) as f64, plottable(v)?)));
                 chart
                     .draw_series(LineSeries::new(points, colour.mix(0.4).stroke_width(1)))
                     .map_err(e)?;
             }
         }
+        let edges: Vec<(&String, Vec<(f64, f64)>)> = edges
+            .iter()
+            .map(|(object, points)| (object, plottable_points(points)))
+            .collect();
         let reach = edges
             .iter()
             .flat_map(|(_, p)| p.iter().map(|&(u, v)| u.abs().max(v.abs())))
@@ -330,7 +378,7 @@ pub fn adjustment_errors(
             .draw()
             .map_err(e)?;
         let mut names = Vec::new();
-        for (object, points) in edges {
+        for (object, points) in &edges {
             let colour = colour_of(&mut names, object);
             chart
                 .draw_series(
@@ -339,7 +387,7 @@ pub fn adjustment_errors(
                         .map(|&p| Circle::new(p, 3, colour.mix(0.6).filled())),
                 )
                 .map_err(e)?
-                .label(object.clone())
+                .label(object.to_string())
                 .legend(move |(x, y)| Circle::new((x, y), 3, colour.filled()));
         }
         if !edges.is_empty() {
@@ -390,7 +438,7 @@ pub fn grouped_bars(path: &Path, caption: &str, y_desc: &str, groups: &[BarGroup
         let e = |e: DrawingAreaErrorKind<_>| anyhow!("drawing: {e}");
         let top = groups
             .iter()
-            .flat_map(|g| g.values.iter().map(|v| v.1))
+            .flat_map(|g| g.values.iter().filter_map(|v| plottable(v.1)))
             .fold(1.0f64, f64::max)
             * 1.3;
         let n = groups.len().max(1);
@@ -425,9 +473,10 @@ pub fn grouped_bars(path: &Path, caption: &str, y_desc: &str, groups: &[BarGroup
                 let colour = colour_of(&mut names, name);
                 let x0 = i as f64 + 0.1 + 0.8 * j as f64 / k;
                 let x1 = x0 + 0.8 / k;
+                let Some(v) = plottable(*v) else { continue };
                 chart
                     .draw_series(std::iter::once(Rectangle::new(
-                        [(x0, 0.0), (x1, *v)],
+                        [(x0, 0.0), (x1, v)],
                         colour.filled(),
                     )))
                     .map_err(e)?;
@@ -453,4 +502,68 @@ pub fn grouped_bars(path: &Path, caption: &str, y_desc: &str, groups: &[BarGroup
             .map_err(e)?;
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn axis_ranges_are_finite_bounded_and_wide_enough() {
+        assert_eq!(axis_range(-2.0, 3.0, 1.0, (0.0, 1.0)), -2.0..3.0);
+        assert_eq!(
+            axis_range(f64::NAN, f64::INFINITY, 1.0, (-1.0, 1.0)),
+            -1.0..1.0
+        );
+        assert_eq!(
+            axis_range(1e308, -1e308, 1.0, (0.0, 1.0)),
+            -AXIS_LIMIT..AXIS_LIMIT
+        );
+        assert_eq!(axis_range(5.0, 5.0, 2.0, (0.0, 1.0)), 4.0..6.0);
+        assert_eq!(plottable(f64::NAN), None);
+        assert_eq!(plottable(-1e300), Some(-AXIS_LIMIT));
+    }
+
+    /// Every figure with hostile values comes back (an infinite range made the plotting
+    /// library's tick computation spin for good).
+    #[test]
+    fn figures_with_non_finite_or_absurd_values_finish() {
+        let dir = tempfile::tempdir().expect("a temporary folder");
+        let hostile = [
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            1e308,
+            -1e308,
+            2.5,
+        ];
+        let points: Vec<(f64, f64)> = hostile
+            .iter()
+            .map(|&v| (v, 1.0))
+            .chain([(1.0, f64::INFINITY)])
+            .collect();
+        let panels = [Panel {
+            title: "X (mm)".into(),
+            points,
+        }];
+        predicted_vs_true(&dir.path().join("fig10.png"), "hostile", &panels).expect("drawn");
+        depth_histogram(
+            &dir.path().join("depths.png"),
+            &hostile,
+            10,
+            (2.0, f64::INFINITY),
+            f64::NAN,
+        )
+        .expect("drawn");
+        let runs = [ErrorSeries {
+            object: "egg".into(),
+            offset_mm: hostile.to_vec(),
+            yaw_deg: vec![f64::INFINITY],
+        }];
+        let edges = [("box".to_string(), vec![(f64::INFINITY, 1e300), (1.0, 2.0)])];
+        adjustment_errors(&dir.path().join("adjust.png"), &runs, &edges).expect("drawn");
+        let groups = BarGroup::collect(hostile.iter().map(|&v| ("g".into(), format!("{v}"), v)));
+        grouped_bars(&dir.path().join("bars.png"), "hostile", "rate", &groups).expect("drawn");
+        assert!(dir.path().join("fig10.svg").is_file());
+    }
 }

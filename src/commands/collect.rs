@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use image::GrayImage;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tacpalm_perception::dataset::{DatasetWriter, PoseAxis};
 use tacpalm_sensor::preprocess::{Preprocessing, Preprocessor};
 use tacpalm_sim::objects::{ObjectSpec, Split};
@@ -60,8 +60,11 @@ pub struct CollectArgs {
     pub out: PathBuf,
 }
 
+/// File name of the collection parameters, beside `train/` and `test/`.
+pub const RECORD_FILE: &str = "collection.ron";
+
 /// The collection parameters, written beside the data as `collection.ron`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CollectionRecord {
     /// Seed.
     pub seed: u64,
@@ -109,6 +112,7 @@ pub fn collect(args: &CollectArgs, command: String) -> Result<CollectSummary> {
     let set = load_objects(args.objects.as_deref())?;
     let count = |n: usize| ((n as f64 * args.scale).round() as usize).max(1);
     let per_object = (count(args.train_per_object), count(args.test_per_object));
+    check_counts(&set, per_object, args.objects.as_deref())?;
     let preprocessing = (!args.raw).then(|| scene.sensor.preprocessing.clone());
     let mut preprocessor = match &preprocessing {
         Some(p) => Some(
@@ -126,10 +130,11 @@ pub fn collect(args: &CollectArgs, command: String) -> Result<CollectSummary> {
         scene: args.scene.display().to_string(),
         command,
     };
+    check_resume(&args.out, &record)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let text = ron::ser::to_string_pretty(&record, ron::ser::PrettyConfig::default())?;
-    write_atomic(&args.out.join("collection.ron"), text.as_bytes())?;
+    write_atomic(&args.out.join(RECORD_FILE), text.as_bytes())?;
 
     let mut world = World::new(sim.table_z_mm, None, sim.skin, sim.camera, args.seed)?;
     let mut summary = CollectSummary {
@@ -186,6 +191,110 @@ pub fn collect(args: &CollectArgs, command: String) -> Result<CollectSummary> {
     Ok(summary)
 }
 
+/// Most frames one split (`train/` or `test/`) may hold: 100 million.
+const MAX_FRAMES: usize = 100_000_000;
+
+/// Refuses an objects list with no object (`objects`: its file; `None`, the built-in set),
+/// and per-object counts (train, test) that would take a split past [`MAX_FRAMES`].
+fn check_counts(
+    set: &tacpalm_sim::objects::ObjectSet,
+    per_object: (usize, usize),
+    objects: Option<&Path>,
+) -> Result<()> {
+    if set.objects.is_empty() {
+        bail!(
+            "the objects file {} lists no objects: there is nothing to collect",
+            objects.map_or_else(|| "(built in)".into(), |p| p.display().to_string())
+        );
+    }
+    for (split, n) in [(Split::Train, per_object.0), (Split::Test, per_object.1)] {
+        let objects = set.split(split).len();
+        if objects.checked_mul(n).is_none_or(|t| t > MAX_FRAMES) {
+            bail!(
+                "{n} frames for each of {objects} objects is more than the {MAX_FRAMES} frames \
+                 one split may hold; lower --scale or the per-object counts"
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Refuses to resume into `out` with other options than those its `collection.ron`
+/// records, when it already holds frames: the rows written would mix two datasets. The
+/// message names the option, the recorded value and the one given, and how to start afresh.
+/// No record, or no frame written yet, is no refusal.
+fn check_resume(out: &Path, wanted: &CollectionRecord) -> Result<()> {
+    let path = out.join(RECORD_FILE);
+    let has_frames = ["train", "test"].iter().any(|split| {
+        std::fs::read_to_string(
+            out.join(split)
+                .join(tacpalm_perception::dataset::TARGETS_FILE),
+        )
+        .is_ok_and(|t| t.lines().skip(1).any(|l| !l.trim().is_empty()))
+    });
+    if !path.is_file() || !has_frames {
+        return Ok(());
+    }
+    let afresh = format!(
+        "to start afresh, remove {} (or write to another --out)",
+        out.display()
+    );
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read {}; {afresh}", path.display()))?;
+    let recorded: CollectionRecord = ron::from_str(&text).with_context(|| {
+        format!(
+            "{} holds frames but its {RECORD_FILE} cannot be read; {afresh}",
+            out.display()
+        )
+    })?;
+    match first_changed_option(&recorded, wanted) {
+        None => Ok(()),
+        Some((option, was, now)) => bail!(
+            "{} holds frames collected with {option} {was}, not {now}: resuming would mix two \
+             datasets. Rerun with the recorded options (see {}), or, {afresh}",
+            out.display(),
+            path.display()
+        ),
+    }
+}
+
+/// The first option whose value differs between a recorded collection and a new one: its
+/// name as given on the command line, the recorded value and the new one, as text.
+fn first_changed_option(
+    recorded: &CollectionRecord,
+    wanted: &CollectionRecord,
+) -> Option<(&'static str, String, String)> {
+    fn show<T: Serialize>(v: &T) -> String {
+        ron::to_string(v).unwrap_or_else(|e| format!("<not writable: {e}>"))
+    }
+    let raw = |p: &Option<Preprocessing>| match p {
+        None => "given (raw frames)".to_string(),
+        Some(_) => "not given (preprocessed frames)".to_string(),
+    };
+    let preprocessing = match (&recorded.preprocessing, &wanted.preprocessing) {
+        (Some(was), Some(now)) => ("the scene's preprocessing", show(was), show(now)),
+        (was, now) => ("--raw", raw(was), raw(now)),
+    };
+    [
+        ("--seed", show(&recorded.seed), show(&wanted.seed)),
+        (
+            "--depth ± --depth-spread (range, mm)",
+            show(&recorded.depth_mm),
+            show(&wanted.depth_mm),
+        ),
+        (
+            "frames per object (train, test; --train-per-object, --test-per-object, --scale)",
+            show(&recorded.per_object),
+            show(&wanted.per_object),
+        ),
+        ("--scene", show(&recorded.scene), show(&wanted.scene)),
+        preprocessing,
+        ("--objects", show(&recorded.objects), show(&wanted.objects)),
+    ]
+    .into_iter()
+    .find(|(_, was, now)| was != now)
+}
+
 /// Renders sample `k` of object number `object` of `split` into `raw`; returns its pose row
 /// (X, Y, depth, yaw).
 #[allow(clippy::too_many_arguments)]
@@ -227,4 +336,90 @@ fn sample_frame(
 /// The folder a dataset of this command lives in, for messages.
 pub fn describe(out: &Path) -> String {
     format!("{} (train/, test/, collection.ron)", out.display())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(seed: u64) -> CollectionRecord {
+        CollectionRecord {
+            seed,
+            per_object: (12, 5),
+            depth_mm: (2.0, 4.0),
+            objects: vec![("ellipsoid-80".into(), Split::Train)],
+            preprocessing: Some(Preprocessing::default()),
+            columns: "x".into(),
+            scene: "scenes/default.ron".into(),
+            command: "collect".into(),
+        }
+    }
+
+    #[test]
+    fn each_changed_option_is_named_with_both_values() {
+        assert_eq!(first_changed_option(&record(1), &record(1)), None);
+        let changed = CollectionRecord {
+            command: "another command line".into(),
+            ..record(1)
+        };
+        assert_eq!(first_changed_option(&record(1), &changed), None);
+        assert_eq!(
+            first_changed_option(&record(1), &record(2)),
+            Some(("--seed", "1".into(), "2".into()))
+        );
+        let raw = CollectionRecord {
+            preprocessing: None,
+            ..record(1)
+        };
+        let (option, was, now) = first_changed_option(&record(1), &raw).expect("differs");
+        assert_eq!(option, "--raw");
+        assert!(
+            was.starts_with("not given") && now.starts_with("given"),
+            "{was} {now}"
+        );
+        let deeper = CollectionRecord {
+            depth_mm: (2.5, 4.0),
+            ..record(1)
+        };
+        let (option, was, now) = first_changed_option(&record(1), &deeper).expect("differs");
+        assert!(option.starts_with("--depth"), "{option}");
+        assert_eq!((was.as_str(), now.as_str()), ("(2.0,4.0)", "(2.5,4.0)"));
+        let scene = CollectionRecord {
+            scene: "scenes/other.ron".into(),
+            ..record(1)
+        };
+        assert_eq!(
+            first_changed_option(&record(1), &scene).expect("differs").0,
+            "--scene"
+        );
+    }
+
+    #[test]
+    fn a_resume_with_other_options_is_refused_once_frames_are_there() {
+        let dir = tempfile::tempdir().expect("a temporary folder");
+        let out = dir.path();
+        let text = ron::ser::to_string_pretty(&record(1), ron::ser::PrettyConfig::default())
+            .expect("written as RON");
+        std::fs::write(out.join(RECORD_FILE), text).expect("written");
+        // no frames yet: nothing to mix
+        check_resume(out, &record(2)).expect("nothing written yet");
+        std::fs::create_dir_all(out.join("train")).expect("created");
+        std::fs::write(
+            out.join("train").join("targets.csv"),
+            "sensor_image,object,pose_x\nimage_0.png,a,1.0\n",
+        )
+        .expect("written");
+        check_resume(out, &record(1)).expect("the same options resume");
+        let e = format!("{:#}", check_resume(out, &record(2)).expect_err("refused"));
+        assert!(
+            e.contains("--seed 1, not 2") && e.contains("start afresh"),
+            "{e}"
+        );
+        std::fs::write(out.join(RECORD_FILE), "(seed: oops").expect("written");
+        let e = format!("{:#}", check_resume(out, &record(1)).expect_err("refused"));
+        assert!(
+            e.contains("cannot be read") && e.contains("start afresh"),
+            "{e}"
+        );
+    }
 }

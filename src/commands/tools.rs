@@ -33,6 +33,9 @@ pub fn ssim_of_files(args: &SsimArgs) -> Result<f64> {
             .to_luma8())
     };
     let (mut a, mut b) = (load(&args.a)?, load(&args.b)?);
+    if let Some(reason) = size_mismatch(&args.a, &a, &args.b, &b) {
+        bail!(reason);
+    }
     if let Some(scene) = &args.scene {
         let (scene, _) = load_sim_scene(scene)?;
         let mut pre = Preprocessor::new(scene.sensor.preprocessing)?;
@@ -45,6 +48,23 @@ pub fn ssim_of_files(args: &SsimArgs) -> Result<f64> {
     }
     tacpalm_sensor::ssim::ssim(&a, &b)
         .with_context(|| format!("comparing {} with {}", args.a.display(), args.b.display()))
+}
+
+/// Why two images cannot be compared: they differ in size (SSIM compares pixel by pixel,
+/// and a scene's preprocessing expects one camera's frames), naming both files and sizes.
+fn size_mismatch(a_path: &Path, a: &GrayImage, b_path: &Path, b: &GrayImage) -> Option<String> {
+    (a.dimensions() != b.dimensions()).then(|| {
+        format!(
+            "{} is {}x{} pixels but {} is {}x{}: SSIM compares two images of the same size \
+             (frames of one camera)",
+            a_path.display(),
+            a.width(),
+            a.height(),
+            b_path.display(),
+            b.width(),
+            b.height()
+        )
+    })
 }
 
 /// Options of `render`.
@@ -138,4 +158,31 @@ pub fn default_preprocessing(sim: &SimConfig) -> Result<Preprocessing> {
         width: side,
         height: side,
     })))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn images_of_two_sizes_are_refused_by_name_and_size() {
+        let dir = tempfile::tempdir().expect("a temporary folder");
+        let (a, b) = (dir.path().join("a.png"), dir.path().join("b.png"));
+        GrayImage::new(64, 48).save(&a).expect("written");
+        GrayImage::new(32, 48).save(&b).expect("written");
+        for scene in [None, Some(PathBuf::from("scenes/default.ron"))] {
+            let args = SsimArgs {
+                a: a.clone(),
+                b: b.clone(),
+                scene,
+            };
+            let e = ssim_of_files(&args).expect_err("refused").to_string();
+            assert!(
+                e.contains("a.png is 64x48") && e.contains("b.png is 32x48"),
+                "{e}"
+            );
+        }
+        let same = GrayImage::new(64, 48);
+        assert_eq!(size_mismatch(&a, &same, &b, &same), None);
+    }
 }

@@ -213,23 +213,27 @@ pub fn read_table(path: &Path, images: &Path) -> Result<Table, DatasetError> {
         })
         .collect();
     let table_dir = path.parent().unwrap_or(Path::new("."));
+    let unterminated = unterminated_last_line(&text);
     let mut samples = Vec::new();
     for (index, line) in lines {
         let row = index + 1;
         let cells: Vec<&str> = line.split(',').map(str::trim).collect();
-        if cells.len() < names.len() {
+        let unterminated = unterminated == Some(index);
+        if let Some(reason) = row_shape_error(cells.len(), names.len(), unterminated) {
             return Err(DatasetError::Malformed {
                 path: file,
                 line: row,
-                reason: format!("{} cells where the header has {}", cells.len(), names.len()),
+                reason,
             });
         }
         let mut pose = [None; 6];
         for &(axis, col) in &pose_cols {
-            let v: f64 = cells[col].parse().map_err(|_| DatasetError::Malformed {
-                path: file.clone(),
-                line: row,
-                reason: format!("{} = {:?} is not a number", names[col], cells[col]),
+            let v = parse_pose_cell(names[col], cells[col]).map_err(|reason| {
+                DatasetError::Malformed {
+                    path: file.clone(),
+                    line: row,
+                    reason,
+                }
             })?;
             pose[axis as usize] = Some(v);
         }
@@ -257,6 +261,60 @@ pub fn read_table(path: &Path, images: &Path) -> Result<Table, DatasetError> {
         axes: pose_cols.iter().map(|&(a, _)| a).collect(),
         samples,
     })
+}
+
+/// Largest magnitude a pose cell may hold, mm or degrees: 10 m, or nearly 28 turns — far
+/// beyond any pose of a palm's perceptual field, and small enough that no loss or plot built
+/// from it overflows.
+pub const MAX_POSE_ABS: f64 = 1e4;
+
+/// Why a row of `cells` cells cannot be read against a header of `header` cells: too few
+/// (a cut-off row), too many (an unquoted comma in a cell shifts every later column), or, for
+/// the file's last row, no line end after it (`unterminated`: a write cut off mid-row, which
+/// may have lost the end of its last cell).
+fn row_shape_error(cells: usize, header: usize, unterminated: bool) -> Option<String> {
+    if cells < header {
+        return Some(format!(
+            "{cells} cells where the header has {header}: the row is cut short"
+        ));
+    }
+    if cells > header {
+        return Some(format!(
+            "{cells} cells where the header has {header}: a cell holds a comma (this reader \
+             takes no quoting), or the row has cells the header does not name"
+        ));
+    }
+    unterminated.then(|| {
+        "the file's last row has no line end: it looks cut off mid-write (its last cell may \
+         be incomplete); end the row with a line break, or remove it"
+            .into()
+    })
+}
+
+/// Index (0-based line) of the file's last row if no line end follows it.
+fn unterminated_last_line(text: &str) -> Option<usize> {
+    if text.trim_end_matches([' ', '\t', '\r']).ends_with('\n') {
+        return None;
+    }
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .last()
+        .map(|(i, _)| i)
+}
+
+/// The value of the pose cell `cell` of column `column`: a finite number within
+/// ±[`MAX_POSE_ABS`]; else why not.
+fn parse_pose_cell(column: &str, cell: &str) -> Result<f64, String> {
+    let v: f64 = cell
+        .parse()
+        .map_err(|_| format!("{column} = {cell:?} is not a number"))?;
+    if !v.is_finite() || v.abs() > MAX_POSE_ABS {
+        return Err(format!(
+            "{column} = {cell:?} must be a finite number within ±{MAX_POSE_ABS} (mm or degrees)"
+        ));
+    }
+    Ok(v)
 }
 
 /// Writes a Bristol-layout dataset folder atomically and resumably.
@@ -548,6 +606,67 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("no targets.csv"), "{e}");
+    }
+
+    /// The error reading a one-image table whose text is `csv`.
+    fn table_error(csv: &str) -> String {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir_all(dir.path().join(IMAGES_DIR)).unwrap();
+        for i in 0..2 {
+            frame(0)
+                .save(dir.path().join(IMAGES_DIR).join(format!("image_{i}.png")))
+                .unwrap();
+        }
+        std::fs::write(dir.path().join(TARGETS_FILE), csv).unwrap();
+        Dataset::open(dir.path()).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn non_finite_and_absurd_targets_name_the_row_and_column() {
+        for bad in ["NaN", "inf", "-inf", "1e400", "1e308", "-20000"] {
+            let e = table_error(&format!(
+                "sensor_image,object,pose_x,pose_Rz\nimage_0.png,a,1.0,2.0\nimage_1.png,a,0.5,{bad}\n"
+            ));
+            assert!(
+                e.contains("targets.csv:3") && e.contains("pose_Rz") && e.contains("finite"),
+                "{bad}: {e}"
+            );
+        }
+    }
+
+    #[test]
+    fn extra_cells_and_a_cut_off_last_row_are_refused_with_the_row() {
+        let header = "sensor_image,object,pose_x,pose_y\n";
+        let e = table_error(&format!("{header}image_0.png,a,1,5,2.0\n"));
+        assert!(
+            e.contains("targets.csv:2") && e.contains("5 cells") && e.contains("comma"),
+            "{e}"
+        );
+        let e = table_error(&format!("{header}image_0.png,a,1.0,2.0\nimage_1.png,a,1.0"));
+        assert!(
+            e.contains("targets.csv:3") && e.contains("cut short"),
+            "{e}"
+        );
+        let e = table_error(&format!(
+            "{header}image_0.png,a,1.0,2.0\nimage_1.png,a,1.0,2.12"
+        ));
+        assert!(
+            e.contains("targets.csv:3") && e.contains("no line end"),
+            "{e}"
+        );
+        // trailing blank lines and CRLF line ends are fine
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir_all(dir.path().join(IMAGES_DIR)).unwrap();
+        frame(0)
+            .save(dir.path().join(IMAGES_DIR).join("image_0.png"))
+            .unwrap();
+        for text in [
+            format!("{header}image_0.png,a,1.0,2.0\n\n  "),
+            "sensor_image,object,pose_x\r\nimage_0.png,a,1.0\r\n".to_string(),
+        ] {
+            std::fs::write(dir.path().join(TARGETS_FILE), text).unwrap();
+            Dataset::open(dir.path()).expect("read");
+        }
     }
 
     #[test]
