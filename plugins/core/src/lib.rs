@@ -1,6 +1,6 @@
 //! The shared vocabulary of TacPalm: the components, resources, messages and ordered system
-//! sets that every plugin speaks. Plugins meet only through these types, never through each
-//! other's internals. The only logic here is the clock tick, angle and pose arithmetic, the
+//! sets that every plugin speaks. Plugins meet through these types; the few crate edges
+//! between plugins are listed, with their reasons, in ARCHITECTURE.md. The only logic here is the clock tick, angle and pose arithmetic, the
 //! safe stop ([`SafeStop`]: after any fault the arm stops and the pump holds) and the
 //! run-time choice of vector unit for the hot kernels ([`VectorUnit`]).
 //!

@@ -1,11 +1,13 @@
-//! The per-frame order of work. Each plugin adds its systems to exactly one of these sets.
+//! The per-frame order of work in `Update`. A plugin's frame systems each go in one of these
+//! sets; the exceptions (the recorder's, and the robot's feedback in `First` and pacing in
+//! `Last`) are listed in ARCHITECTURE.md.
 
 use bevy_ecs::schedule::SystemSet;
 
 /// One frame of the application, in order. `CorePlugin` chains them in the `Update` schedule.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum TacPalmSet {
-    /// Frames and arm feedback arrive (camera, simulator, robot).
+    /// Frames arrive (camera, simulator, playback); the robot's feedback came in `First`.
     Capture,
     /// Raw frames become processed frames (crop, resize, threshold).
     Preprocess,
