@@ -45,16 +45,31 @@ fn an_endless_reply_to_the_stop_at_contact_is_cut_off_and_the_arm_halted() {
 }
 
 #[test]
-fn a_controller_that_acknowledges_the_stop_and_keeps_moving_is_emergency_stopped() {
+fn a_controller_that_acknowledges_the_stop_at_contact_and_keeps_moving_is_caught() {
     let _machine = support::exclusive();
+    // The stop at contact is ignored: the arm runs on along its descent, past the press
+    // target. The descent never aims below the depth limit, so the arm may also come to rest
+    // at its old target; either way the fault is named and the palm stays within 4 mm.
     let run = run(Faults {
         ignore_reset: true,
         ..Faults::default()
     });
     assert!(run.report.contact.is_some(), "{:?}", run.report);
     assert_safe_stop(&run, "it is not obeying");
-    // The guard's own escalation, or the exit sequence's check after its ResetRobot(),
-    // whichever comes first, says so.
+}
+
+#[test]
+fn a_stop_the_controller_ignores_mid_descent_becomes_the_emergency_stop() {
+    let _machine = support::exclusive();
+    // The feedback reports mode 10 (paused) mid-descent, while the arm still descends towards
+    // the floor: the guard halts it, the controller ignores the ResetRobot(), and the arm is
+    // still moving 50 ms later.
+    let run = run(Faults {
+        ignore_reset: true,
+        feedback_fault: Some((100, FeedbackFault::Mode(10))),
+        ..Faults::default()
+    });
+    assert_safe_stop(&run, "mode 10 (paused)");
     let exit = run.exit.as_ref().expect("an exit report").to_string();
     let all = format!("{} | {exit}", run.report.faults.join(" | "));
     assert!(all.contains("EmergencyStop()"), "{all}");

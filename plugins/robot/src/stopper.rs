@@ -174,7 +174,8 @@ fn exit_sequence(
 }
 
 /// After the exit's `ResetRobot()`: once the arm has had `reaction_ms` (and two packets) to
-/// act on it, an arm still moving gets the emergency stop.
+/// act on it, an arm still moving — or one whose motion the feedback cannot show — gets the
+/// emergency stop.
 fn stop_if_still_moving(
     client: &mut Option<CommandClient>,
     config: &Mg400Config,
@@ -182,14 +183,16 @@ fn stop_if_still_moving(
 ) -> Option<String> {
     std::thread::sleep(Duration::from_millis(config.reaction_ms + 16));
     let speed = shared.lock().speed_mm_s;
-    if speed.is_nan() {
-        return Some(
-            "cannot confirm the arm stopped after ResetRobot(): the feedback holds no pose".into(),
-        );
-    }
-    if speed <= STILL_MM_S {
+    let why = if speed.is_nan() {
+        "cannot confirm the arm stopped after ResetRobot(): the feedback shows no pose".to_string()
+    } else if speed > STILL_MM_S {
+        format!(
+            "the arm still moved at {speed:.1} mm/s {} ms after ResetRobot() was acknowledged: the controller ignored the stop",
+            config.reaction_ms
+        )
+    } else {
         return None;
-    }
+    };
     let sent: Vec<String> = [Command::EmergencyStop, Command::DisableRobot]
         .iter()
         .map(|c| match send_checked(client, config, c) {
@@ -197,11 +200,7 @@ fn stop_if_still_moving(
             Err(e) => format!("{} failed: {e}", c.to_wire()),
         })
         .collect();
-    Some(format!(
-        "the arm still moved at {speed:.1} mm/s {} ms after ResetRobot() was acknowledged: the controller ignored the stop; {}",
-        config.reaction_ms,
-        sent.join(", ")
-    ))
+    Some(format!("{why}; {}", sent.join(", ")))
 }
 
 /// Waits a little for a packet sent after the exit sequence and says what it contradicts.

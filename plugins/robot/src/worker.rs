@@ -66,7 +66,8 @@ pub(crate) struct Watch {
     pub(crate) closing: bool,
     /// The newest packet and when it came.
     pub(crate) last_feedback: Option<(Feedback, Instant)>,
-    /// The tool's measured speed over the last packet gap, mm/s.
+    /// The tool's measured speed over the last 40 ms or so, mm/s (0 before the first packet);
+    /// NaN after a broken stream or a packet with no pose.
     pub(crate) speed_mm_s: f64,
 }
 
@@ -439,6 +440,8 @@ fn feedback_worker(
             let f = match client.next_packet() {
                 Ok(f) => f,
                 Err(e) => {
+                    // Unwatched, the arm's speed is unknown.
+                    shared.lock().speed_mm_s = f64::NAN;
                     fault(e.to_string());
                     halt(&shared, &orders);
                     break;
