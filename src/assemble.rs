@@ -6,9 +6,9 @@ use tacpalm_capture::ReplayPlugin;
 use tacpalm_contact::ContactPlugin;
 use tacpalm_core::{Clock, CorePlugin};
 use tacpalm_gripper::GripperPlugin;
-use tacpalm_mg400::{Mg400Plugin, RobotActuation};
 use tacpalm_perception::{PerceptionPlugin, PoseModel};
 use tacpalm_record::PlaybackPlugin;
+use tacpalm_robot::{Mg400Plugin, RobotActuation};
 use tacpalm_sensor::SensorPlugin;
 use tacpalm_sim::{SimActuation, SimPlugin};
 use tacpalm_strategy::StrategyPlugin;
@@ -93,7 +93,7 @@ fn build(scene: &Scene, origin: &str, world: World) -> Result<App, SceneError> {
         }
         WorldConfig::Mg400(robot) => {
             let bad_robot =
-                |e: tacpalm_mg400::Mg400ConfigError| invalid(format!("world.robot: {e}"));
+                |e: tacpalm_robot::Mg400ConfigError| invalid(format!("world.robot: {e}"));
             let arm = if dry_run {
                 Mg400Plugin::dry_run(robot.robot)
             } else {

@@ -61,9 +61,9 @@ pub fn install() {
     std::thread::spawn(move || {
         for _ in signals.forever() {
             let n = SIGNALS.fetch_add(1, Ordering::Relaxed) + 1;
-            let left = tacpalm_mg400::exit_in_progress();
+            let left = tacpalm_robot::exit_in_progress();
             let (words, abort) =
-                on_signal(n, tacpalm_mg400::robots_connected() > 0, left.as_deref());
+                on_signal(n, tacpalm_robot::robots_connected() > 0, left.as_deref());
             eprintln!("{words}");
             if abort {
                 std::process::exit(ABORTED);

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use tacpalm_capture::{CameraConfig, ReplayConfig};
 use tacpalm_contact::{ContactConfig, Threshold, TouchGuard};
 use tacpalm_gripper::GripperConfig;
-use tacpalm_mg400::Mg400Config;
+use tacpalm_robot::Mg400Config;
 use tacpalm_sensor::SensorConfig;
 use tacpalm_sim::SimConfig;
 use tacpalm_strategy::{Approach, StrategyConfig};

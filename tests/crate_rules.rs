@@ -15,7 +15,7 @@ const STAGES: [&str; 8] = [
     "tacpalm_perception",
     "tacpalm_strategy",
     "tacpalm_gripper",
-    "tacpalm_mg400",
+    "tacpalm_robot",
     "mg400",
 ];
 
@@ -118,4 +118,37 @@ fn the_rule_fails_on_a_graph_that_breaks_it() {
         {"name": "tacpalm_contact", "dependencies": [{"name": WORLD, "kind": "dev"}]},
     ]});
     assert!(violations(&dependencies(&metadata)).is_empty());
+}
+
+/// `tacpalm_<folder>` for every plugin crate; the protocol library `mg400` is its folder's
+/// name alone.
+fn misnamed(metadata: &Value) -> Vec<String> {
+    let packages = metadata["packages"].as_array().cloned().unwrap_or_default();
+    packages
+        .iter()
+        .filter_map(|p| {
+            let name = p["name"].as_str()?;
+            let manifest = std::path::Path::new(p["manifest_path"].as_str()?);
+            let folder = manifest.parent()?.file_name()?.to_str()?;
+            let in_plugins = manifest.parent()?.parent()?.file_name()? == "plugins";
+            let wanted = if folder == "mg400" {
+                folder.to_string()
+            } else {
+                format!("tacpalm_{folder}")
+            };
+            (in_plugins && name != wanted).then(|| format!("{folder}/ holds {name}, not {wanted}"))
+        })
+        .collect()
+}
+
+#[test]
+fn every_plugin_crate_is_named_after_its_folder() {
+    assert_eq!(misnamed(&workspace_metadata()), Vec::<String>::new());
+    let broken = serde_json::json!({"packages": [
+        {"name": "tacpalm_mg400", "manifest_path": "/w/plugins/robot/Cargo.toml"},
+    ]});
+    assert_eq!(
+        misnamed(&broken),
+        vec!["robot/ holds tacpalm_mg400, not tacpalm_robot".to_string()]
+    );
 }

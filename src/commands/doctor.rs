@@ -7,8 +7,8 @@ use std::time::Duration;
 
 use anyhow::Result;
 use mg400::{Command, CommandClient, FeedbackClient, RobotMode};
-use tacpalm_mg400::Mg400Config;
-use tacpalm_mg400::guard::plausible_pose;
+use tacpalm_robot::Mg400Config;
+use tacpalm_robot::guard::plausible_pose;
 
 use crate::scene::{Scene, WorldConfig};
 

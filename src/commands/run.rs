@@ -58,7 +58,7 @@ pub fn run_scene(args: &RunArgs) -> Result<RunReport> {
     }
     let report = run_to_end(&mut app);
     // The robot's exit sequence, checked, before anything else can fail the command.
-    if let Some(exit) = tacpalm_mg400::shut_down_robot(app.world_mut()) {
+    if let Some(exit) = tacpalm_robot::shut_down_robot(app.world_mut()) {
         if !exit.is_clean() {
             bail!("the run ended ({:?}), and then {exit}", report.outcome);
         }

@@ -12,7 +12,7 @@ use tacpalm::assemble::build_app;
 use tacpalm::runner::{RunReport, run_to_end};
 use tacpalm::scene::{FrameSource, RobotWorld, Scene, WorldConfig};
 use tacpalm_core::{Pose, SafeStop};
-use tacpalm_mg400::{ExitReport, Mg400Config};
+use tacpalm_robot::{ExitReport, Mg400Config};
 
 /// The scene at `path` (a synthetic-world scene) driving the fake controller at `fake`.
 pub fn robot_scene(path: &str, fake: &FakeServer) -> Scene {
@@ -110,8 +110,8 @@ pub fn run_robot(scene: &Scene, fake: &FakeServer) -> RobotRun {
     let mut app = build_app(scene, "robot").expect("the app builds");
     let report = run_to_end(&mut app);
     let stop = app.world().resource::<SafeStop>().clone();
-    let halted_at = tacpalm_mg400::halted_at(app.world());
-    let exit = tacpalm_mg400::shut_down_robot(app.world_mut());
+    let halted_at = tacpalm_robot::halted_at(app.world());
+    let exit = tacpalm_robot::shut_down_robot(app.world_mut());
     drop(app);
     let before = fake.pose().z;
     std::thread::sleep(Duration::from_millis(1000));
