@@ -12,7 +12,7 @@
 //! - [`grasp`]: after the adjustment — close, lift, hold with the loss-of-contact loop, carry
 //!   to a known place, release.
 //! - [`StrategyPlugin`]: the systems that run these after every touch, through the phases of
-//!   [`GraspPhase`].
+//!   [`GraspPhase`] (`plugin`; the grasp's own systems in `grasp_systems`).
 
 #![warn(missing_docs)]
 
@@ -21,7 +21,7 @@ pub mod grasp;
 pub mod servo;
 pub mod touch;
 
-mod grasping;
+mod grasp_systems;
 mod plugin;
 
 pub use explore::{EdgeEstimate, EdgeExplorer, ExploreStep, TapConfig, adjustment_angle_deg};

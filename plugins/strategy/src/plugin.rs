@@ -14,7 +14,7 @@ use tacpalm_core::{
 };
 
 use crate::grasp::GraspConfig;
-use crate::grasping::{GraspRun, advance_grasp};
+use crate::grasp_systems::{GraspRun, advance_grasp};
 use crate::{
     CurvedEstimate, EdgeEstimate, EdgeExplorer, ExploreStep, ServoConfig, ServoStep, StrategyError,
     TapConfig, check_positive, servo_step,
