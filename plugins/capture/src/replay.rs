@@ -15,7 +15,7 @@ pub struct ReplayConfig {
     pub folder: PathBuf,
     /// The pose the arm is reported at throughout (robot base frame): x, y, z finite and
     /// within ±2000 mm, yaw within ±3600 degrees.
-    #[serde(default, deserialize_with = "strict_pose")]
+    #[serde(default)]
     pub arm_pose: Pose,
 }
 
@@ -37,21 +37,6 @@ impl ReplayConfig {
         }
         Ok(())
     }
-}
-
-/// The pose as [`Pose`] writes it, read refusing unknown fields.
-#[derive(Deserialize)]
-#[serde(remote = "Pose", deny_unknown_fields)]
-struct StrictPose {
-    x: f64,
-    y: f64,
-    z: f64,
-    yaw: f64,
-}
-
-/// Reads a [`Pose`] refusing unknown fields (a typo is an error naming it, not a silent 0).
-fn strict_pose<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<Pose, D::Error> {
-    StrictPose::deserialize(deserializer)
 }
 
 /// Why a replay cannot start or go on.

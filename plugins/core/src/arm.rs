@@ -9,8 +9,10 @@ use serde::{Deserialize, Serialize};
 pub struct Arm;
 
 /// A tool pose of a 4-axis arm: position of the palm apex in the robot base frame (mm) and
-/// rotation about the vertical axis (degrees, counter-clockwise seen from above).
+/// rotation about the vertical axis (degrees, counter-clockwise seen from above). Read
+/// refusing unknown fields: a typo `yaww:` in a scene is an error naming it, not a yaw of 0.
 #[derive(Debug, Default, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Pose {
     /// mm, robot base frame.
     pub x: f64,

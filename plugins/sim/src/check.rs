@@ -2,7 +2,6 @@
 //! by its path in the scene file (`camera.focal_px_per_rad`) and says the allowed range with
 //! its unit, so a bad scene fails at load with a sentence that says how to fix it.
 
-use serde::{Deserialize, Deserializer};
 use tacpalm_core::Pose;
 
 use crate::arm::MAX_WORKSPACE_MM;
@@ -83,22 +82,6 @@ pub fn pose(p: &Pose) -> Result<(), BadSetting> {
     closed("y", p.y, -w, w, "mm")?;
     closed("z", p.z, -w, w, "mm")?;
     closed("yaw", p.yaw, -3600.0, 3600.0, "degrees")
-}
-
-/// The pose as [`Pose`] writes it, read refusing unknown fields (a typo `yaww:` is an error
-/// naming it, not a silent yaw of 0).
-#[derive(Deserialize)]
-#[serde(remote = "Pose", deny_unknown_fields)]
-struct StrictPose {
-    x: f64,
-    y: f64,
-    z: f64,
-    yaw: f64,
-}
-
-/// Reads a [`Pose`] refusing unknown fields, for `#[serde(deserialize_with = …)]`.
-pub fn strict_pose<'de, D: Deserializer<'de>>(deserializer: D) -> Result<Pose, D::Error> {
-    StrictPose::deserialize(deserializer)
 }
 
 /// A value as a scene would write it: `1e308`, `-10.0`, `NaN`, `inf` (not 309 digits).

@@ -30,7 +30,6 @@ pub struct SimConfig {
     pub object: Option<PlacedObject>,
     /// Where the arm starts (robot base frame): x, y, z in [−2000, 2000] mm, yaw in
     /// [−3600, 3600] degrees.
-    #[serde(deserialize_with = "check::strict_pose")]
     pub arm_start: Pose,
     /// Workspace and speed limits of the arm.
     pub arm_limits: ArmLimits,
