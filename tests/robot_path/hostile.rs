@@ -61,12 +61,13 @@ fn a_controller_that_acknowledges_the_stop_at_contact_and_keeps_moving_is_caught
 #[test]
 fn a_stop_the_controller_ignores_mid_descent_becomes_the_emergency_stop() {
     let _machine = support::exclusive();
-    // The feedback reports mode 10 (paused) mid-descent, while the arm still descends towards
-    // the floor: the guard halts it, the controller ignores the ResetRobot(), and the arm is
-    // still moving 50 ms later.
+    // The feedback reports mode 10 (paused) once the arm has descended 1 mm, while it still
+    // heads for the floor: the guard halts it, the controller ignores the ResetRobot(), and
+    // the arm is still moving 50 ms later.
     let run = run(Faults {
         ignore_reset: true,
-        feedback_fault: Some((100, FeedbackFault::Mode(10))),
+        feedback_fault: Some((0, FeedbackFault::Mode(10))),
+        lie_after_travel_mm: Some(1.0),
         ..Faults::default()
     });
     assert_safe_stop(&run, "mode 10 (paused)");

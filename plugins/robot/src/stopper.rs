@@ -157,7 +157,8 @@ fn exit_sequence(
     shared: &Shared,
 ) -> ExitReport {
     let commands = on_exit(config);
-    let mut problems = Vec::new();
+    // The controller ignored a stop during the run: the robot is not to be trusted as left.
+    let mut problems: Vec<String> = shared.lock().escalation.take().into_iter().collect();
     for (k, command) in commands.iter().enumerate() {
         let left: Vec<String> = commands[k..].iter().map(Command::to_wire).collect();
         set_exit_left(Some(format!("not yet confirmed: {}", left.join(", "))));

@@ -62,6 +62,9 @@ pub(crate) struct Watch {
     pub(crate) reset_acked: Option<Instant>,
     /// The emergency stop was ordered.
     pub(crate) escalated: bool,
+    /// Why the guard ordered it (the exit report repeats it: the app may have stopped
+    /// reading faults by then).
+    pub(crate) escalation: Option<String>,
     /// The app is stopping: the command worker sends nothing more.
     pub(crate) closing: bool,
     /// The newest packet and when it came.
@@ -479,13 +482,18 @@ fn watch_packet(
         && !escalated
         && guard.still_moving_after(settings, acked, now)
     {
-        shared.lock().escalated = true;
-        let _ = orders.send(Order::EmergencyStop);
-        return Err(format!(
+        let why = format!(
             "the arm still moves at {:.1} mm/s {} ms after the controller acknowledged ResetRobot(): EmergencyStop() and DisableRobot() sent",
             guard.speed_mm_s(),
             now.saturating_duration_since(acked).as_millis()
-        ));
+        );
+        {
+            let mut w = shared.lock();
+            w.escalated = true;
+            w.escalation = Some(why.clone());
+        }
+        let _ = orders.send(Order::EmergencyStop);
+        return Err(why);
     }
     match breach {
         // Once stopped (or stopping at exit) a breach adds nothing but noise.

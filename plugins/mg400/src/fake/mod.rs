@@ -320,9 +320,12 @@ fn serve_feedback(mut stream: TcpStream, shared: Arc<Shared>) {
     let faults = shared.robot().faults();
     let mut sent = 0usize;
     while !shared.stopping() {
+        let far_enough = faults
+            .lie_after_travel_mm
+            .is_none_or(|d| shared.robot().travelled_mm() >= d);
         let lying = faults
             .feedback_fault
-            .filter(|&(after, _)| sent >= after)
+            .filter(|&(after, _)| sent >= after && far_enough)
             .map(|(_, how)| how);
         if faults.stall_feedback_after.is_none_or(|n| sent < n) {
             let now_ms = SystemTime::now()

@@ -32,6 +32,9 @@ pub struct Faults {
     pub refuse_disable: bool,
     /// After this many packets, the feedback stream lies in this way.
     pub feedback_fault: Option<(usize, FeedbackFault)>,
+    /// The feedback fault starts only once the tool is this far from home, mm (so a test
+    /// can have it strike mid-motion whatever the machine's speed).
+    pub lie_after_travel_mm: Option<f64>,
 }
 
 /// How the feedback stream lies (the robot itself moves as commanded).
@@ -78,6 +81,7 @@ pub struct FakeRobot {
     moving_ms: f64,
     error_code: Option<i32>,
     lowest_z: f64,
+    home: ToolPose,
 }
 
 impl FakeRobot {
@@ -96,7 +100,14 @@ impl FakeRobot {
             moving_ms: 0.0,
             error_code: None,
             lowest_z: home.z,
+            home,
         }
+    }
+
+    /// How far the tool is from where it started, mm.
+    pub fn travelled_mm(&self) -> f64 {
+        let (p, h) = (self.pose, self.home);
+        ((p.x - h.x).powi(2) + (p.y - h.y).powi(2) + (p.z - h.z).powi(2)).sqrt()
     }
 
     /// The lowest the tool has been since start, mm (what a test checks a depth limit on).
