@@ -99,10 +99,12 @@ fn a_late_reply_is_a_fault_and_nothing_queued_behind_it_goes_out() {
     assert!(!moves.iter().any(|c| c.starts_with("MovL")), "{moves:?}");
 }
 
-/// A run whose feedback starts lying 100 packets (0.8 s) in, during the descent.
+/// A run whose feedback starts lying once the arm has descended 0.5 mm (so the robot has
+/// been enabled and is moving, however loaded the machine).
 fn lying(how: FeedbackFault) -> RobotRun {
     run(Faults {
-        feedback_fault: Some((100, how)),
+        feedback_fault: Some((0, how)),
+        lie_after_travel_mm: Some(0.5),
         ..Faults::default()
     })
 }
