@@ -142,14 +142,6 @@ impl Reply {
         }
     }
 
-    /// True if the echo names `command` (letter case aside, as the controller accepts it).
-    pub fn echoes(&self, command_name: &str) -> bool {
-        self.echo
-            .split('(')
-            .next()
-            .is_some_and(|n| n.eq_ignore_ascii_case(command_name))
-    }
-
     /// True if the echo is this very command: the same name (letter case aside) and the same
     /// parameters, each equal as text or as a number (so `MovL(1.5,…)` echoed as
     /// `MovL(1.500000,…)` matches, and a late reply to `MovL(a)` never passes for `MovL(b)`).
@@ -259,7 +251,7 @@ mod tests {
         let r = parse_reply("0,{250.000000,0.000000,50.000000,0.000000,0,0},GetPose();").unwrap();
         assert_eq!(r.error_id, 0);
         assert_eq!(r.numbers().unwrap(), vec![250.0, 0.0, 50.0, 0.0, 0.0, 0.0]);
-        assert!(r.echoes("getpose"));
+        assert!(r.echoes_wire("getpose()"));
         let r = parse_reply("0,{},EnableRobot();\n").unwrap();
         assert!(r.values.is_empty() && r.check().is_ok());
         let r = parse_reply("0,{[[],[],[],[],[],[],[]]},GetErrorID();").unwrap();

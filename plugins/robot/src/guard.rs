@@ -209,10 +209,7 @@ impl Guard {
         }
         // Packets can arrive bunched; never divide by less than a millisecond.
         let dt = gap.as_secs_f64().max(1e-3);
-        let d = ((pose[0] - before[0]).powi(2)
-            + (pose[1] - before[1]).powi(2)
-            + (pose[2] - before[2]).powi(2))
-        .sqrt();
+        let d = distance_mm(&before, &pose);
         // The controller's own packets are 8 ms apart whatever the arrival times: allow the
         // arm's top speed over the longer of the two, and a millimetre.
         let reach = settings.max_speed_mm_s * dt.max(0.008) * 1.5 + 1.0;
@@ -248,10 +245,7 @@ impl Guard {
             return;
         };
         let dt = now.saturating_duration_since(then).as_secs_f64().max(0.008);
-        let d = ((pose[0] - before[0]).powi(2)
-            + (pose[1] - before[1]).powi(2)
-            + (pose[2] - before[2]).powi(2))
-        .sqrt();
+        let d = distance_mm(&before, &pose);
         self.speed_mm_s = d / dt;
         self.down_mm_s = (before[2] - pose[2]) / dt;
     }
@@ -357,6 +351,11 @@ impl Guard {
             && self.speed_mm_s > STILL_MM_S
             && self.speed_mm_s >= 0.5 * at_stop
     }
+}
+
+/// Straight-line distance between two tool poses' positions, mm (their r aside).
+fn distance_mm(a: &[f64; 4], b: &[f64; 4]) -> f64 {
+    ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2) + (b[2] - a[2]).powi(2)).sqrt()
 }
 
 /// The packet's tool pose (x, y, z mm, r °) if it is one the robot can be at: finite, and
