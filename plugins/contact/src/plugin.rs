@@ -7,9 +7,9 @@ use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
 use tacpalm_core::{
-    Arm, ArmCommand, ArmPose, Clock, ContactDetected, ContactLost, ContactRegained, ContactSettled,
-    ContactState, ContactStatus, DepthLimit, Fault, MotionDone, Palm, Pose, ProcessedFrame,
-    ReferenceFrame, Similarity, TacPalmSet, TouchRequested,
+    Arm, ArmCommand, ArmIntent, ArmPose, Clock, ContactDetected, ContactLost, ContactRegained,
+    ContactSettled, ContactState, ContactStatus, DepthLimit, Fault, MotionDone, Palm, Pose,
+    ProcessedFrame, ReferenceFrame, Similarity, TacPalmSet, TouchRequested,
 };
 
 use crate::detect::{
@@ -311,13 +311,14 @@ fn descend_until_contact(
     mut descent: ResMut<Descent>,
     mut contacts: MessageReader<ContactDetected>,
     mut arrivals: MessageReader<MotionDone>,
-    arm: Single<(&ArmPose, &mut ArmCommand), With<Arm>>,
+    arm: Single<&ArmPose, With<Arm>>,
     palm: Single<&ProcessedFrame, With<Palm>>,
+    mut intents: MessageWriter<ArmIntent>,
     mut last_seen: Local<Option<u64>>,
     mut settled: MessageWriter<ContactSettled>,
     mut faults: MessageWriter<Fault>,
 ) {
-    let (pose, mut command) = arm.into_inner();
+    let pose = *arm;
     let fresh = *last_seen != Some(palm.sequence);
     *last_seen = Some(palm.sequence);
     let arrived = arrivals.read().count() > 0;
@@ -336,17 +337,17 @@ fn descend_until_contact(
             if let Some(contact) = contact {
                 match settings.0.press_mm {
                     Some(press) if press > 0.0 => {
-                        *command = ArmCommand::move_to(
+                        intents.write(ArmIntent::contact(ArmCommand::move_to(
                             Pose {
                                 z: contact.pose.z - press,
                                 ..contact.pose
                             },
                             speed,
-                        );
+                        )));
                         *descent = Descent::Pressing(contact.pose);
                     }
                     _ => {
-                        *command = ArmCommand::stop();
+                        intents.write(ArmIntent::contact(ArmCommand::stop()));
                         *descent = Descent::Stopped(contact.pose);
                         settled.write(ContactSettled { pose: contact.pose });
                     }
@@ -354,7 +355,7 @@ fn descend_until_contact(
             } else if let Some(stop_z) = guard_stop_z
                 && (arrived || pose.0.z <= stop_z + 1e-9)
             {
-                *command = ArmCommand::stop();
+                intents.write(ArmIntent::contact(ArmCommand::stop()));
                 *descent = Descent::Failed;
                 let reason = guard_fault_reason(c, &watch.first, pose.0.z);
                 tracing::warn!("{reason}");
@@ -363,7 +364,7 @@ fn descend_until_contact(
                     reason,
                 });
             } else if arrived && pose.0.z <= settings.0.z_floor_mm + 1e-9 {
-                *command = ArmCommand::stop();
+                intents.write(ArmIntent::contact(ArmCommand::stop()));
                 *descent = Descent::Failed;
                 faults.write(Fault {
                     source: "contact",
@@ -373,19 +374,19 @@ fn descend_until_contact(
                     ),
                 });
             } else if !fresh {
-                *command = ArmCommand::stop();
+                intents.write(ArmIntent::contact(ArmCommand::stop()));
             } else {
-                *command = ArmCommand::move_to(
+                intents.write(ArmIntent::contact(ArmCommand::move_to(
                     Pose {
                         z: guard_stop_z.unwrap_or(c.z_floor_mm),
                         ..pose.0
                     },
                     speed,
-                );
+                )));
             }
         }
         Descent::Pressing(_) if arrived => {
-            *command = ArmCommand::stop();
+            intents.write(ArmIntent::contact(ArmCommand::stop()));
             *descent = Descent::Stopped(pose.0);
             settled.write(ContactSettled { pose: pose.0 });
         }
@@ -408,14 +409,13 @@ fn guard_fault_reason(c: &ContactConfig, first: &FirstTouch, z_mm: f64) -> Strin
 
 /// The safety rule: no command goes below the z floor or deeper than the indentation limit
 /// past the first touch or the declared contact, whichever came first. Publishes the limit
-/// as [`DepthLimit`] every frame, for robot plugins to check the measured pose against.
+/// as [`DepthLimit`] every frame: the arm's owner clamps every command to it, and robot
+/// plugins check the measured pose against it.
 fn limit_indentation(
     settings: Res<Settings>,
     watch: Res<TouchWatch>,
     mut limit: ResMut<DepthLimit>,
     palm: Single<&ContactState, With<Palm>>,
-    mut arm: Single<&mut ArmCommand, With<Arm>>,
-    mut warned_for: Local<Option<f64>>,
 ) {
     let c = &settings.0;
     let reference = limit_reference_z(
@@ -425,23 +425,6 @@ fn limit_indentation(
     let now = depth_limit(c.z_floor_mm, reference, c.max_indentation_mm);
     if *limit != now {
         *limit = now;
-    }
-    let Some(target) = arm.target else { return };
-    let lowest = now.lowest_z_mm;
-    if target.z < lowest {
-        // Once per command, not once per frame it stays clamped.
-        if *warned_for != Some(target.z) {
-            tracing::warn!(
-                asked = target.z,
-                allowed = lowest,
-                "command clamped by the indentation limit"
-            );
-            *warned_for = Some(target.z);
-        }
-        arm.target = Some(Pose {
-            z: lowest,
-            ..target
-        });
     }
 }
 

@@ -1,8 +1,9 @@
 //! The shared vocabulary of TacPalm: the components, resources, messages and ordered system
 //! sets that every plugin speaks. Plugins meet through these types; the few crate edges
-//! between plugins are listed, with their reasons, in ARCHITECTURE.md. The only logic here is the clock tick, angle and pose arithmetic, the
-//! safe stop ([`SafeStop`]: after any fault the arm stops and the pump holds) and the
-//! run-time choice of vector unit for the hot kernels ([`VectorUnit`]).
+//! between plugins are listed, with their reasons, in ARCHITECTURE.md. The only logic here is
+//! the clock tick, angle and pose arithmetic, the arm's one owner ([`ArmIntent`]s in, one
+//! [`ArmCommand`] out), the safe stop ([`SafeStop`]: after any fault the arm stops and the
+//! pump holds) and the run-time choice of vector unit for the hot kernels ([`VectorUnit`]).
 //!
 //! Units throughout: millimetres (mm), degrees (°), seconds (s), kilopascals (kPa).
 //! Frames: the *robot base frame* has z up and its origin at the arm's base; the *palm frame*
@@ -14,6 +15,7 @@
 pub mod angle;
 pub mod arm;
 pub mod clock;
+pub mod command;
 pub mod contact;
 pub mod cpu;
 pub mod gripper;
@@ -25,6 +27,7 @@ pub mod sets;
 pub use angle::wrap_deg;
 pub use arm::{Arm, ArmCommand, ArmPose, Pose};
 pub use clock::Clock;
+pub use command::{ArmIntent, ArmRequester, resolve_arm_command};
 pub use contact::{ContactState, ContactStatus, DepthLimit, PoseEstimate, Similarity};
 pub use cpu::VectorUnit;
 pub use gripper::{
@@ -36,7 +39,7 @@ pub use messages::{
 };
 pub use safety::SafeStop;
 pub use sensor::{Palm, ProcessedFrame, ReferenceFrame, SensorFrame};
-pub use sets::TacPalmSet;
+pub use sets::{FrameSet, TacPalmSet};
 
 use bevy_app::{App, First, Plugin, Update};
 use bevy_ecs::schedule::IntoScheduleConfigs;
@@ -59,6 +62,7 @@ impl Plugin for CorePlugin {
             .add_message::<PoseEstimated>()
             .add_message::<GripCommand>()
             .add_message::<ContactRegained>()
+            .add_message::<ArmIntent>()
             .configure_sets(
                 Update,
                 (
@@ -71,17 +75,23 @@ impl Plugin for CorePlugin {
                     TacPalmSet::Decide,
                     TacPalmSet::Guard,
                     TacPalmSet::Halt,
+                    TacPalmSet::Command,
                     TacPalmSet::Actuate,
                     TacPalmSet::Record,
                 )
                     .chain(),
             )
             .init_resource::<SafeStop>()
+            .init_resource::<DepthLimit>()
             // After bevy's message update (an exclusive system in `First`), in a fixed order.
-            .add_systems(
+            .configure_sets(
                 First,
-                clock::tick_clock.after(bevy_ecs::message::MessageUpdateSystems),
+                (FrameSet::Tick, FrameSet::Feedback)
+                    .chain()
+                    .after(bevy_ecs::message::MessageUpdateSystems),
             )
-            .add_systems(Update, safety::stop_on_fault.in_set(TacPalmSet::Halt));
+            .add_systems(First, clock::tick_clock.in_set(FrameSet::Tick))
+            .add_systems(Update, safety::stop_on_fault.in_set(TacPalmSet::Halt))
+            .add_systems(Update, command::command_arm.in_set(TacPalmSet::Command));
     }
 }

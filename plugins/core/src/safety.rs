@@ -2,10 +2,10 @@
 
 use bevy_ecs::prelude::*;
 
-use crate::{Arm, ArmCommand, Clock, Fault, Gripper, PumpCommand};
+use crate::{Clock, Fault, Gripper, PumpCommand};
 
-/// Latched by the first [`Fault`] of a run: from then on every frame's arm command is cleared
-/// (the arm stops where it is) and the pump's valves are closed (the fingers keep their
+/// Latched by the first [`Fault`] of a run: from then on every frame's arm command is a stop
+/// (the arm's owner, [`crate::command`], sees to it) and the pump's valves are closed (the fingers keep their
 /// pressure, so a held object stays held rather than dropping). Worlds and robots act on the
 /// cleared command like on any other; nothing clears the latch but a new run.
 #[derive(Resource, Debug, Clone, Default, PartialEq)]
@@ -23,12 +23,11 @@ impl SafeStop {
     }
 }
 
-/// Latches the first fault and, once latched, stops the arm and closes the pump's valves.
+/// Latches the first fault and, once latched, closes the pump's valves.
 pub(crate) fn stop_on_fault(
     mut stop: ResMut<SafeStop>,
     mut faults: MessageReader<Fault>,
     clock: Res<Clock>,
-    mut arm: Query<&mut ArmCommand, With<Arm>>,
     mut pump: Query<&mut PumpCommand, With<Gripper>>,
 ) {
     if let Some(first) = faults.read().next()
@@ -39,11 +38,6 @@ pub(crate) fn stop_on_fault(
     }
     if !stop.is_stopped() {
         return;
-    }
-    for mut command in &mut arm {
-        if command.target.is_some() {
-            *command = ArmCommand::stop();
-        }
     }
     for mut valves in &mut pump {
         *valves = PumpCommand::Hold;

@@ -25,8 +25,9 @@ use crate::snapshot::FrameRecord;
 /// The first bytes of every recording.
 pub const MAGIC: &[u8] = b"TACPALM-RECORDING\n";
 /// The format version this build writes and reads (2: a CRC-32 after the header and each
-/// frame).
-pub const FORMAT_VERSION: u32 = 2;
+/// frame; 3: the arm's command is no longer world input, and the world raises no faults after
+/// the decisions).
+pub const FORMAT_VERSION: u32 = 3;
 /// Size of a checksum, bytes.
 const CHECKSUM_BYTES: usize = 4;
 /// Largest chunk the reader accepts (a 4K grey frame as PNG is far below it), bytes.

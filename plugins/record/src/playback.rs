@@ -3,12 +3,12 @@
 use bevy_app::{App, Plugin, Startup, Update};
 use bevy_ecs::prelude::*;
 use tacpalm_core::{
-    Arm, ArmCommand, ArmPose, Clock, Fault, FrameCaptured, MotionDone, Palm, SensorFrame,
-    TacPalmSet,
+    Arm, ArmPose, Clock, Fault, FrameCaptured, MotionDone, Palm, SensorFrame, TacPalmSet,
 };
 
 use crate::format::{RecordingError, RecordingReader};
-use crate::snapshot::{DecisionSide, Decisions, FaultIds, RecordedFault, first_difference};
+use crate::sets::RecordSet;
+use crate::snapshot::{DecisionSide, Decisions, FaultIds, first_difference};
 
 /// Plays a recording into the app in place of the world (camera, robot or synthetic world):
 /// each app frame gets the recorded palm frame, arm pose and command, arrivals and world
@@ -75,7 +75,6 @@ impl std::fmt::Display for Divergence {
 struct Playback {
     reader: Option<RecordingReader>,
     expected: Option<Decisions>,
-    late_faults: Vec<RecordedFault>,
     faults: FaultIds,
 }
 
@@ -85,20 +84,18 @@ impl Plugin for PlaybackPlugin {
         app.insert_resource(Playback {
             reader,
             expected: None,
-            late_faults: Vec::new(),
             faults: FaultIds::default(),
         })
         .init_resource::<PlaybackCheck>()
         .add_systems(Startup, spawn_palm_and_arm)
         .add_systems(Update, play_world_input.in_set(TacPalmSet::Capture))
-        .add_systems(Update, play_late_faults.in_set(TacPalmSet::Actuate))
         .add_systems(
             Update,
             (compare_decisions, stop_at_divergence)
                 .chain()
-                .after(TacPalmSet::Halt)
-                .before(TacPalmSet::Actuate),
+                .in_set(RecordSet::Decisions),
         );
+        crate::sets::configure(app);
     }
 }
 
@@ -114,7 +111,7 @@ fn play_world_input(
     mut check: ResMut<PlaybackCheck>,
     clock: Res<Clock>,
     mut palm: Single<&mut SensorFrame, With<Palm>>,
-    arm: Single<(&mut ArmPose, &mut ArmCommand), With<Arm>>,
+    mut arm: Single<&mut ArmPose, With<Arm>>,
     mut captured: MessageWriter<FrameCaptured>,
     mut done: MessageWriter<MotionDone>,
     mut faults: MessageWriter<Fault>,
@@ -157,16 +154,13 @@ fn play_world_input(
         check.divergence = Some(off);
         return;
     }
-    let mut input = record.input;
-    playback.late_faults = std::mem::take(&mut input.late_faults);
+    let input = record.input;
     if let Some(image) = frame.image {
         palm.image = image;
     }
     palm.sequence = input.frame_sequence;
     palm.timestamp_s = input.frame_timestamp_s;
-    let (mut pose, mut command) = arm.into_inner();
-    pose.0 = input.arm_pose;
-    *command = input.arm_command;
+    arm.0 = input.arm_pose;
     for sequence in input.captured {
         captured.write(FrameCaptured { sequence });
     }
@@ -181,18 +175,6 @@ fn play_world_input(
         playback.faults.mark(id);
     }
     playback.expected = Some(record.decisions);
-}
-
-/// Raises the faults the world raised while acting on this frame's commands, at that point.
-fn play_late_faults(mut playback: ResMut<Playback>, mut faults: MessageWriter<Fault>) {
-    let playback = &mut *playback;
-    for fault in playback.late_faults.drain(..) {
-        let id = faults.write(Fault {
-            source: static_source(&fault.source),
-            reason: fault.reason,
-        });
-        playback.faults.mark(id);
-    }
 }
 
 /// Compares this frame's decisions with the recorded ones.

@@ -4,9 +4,10 @@ use std::path::PathBuf;
 
 use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
-use tacpalm_core::{Clock, Fault, Palm, SensorFrame, TacPalmSet};
+use tacpalm_core::{Clock, Palm, SensorFrame};
 
 use crate::format::{RecordingError, RecordingHeader, RecordingWriter};
+use crate::sets::RecordSet;
 use crate::snapshot::{DecisionSide, Decisions, FaultIds, FrameRecord, WorldInput, WorldSide};
 
 /// Records the run into a file (`tacpalm run --record FILE`). Add it beside any world.
@@ -64,17 +65,12 @@ impl Plugin for RecorderPlugin {
         .add_systems(
             Update,
             (
-                note_world_input
-                    .after(TacPalmSet::Capture)
-                    .before(TacPalmSet::Preprocess),
-                note_decisions
-                    .after(TacPalmSet::Halt)
-                    .before(TacPalmSet::Actuate),
-                write_frame_record
-                    .after(TacPalmSet::Actuate)
-                    .before(TacPalmSet::Record),
+                note_world_input.in_set(RecordSet::WorldInput),
+                note_decisions.in_set(RecordSet::Decisions),
+                write_frame_record.in_set(RecordSet::Write),
             ),
         );
+        crate::sets::configure(app);
     }
 }
 
@@ -90,26 +86,20 @@ fn note_decisions(mut recorder: ResMut<Recorder>, mut decisions: DecisionSide) {
     recorder.decisions = decisions.read(&mut recorder.faults);
 }
 
-/// Writes the frame's record (with the palm frame when a new one arrived), with the faults
-/// the world raised while acting on the frame's commands; a write error stops the recording,
-/// not the run, and is kept in [`RecordingStatus`].
+/// Writes the frame's record (with the palm frame when a new one arrived); a write error
+/// stops the recording, not the run, and is kept in [`RecordingStatus`].
 fn write_frame_record(
     mut recorder: ResMut<Recorder>,
     mut status: ResMut<RecordingStatus>,
-    mut late: MessageReader<Fault>,
     palm: Query<&SensorFrame, With<Palm>>,
     clock: Res<Clock>,
 ) {
     let recorder = &mut *recorder;
-    let late_faults = recorder.faults.take_new(late.read_with_id());
     let decisions = std::mem::take(&mut recorder.decisions);
     let Some(writer) = recorder.writer.as_mut() else {
         return;
     };
-    let input = WorldInput {
-        late_faults,
-        ..std::mem::take(&mut recorder.input)
-    };
+    let input = std::mem::take(&mut recorder.input);
     let new_image = recorder.last_image != Some(input.frame_sequence);
     let image = if new_image {
         palm.single().ok().map(|f| &f.image)

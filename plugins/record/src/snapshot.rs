@@ -39,17 +39,11 @@ pub struct WorldInput {
     pub frame_timestamp_s: f64,
     /// The arm's measured pose (robot base frame).
     pub arm_pose: Pose,
-    /// The arm's command as the world left it (a world stops the arm on a refused move).
-    pub arm_command: ArmCommand,
     /// Arrivals announced since the last frame (robot base frame).
     pub motion_done: Vec<Pose>,
-    /// Faults the world raised since the last frame.
+    /// Faults the world raised since the last frame (an arm that refused the last frame's
+    /// command says so with this frame's input).
     pub faults: Vec<RecordedFault>,
-    /// Faults the world raised later in this frame, while acting on the pipeline's commands
-    /// (`TacPalmSet::Actuate`: an arm that refuses a move or goes into error mode); a replay
-    /// raises them at the same point, so a run that ends on one ends there on replay too.
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub late_faults: Vec<RecordedFault>,
 }
 
 /// A fault, as text.
@@ -61,10 +55,11 @@ pub struct RecordedFault {
     pub reason: String,
 }
 
-/// What the pipeline decided in one app frame, as it stood right after `TacPalmSet::Halt` (what leaves for the arm and pump).
+/// What the pipeline decided in one app frame, as it stood right after `TacPalmSet::Command`
+/// (what leaves for the arm and pump).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Decisions {
-    /// The arm command after the guard (robot base frame, mm/s).
+    /// The frame's arm command, as its owner made it (robot base frame, mm/s).
     pub arm: ArmCommand,
     /// The pump's valve state (scenes with a gripper).
     pub pump: Option<PumpCommand>,
@@ -163,7 +158,7 @@ impl FaultIds {
 #[derive(SystemParam)]
 pub(crate) struct WorldSide<'w, 's> {
     frame: Query<'w, 's, &'static SensorFrame, With<Palm>>,
-    arm: Query<'w, 's, (&'static ArmPose, &'static ArmCommand), With<Arm>>,
+    arm: Query<'w, 's, &'static ArmPose, With<Arm>>,
     captured: MessageReader<'w, 's, FrameCaptured>,
     done: MessageReader<'w, 's, MotionDone>,
     faults: MessageReader<'w, 's, Fault>,
@@ -176,24 +171,20 @@ impl WorldSide<'_, '_> {
             .frame
             .single()
             .map_or((0, 0.0), |f| (f.sequence, f.timestamp_s));
-        let (pose, command) = self
-            .arm
-            .single()
-            .map_or((Pose::default(), ArmCommand::default()), |(p, c)| (p.0, *c));
+        let pose = self.arm.single().map_or(Pose::default(), |p| p.0);
         WorldInput {
             captured: self.captured.read().map(|c| c.sequence).collect(),
             frame_sequence: sequence,
             frame_timestamp_s: timestamp,
             arm_pose: pose,
-            arm_command: command,
             motion_done: self.done.read().map(|d| d.pose).collect(),
             faults: ids.take_new(self.faults.read_with_id()),
-            late_faults: Vec::new(),
         }
     }
 }
 
-/// Reads the pipeline's decisions (run right after `TacPalmSet::Halt` (what leaves for the arm and pump)).
+/// Reads the pipeline's decisions (run right after `TacPalmSet::Command`: what leaves for the
+/// arm and pump).
 #[derive(SystemParam)]
 pub(crate) struct DecisionSide<'w, 's> {
     arm: Query<'w, 's, &'static ArmCommand, With<Arm>>,

@@ -7,8 +7,8 @@ use bevy_app::{App, First, Last, Plugin, Startup, Update};
 use bevy_ecs::prelude::*;
 use mg400::{RobotMode, ToolPose, motion_done};
 use tacpalm_core::{
-    Arm, ArmCommand, ArmPose, Clock, DepthLimit, Fault, FrameCaptured, Gripper, MotionDone, Pose,
-    PumpCommand, SafeStop, TacPalmSet,
+    Arm, ArmCommand, ArmPose, Clock, DepthLimit, Fault, FrameCaptured, FrameSet, Gripper,
+    MotionDone, Pose, PumpCommand, SafeStop, TacPalmSet,
 };
 
 use mg400::Command;
@@ -76,6 +76,9 @@ struct Link {
     frame_started: Option<Instant>,
     last_frame: Option<Instant>,
     watchdog_tripped: bool,
+    /// Commands refused before they went out (a target outside the workspace), reported with
+    /// the next frame's feedback.
+    refusals: Vec<String>,
 }
 
 /// The robot plugin's commands going out (in `TacPalmSet::Actuate`); an app with another
@@ -99,6 +102,7 @@ impl Plugin for Mg400Plugin {
             frame_started: None,
             last_frame: None,
             watchdog_tripped: false,
+            refusals: Vec::new(),
         })
         .add_systems(
             Update,
@@ -115,15 +119,16 @@ impl Plugin for Mg400Plugin {
         if self.spawns_arm {
             app.add_systems(Startup, spawn_arm);
         }
+        app.add_systems(First, read_feedback.in_set(FrameSet::Feedback));
         if self.dry_run {
             app.add_systems(Startup, print_connect);
         } else {
-            app.add_systems(Startup, start_workers)
-                .add_systems(
-                    First,
-                    read_feedback.after(bevy_ecs::message::MessageUpdateSystems),
-                )
-                .add_systems(Last, (watch_frames, pace_to_wall_clock).chain());
+            app.add_systems(Startup, start_workers).add_systems(
+                Last,
+                (watch_frames, pace_to_wall_clock)
+                    .chain()
+                    .in_set(FrameSet::End),
+            );
         }
     }
 }
@@ -203,13 +208,20 @@ fn to_tool(p: &Pose) -> ToolPose {
     }
 }
 
-/// Takes the newest feedback as the arm's pose; announces arrivals; reports faults.
+/// Takes the newest feedback as the arm's pose; announces arrivals; reports faults (the
+/// workers', and the commands refused last frame).
 fn read_feedback(
     mut link: ResMut<Link>,
     mut arm: Single<&mut ArmPose, With<Arm>>,
     mut done: MessageWriter<MotionDone>,
     mut faults: MessageWriter<Fault>,
 ) {
+    for reason in link.refusals.drain(..) {
+        faults.write(Fault {
+            source: "mg400",
+            reason,
+        });
+    }
     let Some(workers) = &link.workers else { return };
     let mut newest = None;
     let mut reasons = Vec::new();
@@ -252,12 +264,12 @@ fn read_feedback(
 /// Sends a move when the commanded target changes, a stop when the command is cleared. The
 /// controller queues motions, so a move that replaces one still running stops it first
 /// (otherwise the old one — say, a descent to the floor — would run to its end). A target
-/// outside the workspace is not sent: the arm stops and a fault says why.
+/// outside the workspace is not sent: the arm stops, and a fault says why with the next
+/// frame's feedback.
 fn send_motion(
     mut link: ResMut<Link>,
     command: Single<&ArmCommand, With<Arm>>,
     stop: Res<SafeStop>,
-    mut faults: MessageWriter<Fault>,
 ) {
     let config = link.config;
     // After the safe stop latched, no motion goes out, whatever a later system asked.
@@ -274,10 +286,8 @@ fn send_motion(
     if let Some(to) = wanted
         && let Err(reason) = config.workspace.check(to.x, to.y, to.z)
     {
-        faults.write(Fault {
-            source: "mg400",
-            reason: format!("{reason}; not sent, arm stopped"),
-        });
+        link.refusals
+            .push(format!("{reason}; not sent, arm stopped"));
         wanted = None;
     }
     // In a dry run nothing reports arrivals: every replacing move counts as replacing a

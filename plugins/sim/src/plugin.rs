@@ -124,6 +124,9 @@ struct SimState {
     faults: Vec<InjectedFault>,
     fault_rng: SimRng,
     arm_failed: bool,
+    /// What the arm refused while acting on the last frame's command, reported with the next
+    /// frame's input (as a controller's error comes back in its feedback).
+    refusals: Vec<String>,
 }
 
 /// Why the synthetic world cannot start.
@@ -198,13 +201,19 @@ impl Plugin for SimPlugin {
             faults: self.config.faults.clone(),
             fault_rng: SimRng::new(self.config.seed ^ 0x2545_f491_4f6c_dd1d),
             arm_failed: false,
+            refusals: Vec::new(),
         })
         .insert_resource(SimTruth {
             max_indentation_mm: f64::NEG_INFINITY,
             ..SimTruth::default()
         })
         .add_systems(Startup, spawn_rig)
-        .add_systems(Update, render_palm_frame.in_set(TacPalmSet::Capture));
+        .add_systems(
+            Update,
+            (report_refusals, render_palm_frame)
+                .chain()
+                .in_set(TacPalmSet::Capture),
+        );
         if self.drives_arm {
             app.add_systems(
                 Update,
@@ -297,25 +306,33 @@ fn simulate_hand(
         Some(hand.max_carried_indentation_mm).filter(|d| d.is_finite());
 }
 
-/// Moves the arm one frame towards its commanded target; refuses targets outside the workspace.
+/// Raises, at the start of the frame, the faults the arm met acting on the last frame's
+/// command: so they come with the world's input, before anything decides on this frame.
+fn report_refusals(mut state: ResMut<SimState>, mut faults: MessageWriter<Fault>) {
+    for reason in state.refusals.drain(..) {
+        faults.write(Fault {
+            source: "sim-arm",
+            reason,
+        });
+    }
+}
+
+/// Moves the arm one frame towards its commanded target. A target outside the workspace, a
+/// move into a collision or an arm in error mode (injected) leaves the arm where it is, and
+/// the refusal is reported with the next frame's input.
 fn drive_arm(
     mut state: ResMut<SimState>,
     clock: Res<Clock>,
-    arm: Single<(&mut ArmPose, &mut ArmCommand), With<Arm>>,
+    arm: Single<(&mut ArmPose, &ArmCommand), With<Arm>>,
     mut done: MessageWriter<MotionDone>,
-    mut faults: MessageWriter<Fault>,
 ) {
-    let (mut pose, mut command) = arm.into_inner();
+    let (mut pose, command) = arm.into_inner();
     if !state.arm_failed && faults::arm_error_at(&state.faults).is_some_and(|at| clock.now_s >= at)
     {
         state.arm_failed = true;
-        faults.write(Fault {
-            source: "sim-arm",
-            reason: "the arm's controller went into error mode (injected): it stopped and refuses motion until the error is cleared".into(),
-        });
+        state.refusals.push("the arm's controller went into error mode (injected): it stopped and refuses motion until the error is cleared".into());
     }
     if state.arm_failed {
-        *command = ArmCommand::stop();
         state.target = None;
         return;
     }
@@ -324,11 +341,7 @@ fn drive_arm(
         return;
     };
     if let Err(reason) = state.limits.check(&target) {
-        faults.write(Fault {
-            source: "sim-arm",
-            reason: format!("motion refused: {reason}"),
-        });
-        *command = ArmCommand::stop();
+        state.refusals.push(format!("motion refused: {reason}"));
         state.target = None;
         return;
     }
@@ -344,13 +357,9 @@ fn drive_arm(
     let thickness = state.world.skin.thickness_mm;
     let depth = state.world.contact(&next).indentation_mm;
     if depth > thickness && next.z < pose.0.z {
-        faults.write(Fault {
-            source: "sim-arm",
-            reason: format!(
-                "collision: the palm would indent the object {depth:.1} mm, deeper than the {thickness} mm skin; arm stopped"
-            ),
-        });
-        *command = ArmCommand::stop();
+        state.refusals.push(format!(
+            "collision: the palm would indent the object {depth:.1} mm, deeper than the {thickness} mm skin; arm stopped"
+        ));
         state.target = None;
         return;
     }

@@ -5,8 +5,8 @@ use std::collections::VecDeque;
 
 use bevy_ecs::prelude::*;
 use tacpalm_core::{
-    Arm, ArmCommand, ArmPose, Clock, ContactState, FingerState, GripCommand, Gripper, MotionDone,
-    Palm, Pose,
+    Arm, ArmCommand, ArmIntent, ArmPose, Clock, ContactState, FingerState, GripCommand, Gripper,
+    MotionDone, Palm, Pose,
 };
 
 use crate::grasp::{GraspAction, GraspConfig, carry_waypoints, should_tighten};
@@ -38,7 +38,8 @@ pub(crate) fn advance_grasp(
     mut phase: ResMut<GraspPhase>,
     mut run: ResMut<GraspRun>,
     mut log: ResMut<StrategyLog>,
-    arm: Single<(&ArmPose, &mut ArmCommand), With<Arm>>,
+    arm: Single<&ArmPose, With<Arm>>,
+    mut intents: MessageWriter<ArmIntent>,
     mut arrivals: MessageReader<MotionDone>,
     fingers: Option<Single<&FingerState, With<Gripper>>>,
     contact: Single<&ContactState, With<Palm>>,
@@ -47,7 +48,7 @@ pub(crate) fn advance_grasp(
     let (Some(config), Some(fingers)) = (settings.0.grasp, fingers) else {
         return;
     };
-    let (pose, mut command) = arm.into_inner();
+    let pose = *arm;
     let now = clock.now_s;
     // The arm reports where it came to rest; a guard may have stopped it short of the
     // waypoint (the indentation rule), and waiting for the waypoint would wait forever.
@@ -76,7 +77,12 @@ pub(crate) fn advance_grasp(
         GraspAction::Grip(c) => {
             grip.write(c);
         }
-        GraspAction::MoveTo(target) => *command = ArmCommand::move_to(target, config.speed_mm_s),
+        GraspAction::MoveTo(target) => {
+            intents.write(ArmIntent::strategy(ArmCommand::move_to(
+                target,
+                config.speed_mm_s,
+            )));
+        }
     }
 }
 

@@ -9,8 +9,9 @@ use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
 use tacpalm_core::{
-    Arm, ArmCommand, ArmPose, ContactSettled, DEFAULT_CLOSING_AXIS_DEG, Fault, FingerLayout,
-    Gripper, Palm, Pose, PoseEstimate, PoseEstimated, TacPalmSet, TouchRequested, wrap_deg,
+    Arm, ArmCommand, ArmIntent, ArmPose, ContactSettled, DEFAULT_CLOSING_AXIS_DEG, Fault,
+    FingerLayout, Gripper, Palm, Pose, PoseEstimate, PoseEstimated, TacPalmSet, TouchRequested,
+    wrap_deg,
 };
 
 use crate::grasp::GraspConfig;
@@ -433,22 +434,24 @@ fn follow_waypoints(
     settings: Res<Settings>,
     mut phase: ResMut<GraspPhase>,
     mut plan: ResMut<Plan>,
-    arm: Single<(&ArmPose, &mut ArmCommand), With<Arm>>,
+    arm: Single<&ArmPose, With<Arm>>,
+    mut intents: MessageWriter<ArmIntent>,
     mut touch: MessageWriter<TouchRequested>,
 ) {
     if *phase != GraspPhase::Moving {
         return;
     }
-    let (pose, mut command) = arm.into_inner();
+    let pose = *arm;
     let tolerance = settings.0.arrival_tolerance_mm;
     while let Some(next) = plan.waypoints.front() {
         if !arrived(&pose.0, next, tolerance) {
-            *command = ArmCommand::move_to(*next, settings.0.move_speed_mm_s);
+            let command = ArmCommand::move_to(*next, settings.0.move_speed_mm_s);
+            intents.write(ArmIntent::strategy(command));
             return;
         }
         plan.waypoints.pop_front();
     }
-    *command = ArmCommand::stop();
+    intents.write(ArmIntent::strategy(ArmCommand::stop()));
     touch.write(TouchRequested);
     *phase = GraspPhase::Touching;
 }
