@@ -16,10 +16,10 @@ pub enum TacPalmSet {
     Measure,
     /// Contact and loss of contact are decided from the measurements.
     Detect,
-    /// Shape and pose are estimated from the frame at contact.
-    Perceive,
     /// The descent: the palm is lowered until contact (or pressed on to its working depth).
     Descend,
+    /// Shape and pose are estimated from the frame the descent settled on.
+    Perceive,
     /// The strategy chooses the next arm and pump commands.
     Decide,
     /// Safety rules clamp or veto commands before they leave.

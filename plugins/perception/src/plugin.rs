@@ -52,7 +52,8 @@ impl Plugin for PerceptionPlugin {
     }
 }
 
-/// Runs the model set on the first frame after the palm settled at contact.
+/// Runs the model set on the frame the palm settled on (the descent settles earlier in the
+/// same frame).
 fn estimate_pose_at_contact(
     mut model: ResMut<Model>,
     mut settled: MessageReader<ContactSettled>,
