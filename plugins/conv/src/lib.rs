@@ -113,7 +113,7 @@ pub fn conv2d_with_bias(
     let input = input.contiguous()?;
     let kernel = kernel.contiguous()?;
     let bias = bias.contiguous()?;
-    input.apply_op3(&kernel, &bias, op::Conv2dBiasOp { padding, stride })
+    input.apply_op3(&kernel, &bias, op::Conv2dOp { padding, stride })
 }
 
 /// Errors unless every tensor is an `f32` tensor on the CPU.

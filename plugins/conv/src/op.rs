@@ -33,13 +33,52 @@ pub(crate) fn f32_data<'a>(s: &'a CpuStorage, l: &Layout, op: &'static str) -> R
     }
 }
 
-/// Forward convolution `conv(input [n, c_in, h, w], kernel [c_out, c_in, kh, kw])`.
+/// Forward convolution `conv(input [n, c_in, h, w], kernel [c_out, c_in, kh, kw])`; applied
+/// to three tensors, `(input, kernel, bias [c_out])`, it adds a per-output-channel bias
+/// inside the GEMM pass (no separate broadcast pass or reduction op).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Conv2dOp {
     /// Zero padding on every side, in pixels.
     pub padding: usize,
     /// Stride in both directions, in pixels.
     pub stride: usize,
+}
+
+/// The name of the biased form, in candle's errors.
+const BIAS_OP_NAME: &str = "tacpalm-conv2d-bias";
+
+impl Conv2dOp {
+    /// The forward pass of either form (`bias`: the third tensor, if any).
+    fn forward(
+        &self,
+        name: &'static str,
+        (s1, l1): (&CpuStorage, &Layout),
+        (s2, l2): (&CpuStorage, &Layout),
+        bias: Option<(&CpuStorage, &Layout)>,
+    ) -> Result<(CpuStorage, Shape)> {
+        let g = ConvGeom::new(
+            l1.shape().dims4()?,
+            l2.shape().dims4()?,
+            self.padding,
+            self.stride,
+        )?;
+        let x = f32_data(s1, l1, name)?;
+        let k = f32_data(s2, l2, name)?;
+        let b = match bias {
+            Some((s3, l3)) => {
+                if l3.shape().dims1()? != g.c_out {
+                    bail!("{name}: bias {:?} is not [{}]", l3.shape(), g.c_out);
+                }
+                Some(f32_data(s3, l3, name)?)
+            }
+            None => None,
+        };
+        let out = kernels::forward(&g, x, k, b);
+        Ok((
+            CpuStorage::F32(out),
+            Shape::from((g.n, g.c_out, g.oh, g.ow)),
+        ))
+    }
 }
 
 impl CustomOp2 for Conv2dOp {
@@ -54,19 +93,7 @@ impl CustomOp2 for Conv2dOp {
         s2: &CpuStorage,
         l2: &Layout,
     ) -> Result<(CpuStorage, Shape)> {
-        let g = ConvGeom::new(
-            l1.shape().dims4()?,
-            l2.shape().dims4()?,
-            self.padding,
-            self.stride,
-        )?;
-        let x = f32_data(s1, l1, OP_NAME)?;
-        let k = f32_data(s2, l2, OP_NAME)?;
-        let out = kernels::forward(&g, x, k, None);
-        Ok((
-            CpuStorage::F32(out),
-            Shape::from((g.n, g.c_out, g.oh, g.ow)),
-        ))
+        self.forward(OP_NAME, (s1, l1), (s2, l2), None)
     }
 
     /// Returns `(grad_input, grad_kernel)`; see [`conv_grads`].
@@ -84,6 +111,44 @@ impl CustomOp2 for Conv2dOp {
             kernel,
             &grad_res.contiguous()?,
         )
+    }
+}
+
+impl CustomOp3 for Conv2dOp {
+    fn name(&self) -> &'static str {
+        BIAS_OP_NAME
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
+        self.forward(BIAS_OP_NAME, (s1, l1), (s2, l2), Some((s3, l3)))
+    }
+
+    /// Returns `(grad_input, grad_kernel, grad_bias)`, each only for an argument that takes
+    /// part in autograd (see [`conv_grads`]).
+    fn bwd(
+        &self,
+        input: &Tensor,
+        kernel: &Tensor,
+        bias: &Tensor,
+        _res: &Tensor,
+        grad_res: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let grad = grad_res.contiguous()?;
+        let (gi, gk) = conv_grads(self.padding, self.stride, input, kernel, &grad)?;
+        let gb = if bias.track_op() {
+            Some(grad.apply_op1_no_bwd(&GradBiasOp)?)
+        } else {
+            None
+        };
+        Ok((gi, gk, gb))
     }
 }
 
@@ -123,75 +188,6 @@ fn conv_grads(
         None
     };
     Ok((grad_input, grad_kernel))
-}
-
-/// Forward convolution plus a per-output-channel bias, on `(input, kernel, bias [c_out])`,
-/// with the bias added inside the GEMM pass (no separate broadcast pass or reduction op).
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Conv2dBiasOp {
-    /// Zero padding on every side, in pixels.
-    pub padding: usize,
-    /// Stride in both directions, in pixels.
-    pub stride: usize,
-}
-
-impl CustomOp3 for Conv2dBiasOp {
-    fn name(&self) -> &'static str {
-        "tacpalm-conv2d-bias"
-    }
-
-    fn cpu_fwd(
-        &self,
-        s1: &CpuStorage,
-        l1: &Layout,
-        s2: &CpuStorage,
-        l2: &Layout,
-        s3: &CpuStorage,
-        l3: &Layout,
-    ) -> Result<(CpuStorage, Shape)> {
-        let g = ConvGeom::new(
-            l1.shape().dims4()?,
-            l2.shape().dims4()?,
-            self.padding,
-            self.stride,
-        )?;
-        if l3.shape().dims1()? != g.c_out {
-            bail!(
-                "{}: bias {:?} is not [{}]",
-                self.name(),
-                l3.shape(),
-                g.c_out
-            );
-        }
-        let x = f32_data(s1, l1, self.name())?;
-        let k = f32_data(s2, l2, self.name())?;
-        let b = f32_data(s3, l3, self.name())?;
-        let out = kernels::forward(&g, x, k, Some(b));
-        Ok((
-            CpuStorage::F32(out),
-            Shape::from((g.n, g.c_out, g.oh, g.ow)),
-        ))
-    }
-
-    /// Returns `(grad_input, grad_kernel, grad_bias)`, each only for an argument that takes
-    /// part in autograd (see [`conv_grads`]).
-    fn bwd(
-        &self,
-        input: &Tensor,
-        kernel: &Tensor,
-        bias: &Tensor,
-        _res: &Tensor,
-        grad_res: &Tensor,
-    ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
-        let grad = grad_res.contiguous()?;
-        let (gi, gk) = conv_grads(self.padding, self.stride, input, kernel, &grad)?;
-        let gb = if bias.track_op() {
-            Some(grad.apply_op1_no_bwd(&GradBiasOp)?)
-        } else {
-            None
-        };
-        Ok((gi, gk, gb))
-    }
 }
 
 /// `grad_bias[c] = Σ_{n, y, x} grad_output[n, c, y, x]` on `grad_output`.
