@@ -171,10 +171,80 @@ pub fn train_views(
     options: &TrainOptions,
     mut on_epoch: impl FnMut(&EpochReport),
 ) -> Result<Trained> {
-    let n = inputs.dim(0)?;
-    let Some(first) = views.first().filter(|v| v.mirror == Mirror::None) else {
-        candle_core::bail!("the first training view must be the frames as they are");
+    let n = check_views(objective, inputs, views)?;
+    let first = &views[0];
+    let mut rng = SplitMix(options.seed ^ 0xA5A5_A5A5);
+    let (val_idx, mut train_idx) = split_validation(n, options.val_fraction, &mut rng);
+    let val_x = pick(&val_idx, inputs)?;
+    let val_y = pick(&val_idx, &first.targets)?;
+    let val_w = first
+        .weights
+        .as_ref()
+        .map(|w| pick(&val_idx, w))
+        .transpose()?;
+    let (vars, net) = seeded_net(config, options.seed)?;
+    let mut opt = AdamW::new(
+        vars.all_vars(),
+        ParamsAdamW {
+            lr: options.learning_rate,
+            weight_decay: 0.0,
+            ..Default::default()
+        },
+    )?;
+    let mut history = Vec::new();
+    let mut best = BestEpoch::default();
+    // Batches of one sample are skipped (see `train_epoch`), so they are not steps.
+    let steps_per_epoch = train_idx
+        .chunks(options.batch.max(1))
+        .filter(|c| c.len() >= 2)
+        .count();
+    let mut steps = Steps {
+        done: 0,
+        total: steps_per_epoch * options.epochs,
     };
+    for epoch in 1..=options.epochs {
+        shuffle(&mut train_idx, &mut rng);
+        let batches = Batches {
+            inputs,
+            views,
+            order: &train_idx,
+        };
+        let train_loss = train_epoch(
+            &net, &mut opt, objective, options, &batches, &mut rng, &mut steps,
+        )?;
+        let val_out = predict(&net, &val_x)?;
+        let val_loss = loss_of(objective, &val_out, &val_y, val_w.as_ref())?;
+        let report = EpochReport {
+            epoch,
+            train_loss,
+            val_loss: f64::from(val_loss.to_scalar::<f32>()?),
+        };
+        on_epoch(&report);
+        history.push(report);
+        if best.after(&report, &vars, options, &mut opt)? == Progress::Stop {
+            break;
+        }
+    }
+    let (best_epoch, best_val_loss, weights) = best.kept()?;
+    restore(&vars, &weights)?;
+    Ok(Trained {
+        vars,
+        net,
+        history,
+        best_epoch,
+        best_val_loss,
+        val_indices: val_idx,
+    })
+}
+
+/// Checks the views against the inputs and returns the number of samples: the first view
+/// the frames as they are, one target row per input in each, weights only for regression
+/// and shaped like the targets, and at least two samples.
+fn check_views(objective: Objective, inputs: &Tensor, views: &[View]) -> Result<usize> {
+    let n = inputs.dim(0)?;
+    if views.first().is_none_or(|v| v.mirror != Mirror::None) {
+        candle_core::bail!("the first training view must be the frames as they are");
+    }
     for view in views {
         if view.targets.dim(0)? != n {
             candle_core::bail!(
@@ -192,131 +262,157 @@ pub fn train_views(
             );
         }
     }
-    let targets = &first.targets;
     if n < 2 {
         candle_core::bail!("training needs at least 2 samples (got {n} inputs)");
     }
-    let mut rng = SplitMix(options.seed ^ 0xA5A5_A5A5);
-    let mut order: Vec<usize> = (0..n).collect();
-    shuffle(&mut order, &mut rng);
-    let n_val = ((n as f64 * options.val_fraction).round() as usize).clamp(1, n - 1);
-    let (val_idx, train_idx) = order.split_at(n_val);
-    let val_idx = val_idx.to_vec();
-    let mut train_idx = train_idx.to_vec();
-    let pick = |idx: &[usize], t: &Tensor| -> Result<Tensor> {
-        let ids = Tensor::from_vec(
-            idx.iter().map(|&i| i as u32).collect::<Vec<_>>(),
-            idx.len(),
-            &Device::Cpu,
-        )?;
-        t.index_select(&ids, 0)
-    };
-    let (val_x, val_y) = (pick(&val_idx, inputs)?, pick(&val_idx, targets)?);
-    let val_w = match &first.weights {
-        Some(w) => Some(pick(&val_idx, w)?),
-        None => None,
-    };
+    Ok(n)
+}
 
-    let (vars, net) = seeded_net(config, options.seed)?;
-    let mut opt = AdamW::new(
-        vars.all_vars(),
-        ParamsAdamW {
-            lr: options.learning_rate,
-            weight_decay: 0.0,
-            ..Default::default()
-        },
+/// The seeded split of `n ≥ 2` samples: `(validation, training)` indices, the validation
+/// share `val_fraction` of them, at least one in each.
+fn split_validation(n: usize, val_fraction: f64, rng: &mut SplitMix) -> (Vec<usize>, Vec<usize>) {
+    let mut order: Vec<usize> = (0..n).collect();
+    shuffle(&mut order, rng);
+    let n_val = ((n as f64 * val_fraction).round() as usize).clamp(1, n - 1);
+    let (val, train) = order.split_at(n_val);
+    (val.to_vec(), train.to_vec())
+}
+
+/// The rows `idx` of `t`.
+fn pick(idx: &[usize], t: &Tensor) -> Result<Tensor> {
+    let ids = Tensor::from_vec(
+        idx.iter().map(|&i| i as u32).collect::<Vec<_>>(),
+        idx.len(),
+        &Device::Cpu,
     )?;
-    let loss_of = |out: &Tensor, y: &Tensor, w: Option<&Tensor>| match (objective, w) {
+    t.index_select(&ids, 0)
+}
+
+/// The objective's loss: mean squared error (over the weighted entries, with weights) or
+/// cross-entropy.
+fn loss_of(objective: Objective, out: &Tensor, y: &Tensor, w: Option<&Tensor>) -> Result<Tensor> {
+    match (objective, w) {
         (Objective::Regression, None) => candle_nn::loss::mse(out, y),
         (Objective::Regression, Some(w)) => masked_mse(out, y, w),
         (Objective::Classification, _) => candle_nn::loss::cross_entropy(out, y),
-    };
-    let mut history = Vec::new();
-    let mut best: Option<(usize, f64, Vec<Tensor>)> = None;
-    let mut stalled = 0;
-    // Batches of one sample are skipped (below), so they are not steps.
-    let steps_per_epoch = train_idx
-        .chunks(options.batch.max(1))
-        .filter(|c| c.len() >= 2)
-        .count();
-    let total_steps = steps_per_epoch * options.epochs;
-    let mut step = 0;
-    for epoch in 1..=options.epochs {
-        shuffle(&mut train_idx, &mut rng);
-        let (mut sum, mut batches) = (0.0, 0);
-        for chunk in train_idx.chunks(options.batch.max(1)) {
-            // Batch norm needs more than one sample per batch.
-            if chunk.len() < 2 {
-                continue;
-            }
-            let view = match views.len() {
-                1 => first,
-                len => &views[(rng.next_u64() % len as u64) as usize],
-            };
-            let x = view.mirror.frames(&pick(chunk, inputs)?)?;
-            let y = pick(chunk, &view.targets)?;
-            let w = match &view.weights {
-                Some(w) => Some(pick(chunk, w)?),
-                None => None,
-            };
-            let loss = loss_of(&net.forward_t(&x, true)?, &y, w.as_ref())?;
-            if options.lr_schedule == LrSchedule::Cosine {
-                opt.set_learning_rate(cosine_learning_rate(
-                    options.learning_rate,
-                    step,
-                    total_steps,
-                ));
-            }
-            opt.backward_step(&loss)?;
-            step += 1;
-            sum += f64::from(loss.to_scalar::<f32>()?);
-            batches += 1;
+    }
+}
+
+/// One epoch's training samples: the inputs, the views, and the shuffled order.
+struct Batches<'a> {
+    inputs: &'a Tensor,
+    views: &'a [View],
+    order: &'a [usize],
+}
+
+/// Optimiser steps taken and planned (the cosine schedule's clock).
+struct Steps {
+    done: usize,
+    total: usize,
+}
+
+/// One pass over the training samples in mini-batches, each seen through a view drawn at
+/// random; returns the mean training loss.
+fn train_epoch(
+    net: &TactileNet,
+    opt: &mut AdamW,
+    objective: Objective,
+    options: &TrainOptions,
+    batches: &Batches,
+    rng: &mut SplitMix,
+    steps: &mut Steps,
+) -> Result<f64> {
+    let (mut sum, mut count) = (0.0, 0);
+    for chunk in batches.order.chunks(options.batch.max(1)) {
+        // Batch norm needs more than one sample per batch.
+        if chunk.len() < 2 {
+            continue;
         }
-        let val_out = predict(&net, &val_x)?;
-        let val_loss = f64::from(loss_of(&val_out, &val_y, val_w.as_ref())?.to_scalar::<f32>()?);
-        let report = EpochReport {
-            epoch,
-            train_loss: sum / batches.max(1) as f64,
-            val_loss,
+        let view = match batches.views.len() {
+            1 => &batches.views[0],
+            len => &batches.views[(rng.next_u64() % len as u64) as usize],
         };
-        on_epoch(&report);
-        history.push(report);
-        if best.as_ref().is_none_or(|(_, b, _)| val_loss < *b) {
-            best = Some((epoch, val_loss, snapshot(&vars)?));
-            stalled = 0;
-        } else if best
+        let x = view.mirror.frames(&pick(chunk, batches.inputs)?)?;
+        let y = pick(chunk, &view.targets)?;
+        let w = view.weights.as_ref().map(|w| pick(chunk, w)).transpose()?;
+        let loss = loss_of(objective, &net.forward_t(&x, true)?, &y, w.as_ref())?;
+        if options.lr_schedule == LrSchedule::Cosine {
+            opt.set_learning_rate(cosine_learning_rate(
+                options.learning_rate,
+                steps.done,
+                steps.total,
+            ));
+        }
+        opt.backward_step(&loss)?;
+        steps.done += 1;
+        sum += f64::from(loss.to_scalar::<f32>()?);
+        count += 1;
+    }
+    Ok(sum / count.max(1) as f64)
+}
+
+/// Whether training goes on after an epoch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Progress {
+    Go,
+    Stop,
+}
+
+/// Early stopping: the best epoch so far (its number, validation loss and weights) and the
+/// epochs since the learning rate last improved things.
+#[derive(Default)]
+struct BestEpoch {
+    best: Option<(usize, f64, Vec<Tensor>)>,
+    stalled: usize,
+}
+
+impl BestEpoch {
+    /// Keeps `report`'s weights if its validation loss is the best yet; stops after
+    /// `patience` epochs without one; on a plateau, decays the learning rate.
+    fn after(
+        &mut self,
+        report: &EpochReport,
+        vars: &VarMap,
+        options: &TrainOptions,
+        opt: &mut AdamW,
+    ) -> Result<Progress> {
+        let (epoch, val_loss) = (report.epoch, report.val_loss);
+        if self.best.as_ref().is_none_or(|(_, b, _)| val_loss < *b) {
+            self.best = Some((epoch, val_loss, snapshot(vars)?));
+            self.stalled = 0;
+        } else if self
+            .best
             .as_ref()
             .is_some_and(|(e, _, _)| epoch - e >= options.patience)
         {
-            break;
+            return Ok(Progress::Stop);
         } else {
-            stalled += 1;
+            self.stalled += 1;
             if options.lr_schedule == LrSchedule::Plateau
-                && stalled >= options.lr_patience.max(1)
+                && self.stalled >= options.lr_patience.max(1)
                 && options.lr_decay < 1.0
             {
                 opt.set_learning_rate(opt.learning_rate() * options.lr_decay);
-                stalled = 0;
+                self.stalled = 0;
             }
         }
+        Ok(Progress::Go)
     }
-    let (best_epoch, best_val_loss, weights) =
-        best.ok_or_else(|| candle_core::Error::Msg("no epoch was run; give at least one".into()))?;
-    if !best_val_loss.is_finite() {
-        candle_core::bail!(
-            "training diverged: the validation loss is {best_val_loss} (epoch {best_epoch}); \
-             check the dataset's targets and lower the learning rate"
-        );
+
+    /// The kept epoch, its validation loss and weights; an error if no epoch ran or the
+    /// loss diverged.
+    fn kept(self) -> Result<(usize, f64, Vec<Tensor>)> {
+        let (epoch, loss, weights) = self
+            .best
+            .ok_or_else(|| candle_core::Error::Msg("no epoch was run; give at least one".into()))?;
+        if !loss.is_finite() {
+            candle_core::bail!(
+                "training diverged: the validation loss is {loss} (epoch {epoch}); \
+                 check the dataset's targets and lower the learning rate"
+            );
+        }
+        Ok((epoch, loss, weights))
     }
-    restore(&vars, &weights)?;
-    Ok(Trained {
-        vars,
-        net,
-        history,
-        best_epoch,
-        best_val_loss,
-        val_indices: val_idx,
-    })
 }
 
 /// Mean squared error of `outputs` against `targets` over the entries `weights` marks with 1
@@ -379,211 +475,4 @@ fn restore(vars: &VarMap, weights: &[Tensor]) -> Result<()> {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::net::Activation;
-
-    /// Frames with one bright square whose column the network must find.
-    fn squares(n: usize, px: usize) -> (Tensor, Tensor, Vec<f32>) {
-        let mut rng = SplitMix(9);
-        let (mut pixels, mut targets) = (vec![0f32; n * px * px], Vec::new());
-        for s in 0..n {
-            let col = (rng.unit() * (px - 8) as f64) as usize;
-            for r in px / 2 - 4..px / 2 + 4 {
-                for c in col..col + 8 {
-                    pixels[s * px * px + r * px + c] = 1.0;
-                }
-            }
-            targets.push((col as f32 / (px - 8) as f32) * 2.0 - 1.0);
-        }
-        let x = Tensor::from_vec(pixels, (n, 1, px, px), &Device::Cpu).unwrap();
-        let y = Tensor::from_vec(targets.clone(), (n, 1), &Device::Cpu).unwrap();
-        (x, y, targets)
-    }
-
-    /// A small net for [`squares`] and the settings that train it.
-    fn tiny_net() -> (NetConfig, TrainOptions) {
-        let cfg = NetConfig {
-            input_px: 32,
-            channels: [4, 8, 8, 8, 8],
-            dense: 16,
-            activation: Activation::Elu,
-            outputs: 1,
-        };
-        let opts = TrainOptions {
-            epochs: 30,
-            patience: 30,
-            batch: 16,
-            learning_rate: 3e-3,
-            ..Default::default()
-        };
-        (cfg, opts)
-    }
-
-    /// The validation loss is well below the predict-the-mean baseline on the validation
-    /// samples.
-    fn assert_learned(t: &Trained, targets: &[f32]) {
-        let val: Vec<f32> = t.val_indices.iter().map(|&i| targets[i]).collect();
-        let mean = val.iter().sum::<f32>() / val.len() as f32;
-        let baseline = val.iter().map(|v| (v - mean).powi(2)).sum::<f32>() / val.len() as f32;
-        assert!(
-            t.best_val_loss < 0.5 * f64::from(baseline),
-            "val loss {} vs baseline {baseline}",
-            t.best_val_loss
-        );
-    }
-
-    #[test]
-    fn the_cosine_rate_falls_from_the_base_to_zero() {
-        assert_eq!(cosine_learning_rate(1e-3, 0, 100), 1e-3);
-        assert!((cosine_learning_rate(1e-3, 50, 100) - 5e-4).abs() < 1e-12);
-        assert!(cosine_learning_rate(1e-3, 99, 100) < 1e-6);
-        assert_eq!(cosine_learning_rate(1e-3, 100, 100), 0.0);
-        assert_eq!(cosine_learning_rate(1e-3, 500, 100), 0.0);
-        let rates: Vec<f64> = (0..=100)
-            .map(|s| cosine_learning_rate(1.0, s, 100))
-            .collect();
-        assert!(rates.windows(2).all(|w| w[1] <= w[0]));
-        assert_eq!("cosine".parse(), Ok(LrSchedule::Cosine));
-        assert!(
-            "linear"
-                .parse::<LrSchedule>()
-                .unwrap_err()
-                .contains("plateau or cosine")
-        );
-    }
-
-    #[test]
-    fn a_small_net_learns_with_the_cosine_schedule() {
-        let (x, y, targets) = squares(96, 32);
-        let (cfg, opts) = tiny_net();
-        let opts = TrainOptions {
-            lr_schedule: LrSchedule::Cosine,
-            ..opts
-        };
-        let t = train(&cfg, Objective::Regression, &x, &y, &opts, |_| {}).unwrap();
-        assert_learned(&t, &targets);
-    }
-
-    #[test]
-    fn a_small_net_learns_where_a_square_is() {
-        let (x, y, targets) = squares(96, 32);
-        let (cfg, opts) = tiny_net();
-        let t = train(&cfg, Objective::Regression, &x, &y, &opts, |_| {}).unwrap();
-        assert_learned(&t, &targets);
-        assert!(t.history.len() <= 30 && t.best_epoch >= 1);
-    }
-
-    #[test]
-    fn masked_mse_counts_only_the_weighted_outputs() {
-        let t = |rows: [[f32; 2]; 2]| Tensor::new(&rows, &Device::Cpu).unwrap();
-        let (out, y) = (t([[1.0, 5.0], [2.0, -1.0]]), t([[0.0, 0.0], [0.0, 3.0]]));
-        let mse = |w: &Tensor| masked_mse(&out, &y, w).unwrap().to_scalar::<f32>().unwrap();
-        // (1² + (−1 − 3)²) / 2.
-        assert_eq!(mse(&t([[1.0, 0.0], [0.0, 1.0]])), 8.5);
-        assert_eq!(mse(&t([[0.0, 0.0], [0.0, 0.0]])), 0.0);
-        let all = t([[1.0, 1.0], [1.0, 1.0]]);
-        let plain = candle_nn::loss::mse(&out, &y).unwrap();
-        assert_eq!(mse(&all), plain.to_scalar::<f32>().unwrap());
-    }
-
-    #[test]
-    fn each_head_learns_from_the_frames_weighted_for_it() {
-        // Two heads: the first learns the square's column on the even frames, the second its
-        // negation on the odd ones; each head's other entries hold the other head's target.
-        // With the weights both learn; counted everywhere, the two contradict each other.
-        let (x, _, targets) = squares(96, 32);
-        let (cfg, opts) = tiny_net();
-        let cfg = NetConfig { outputs: 2, ..cfg };
-        let (mut rows, mut marks) = (Vec::new(), Vec::new());
-        for (i, &t) in targets.iter().enumerate() {
-            let even = i % 2 == 0;
-            rows.extend(if even { [t, t] } else { [-t, -t] });
-            marks.extend(if even { [1f32, 0.0] } else { [0.0, 1.0] });
-        }
-        let y = Tensor::from_vec(rows, (96, 2), &Device::Cpu).unwrap();
-        let w = Tensor::from_vec(marks, (96, 2), &Device::Cpu).unwrap();
-        let view = |weights| View {
-            mirror: Mirror::None,
-            targets: y.clone(),
-            weights,
-        };
-        let headed = train_views(
-            &cfg,
-            Objective::Regression,
-            &x,
-            &[view(Some(w))],
-            &opts,
-            |_| {},
-        );
-        let headed = headed.unwrap();
-        assert_learned(&headed, &targets);
-        let mixed = train_views(
-            &cfg,
-            Objective::Regression,
-            &x,
-            &[view(None)],
-            &opts,
-            |_| {},
-        );
-        let mixed = mixed.unwrap();
-        assert!(
-            mixed.best_val_loss > 2.0 * headed.best_val_loss,
-            "{} vs {}",
-            mixed.best_val_loss,
-            headed.best_val_loss
-        );
-        // Weights of another shape are refused.
-        let bad = Tensor::ones((96, 1), DType::F32, &Device::Cpu).unwrap();
-        assert!(
-            train_views(
-                &cfg,
-                Objective::Regression,
-                &x,
-                &[view(Some(bad))],
-                &opts,
-                |_| {}
-            )
-            .is_err()
-        );
-    }
-
-    #[test]
-    fn mirrored_views_teach_the_mirrored_targets() {
-        // The square's column, mirrored across the frame, is at the negated target: a net that
-        // sees half its batches mirrored with negated targets still learns where the square is
-        // (validated on the frames as they are), and one told the unmirrored targets for the
-        // mirrored frames does not.
-        let (x, y, targets) = squares(96, 32);
-        let (cfg, opts) = tiny_net();
-        let view = |mirror, targets: &Tensor| View {
-            mirror,
-            targets: targets.clone(),
-            weights: None,
-        };
-        let right = [view(Mirror::None, &y), view(Mirror::X, &y.neg().unwrap())];
-        let wrong = [view(Mirror::None, &y), view(Mirror::X, &y)];
-        let t = train_views(&cfg, Objective::Regression, &x, &right, &opts, |_| {}).unwrap();
-        let w = train_views(&cfg, Objective::Regression, &x, &wrong, &opts, |_| {}).unwrap();
-        assert_learned(&t, &targets);
-        assert!(
-            w.best_val_loss > 2.0 * t.best_val_loss,
-            "{} vs {}",
-            w.best_val_loss,
-            t.best_val_loss
-        );
-        // The frames as they are come first.
-        let flipped_first = [view(Mirror::X, &y)];
-        assert!(
-            train_views(
-                &cfg,
-                Objective::Regression,
-                &x,
-                &flipped_first,
-                &opts,
-                |_| {}
-            )
-            .is_err()
-        );
-    }
-}
+mod tests;
