@@ -182,7 +182,10 @@ fn an_object_outside_the_workspace_fails_the_trial_with_the_reason() {
     let report = run_headless(build_app(&scene, "far object").expect("the app builds"));
     assert_eq!(report.outcome, Outcome::Failed, "{report:?}");
     assert!(
-        report.faults.iter().any(|f| f.contains("the arm reaches")),
+        report
+            .faults
+            .iter()
+            .any(|f| f.contains("from the base axis, outside the workspace")),
         "{:?}",
         report.faults
     );

@@ -77,25 +77,25 @@ impl ArmLimits {
         )
     }
 
+    /// The reach ring and height band, as the MG400's own check ([`mg400::Workspace`]) takes
+    /// them: one envelope, one check, for the synthetic arm and the robot.
+    pub fn workspace(&self) -> mg400::Workspace {
+        mg400::Workspace {
+            min_reach_mm: self.min_reach_mm,
+            max_reach_mm: self.max_reach_mm,
+            z_min_mm: self.z_min_mm,
+            z_max_mm: self.z_max_mm,
+        }
+    }
+
     /// `Ok` if the pose lies in the workspace, else a sentence saying which limit it breaks.
     pub fn check(&self, p: &Pose) -> Result<(), String> {
-        let reach = p.x.hypot(p.y);
-        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite() && p.yaw.is_finite()) {
-            return Err(format!("target {p:?} is not a finite pose"));
+        if !p.yaw.is_finite() {
+            return Err(format!("target yaw {} degrees is not finite", p.yaw));
         }
-        if reach < self.min_reach_mm || reach > self.max_reach_mm {
-            return Err(format!(
-                "target ({:.1}, {:.1}) mm is {reach:.1} mm from the base axis; the arm reaches {:.0}–{:.0} mm",
-                p.x, p.y, self.min_reach_mm, self.max_reach_mm
-            ));
-        }
-        if p.z < self.z_min_mm || p.z > self.z_max_mm {
-            return Err(format!(
-                "target height {:.1} mm is outside the arm's {:.0}–{:.0} mm",
-                p.z, self.z_min_mm, self.z_max_mm
-            ));
-        }
-        Ok(())
+        self.workspace()
+            .check(p.x, p.y, p.z)
+            .map_err(|e| e.to_string())
     }
 }
 
@@ -240,7 +240,7 @@ mod tests {
         assert!(
             l.check(&Pose::new(600.0, 0.0, 0.0, 0.0))
                 .unwrap_err()
-                .contains("reaches")
+                .contains("600.0 mm from the base axis")
         );
         assert!(
             l.check(&Pose::new(300.0, 0.0, -500.0, 0.0))
@@ -248,5 +248,6 @@ mod tests {
                 .contains("height")
         );
         assert!(l.check(&Pose::new(f64::NAN, 0.0, 0.0, 0.0)).is_err());
+        assert!(l.check(&Pose::new(300.0, 0.0, 0.0, f64::INFINITY)).is_err());
     }
 }
