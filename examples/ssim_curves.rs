@@ -6,7 +6,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use tacpalm::commands::load_sim_scene;
+use tacpalm::experiments::load_sim_scene;
 use tacpalm::trials::{SsimProbe, trial_world};
 use tacpalm_core::Pose;
 use tacpalm_sim::objects::{Family, ObjectSpec, Pose2};

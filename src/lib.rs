@@ -6,7 +6,8 @@
 //! - [`calibration`]: calibration files.
 //! - [`assemble`]: scene → bevy `App`.
 //! - [`runner`]: the headless runner and its [`runner::RunReport`].
-//! - [`commands`]: `run`, `calibrate`, `collect`, `train`, `eval`, `experiment`, `ssim`, `render`.
+//! - [`commands`]: `run`, `calibrate`, `collect`, `train`, `ssim`, `render`, `report`, … (thin).
+//! - [`experiments`]: the paper's experiments, each options → typed results and files.
 //! - [`paper`]: the paper's published numbers, for side-by-side tables.
 //! - [`frame_path`]: the per-frame path as plain calls (benchmarked, allocation-tested).
 //! - [`trials`], [`plot`], [`progress`], [`output`]: shared helpers.
@@ -16,6 +17,7 @@
 pub mod assemble;
 pub mod calibration;
 pub mod commands;
+pub mod experiments;
 pub mod frame_path;
 pub mod interrupt;
 pub mod output;
@@ -24,5 +26,4 @@ pub mod plot;
 pub mod progress;
 pub mod runner;
 pub mod scene;
-pub mod stats;
 pub mod trials;

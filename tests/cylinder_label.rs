@@ -4,7 +4,7 @@
 
 use candle_core::{Device, Tensor};
 use image::GrayImage;
-use tacpalm::commands::load_sim_scene;
+use tacpalm::experiments::load_sim_scene;
 use tacpalm::trials::trial_world;
 use tacpalm_core::{Pose, wrap_deg};
 use tacpalm_perception::dataset::{PoseAxis, Sample};

@@ -4,7 +4,8 @@ use std::path::PathBuf;
 
 use tacpalm::calibration::Calibration;
 use tacpalm::commands::calibrate::{ContactCalibrationArgs, calibrate_contact};
-use tacpalm::commands::light_contact::{LightContactArgs, light_contact};
+use tacpalm::experiments::light_contact::{LightContactArgs, light_contact};
+use tacpalm::experiments::trial_args::TrialArgs;
 
 const OBJECTS: &str = r#"(objects: [
     (family: Hemisphere, size_mm: 50.0, split: Train),
@@ -41,15 +42,17 @@ fn calibration_writes_a_usable_threshold() {
     assert_eq!(Calibration::load(&output).unwrap(), cal);
 }
 
-fn run(scene: &str, dir: &std::path::Path) -> tacpalm::commands::light_contact::Summary {
+fn run(scene: &str, dir: &std::path::Path) -> tacpalm::experiments::light_contact::Summary {
     let args = LightContactArgs {
-        scene: scene.into(),
+        trial: TrialArgs {
+            scene: scene.into(),
+            runs: 3,
+            seed: 9,
+            out: dir.join("out"),
+        },
         objects: Some(objects_file(dir)),
-        trials: 3,
-        seed: 9,
         gap: vec![3.0, 10.0],
         edge_x: vec![0.0, 12.0],
-        out: dir.join("out"),
     };
     let (rows, summary) = light_contact(&args).unwrap();
     assert_eq!(rows.len(), 6);
@@ -81,23 +84,25 @@ fn the_paper_threshold_never_fires_before_the_skin_touches() {
 #[test]
 fn the_shipped_objects_file_is_the_built_in_paper_set() {
     let set =
-        tacpalm::commands::load_objects(Some(std::path::Path::new("assets/objects/paper.ron")))
+        tacpalm::experiments::load_objects(Some(std::path::Path::new("assets/objects/paper.ron")))
             .unwrap();
     assert_eq!(set, tacpalm_sim::objects::ObjectSet::paper());
 }
 
 #[test]
 fn pose_adjustment_runs_the_strategy_and_measures_it() {
-    use tacpalm::commands::pose_adjustment::{PoseAdjustmentArgs, pose_adjustment};
+    use tacpalm::experiments::pose_adjustment::{PoseAdjustmentArgs, pose_adjustment};
     let dir = tempfile::tempdir().unwrap();
     let args = PoseAdjustmentArgs {
-        scene: "scenes/adjust_egg.ron".into(),
+        trial: TrialArgs {
+            scene: "scenes/adjust_egg.ron".into(),
+            runs: 2,
+            seed: 3,
+            out: dir.path().join("out"),
+        },
         objects: vec!["ellipsoid-70".into(), "cuboid-60".into()],
-        runs: 2,
         gap: 4.0,
-        seed: 3,
         paper_pass: false,
-        out: dir.path().join("out"),
     };
     let (rows, summaries) = pose_adjustment(&args).unwrap();
     assert_eq!(rows.len(), 4);
@@ -109,19 +114,22 @@ fn pose_adjustment_runs_the_strategy_and_measures_it() {
         assert!(r.offset_mm.len() >= 2, "{r:?}");
         assert!(r.offset_mm.last() < r.offset_mm.first(), "{r:?}");
     }
-    let box_summary = &summaries[1];
+    let box_summary = &summaries.objects[1];
     assert_eq!(box_summary.reached, 2, "{box_summary:?}");
     assert!(
         box_summary
             .width_error_mm
             .is_some_and(|(mean, _)| mean < 3.0)
     );
-    for s in &summaries {
+    for s in &summaries.objects {
         assert!(s.max_indentation_mm <= 4.0, "{s:?}");
     }
     // A scene without a strategy is refused with a pointer to one that has it.
     let bad = PoseAdjustmentArgs {
-        scene: "scenes/default.ron".into(),
+        trial: TrialArgs {
+            scene: "scenes/default.ron".into(),
+            ..args.trial.clone()
+        },
         ..args
     };
     let e = pose_adjustment(&bad).unwrap_err().to_string();

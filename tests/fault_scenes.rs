@@ -5,9 +5,11 @@
 use std::path::Path;
 
 use tacpalm::assemble::build_app;
-use tacpalm::commands::robustness::{
-    Ending, FaultKind, RobustnessArgs, judge, robustness, step_after_the_end,
+use tacpalm::experiments::robustness::{
+    Ending, FaultKind, RobustnessArgs, RobustnessRow, judge, robustness, step_after_the_end,
 };
+use tacpalm::experiments::trial_args::TrialArgs;
+use tacpalm::output::read_csv;
 use tacpalm::runner::{Outcome, RunReport, run_to_end};
 use tacpalm::scene::Scene;
 use tacpalm_core::SafeStop;
@@ -125,18 +127,20 @@ fn a_fault_out_of_range_is_refused_naming_the_field() {
 fn the_robustness_experiment_runs_at_reduced_scale() {
     let dir = tempfile::tempdir().unwrap();
     let args = RobustnessArgs {
-        scene: "scenes/grasp_stability.ron".into(),
-        runs: 1,
+        trial: TrialArgs {
+            scene: "scenes/grasp_stability.ron".into(),
+            runs: 1,
+            seed: 3,
+            out: dir.path().to_path_buf(),
+        },
         objects: vec!["egg".into()],
         faults: vec!["none".into(), "camera-outage".into(), "arm-error".into()],
-        seed: 3,
-        out: dir.path().to_path_buf(),
     };
     let (rows, summaries) = robustness(&args).expect("the experiment runs");
     assert_eq!(rows.len(), 3);
-    assert_eq!(summaries.len(), 3);
-    assert_eq!(summaries[0].fault, FaultKind::None);
-    for s in &summaries {
+    assert_eq!(summaries.faults.len(), 3);
+    assert_eq!(summaries.faults[0].fault, FaultKind::None);
+    for s in &summaries.faults {
         assert_eq!(s.unsafe_endings, 0, "{s:?}");
     }
     for r in rows.iter().filter(|r| r.fault != FaultKind::None) {
@@ -147,6 +151,19 @@ fn the_robustness_experiment_runs_at_reduced_scale() {
     }
     for f in ["runs.csv", "summary.json", "robustness.png"] {
         assert!(dir.path().join(f).is_file(), "{f}");
+    }
+    // runs.csv reads back, by column name, into the rows it was written from.
+    let back: Vec<RobustnessRow> = read_csv(&dir.path().join("runs.csv")).unwrap();
+    assert_eq!(back.len(), rows.len());
+    for (b, r) in back.iter().zip(&rows) {
+        assert_eq!(
+            (b.fault, b.ending, &b.object, b.run),
+            (r.fault, r.ending, &r.object, r.run)
+        );
+        assert_eq!(
+            (&b.stopped_by, &b.unsafe_because),
+            (&r.stopped_by, &r.unsafe_because)
+        );
     }
 }
 

@@ -1,20 +1,23 @@
 //! The grasp experiments end to end at reduced scale: one trial per object and group, their
 //! files written, their rows and summaries consistent.
 
-use tacpalm::commands::grasp_stability::{GraspStabilityArgs, Group, grasp_stability};
-use tacpalm::commands::placement::{PlacementArgs, placement};
+use tacpalm::experiments::grasp_stability::{GraspStabilityArgs, Group, grasp_stability};
+use tacpalm::experiments::placement::{PlacementArgs, placement};
+use tacpalm::experiments::trial_args::TrialArgs;
 
 #[test]
 fn grasp_stability_writes_one_row_per_grasp_and_a_summary_per_group() {
     let dir = tempfile::tempdir().unwrap();
     let args = GraspStabilityArgs {
-        scene: "scenes/grasp_stability.ron".into(),
-        runs: 1,
+        trial: TrialArgs {
+            scene: "scenes/grasp_stability.ron".into(),
+            runs: 1,
+            seed: 3,
+            out: dir.path().to_path_buf(),
+        },
         objects: vec!["egg".into(), "hemisphere-55".into()],
         groups: vec!["random".into(), "full".into()],
         gap: 4.0,
-        seed: 3,
-        out: dir.path().to_path_buf(),
     };
     let (rows, summaries) = grasp_stability(&args).unwrap();
     assert_eq!(rows.len(), 4);
@@ -23,6 +26,7 @@ fn grasp_stability_writes_one_row_per_grasp_and_a_summary_per_group() {
             .any(|r| r.group == Group::Random && r.blind_depth_mm.is_some())
     );
     let all_full = summaries
+        .groups
         .iter()
         .find(|s| s.group == Group::Full && s.object == "all")
         .unwrap();
@@ -44,12 +48,14 @@ fn grasp_stability_writes_one_row_per_grasp_and_a_summary_per_group() {
 fn placement_judges_the_set_down_pose_and_writes_its_files() {
     let dir = tempfile::tempdir().unwrap();
     let args = PlacementArgs {
-        scene: "scenes/placement.ron".into(),
-        runs: 1,
+        trial: TrialArgs {
+            scene: "scenes/placement.ron".into(),
+            runs: 1,
+            seed: 3,
+            out: dir.path().to_path_buf(),
+        },
         objects: vec!["egg".into()],
         gap: 4.0,
-        seed: 3,
-        out: dir.path().to_path_buf(),
     };
     let (rows, summaries) = placement(&args).unwrap();
     assert_eq!(rows.len(), 2);
@@ -63,7 +69,7 @@ fn placement_judges_the_set_down_pose_and_writes_its_files() {
             );
         }
     }
-    assert!(summaries.iter().any(|s| s.object == "all"));
+    assert!(summaries.groups.iter().any(|s| s.object == "all"));
     for file in ["runs.csv", "summary.json", "placement.png"] {
         assert!(dir.path().join(file).is_file(), "{file}");
     }
@@ -72,13 +78,15 @@ fn placement_judges_the_set_down_pose_and_writes_its_files() {
 #[test]
 fn a_scene_that_does_not_grasp_is_refused_with_what_to_use() {
     let args = GraspStabilityArgs {
-        scene: "scenes/adjust_egg.ron".into(),
-        runs: 1,
+        trial: TrialArgs {
+            scene: "scenes/adjust_egg.ron".into(),
+            runs: 1,
+            seed: 1,
+            out: std::env::temp_dir(),
+        },
         objects: vec![],
         groups: vec![],
         gap: 4.0,
-        seed: 1,
-        out: std::env::temp_dir(),
     };
     let err = grasp_stability(&args).unwrap_err().to_string();
     assert!(err.contains("scenes/grasp_stability.ron"), "{err}");

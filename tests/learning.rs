@@ -1,8 +1,8 @@
 //! The CNN learns from the synthetic world: a tiny collected dataset, one regressor trained for
 //! about a minute, and its held-out error compared with predicting the training mean.
 
-use tacpalm::commands::model_cost::{ModelCostArgs, model_cost};
 use tacpalm::commands::train::ModelSetName;
+use tacpalm::experiments::model_cost::{ModelCostArgs, model_cost};
 use tacpalm_perception::dataset::{Dataset, PoseAxis};
 use tacpalm_perception::train::LrSchedule;
 
@@ -20,7 +20,7 @@ fn a_tiny_regressor_beats_predicting_the_mean_on_a_held_out_object() {
         80,
         11,
     );
-    let rows = model_cost(&ModelCostArgs {
+    let cost = model_cost(&ModelCostArgs {
         data: data.clone(),
         model_set: ModelSetName::M3,
         class: "sphere".into(),
@@ -40,8 +40,8 @@ fn a_tiny_regressor_beats_predicting_the_mean_on_a_held_out_object() {
         panic!("collect writes a split");
     };
     for (axis, mae) in [
-        (PoseAxis::X, rows[0].x_mae_mm),
-        (PoseAxis::Y, rows[0].y_mae_mm),
+        (PoseAxis::X, cost.rows[0].x_mae_mm),
+        (PoseAxis::Y, cost.rows[0].y_mae_mm),
     ] {
         let mean = train
             .samples

@@ -1,6 +1,6 @@
 //! The synthetic palm seen through the sensor pipeline: SSIM falls as the skin is pressed.
 
-use tacpalm::commands::load_sim_scene;
+use tacpalm::experiments::load_sim_scene;
 use tacpalm::trials::{SsimProbe, trial_world};
 use tacpalm_core::Pose;
 use tacpalm_sim::objects::{Family, ObjectSpec, Pose2};

@@ -12,7 +12,7 @@ fn the_report_sets_the_committed_results_beside_the_paper() {
         out: out.clone(),
     })
     .expect("the report is written");
-    assert!(missing.is_empty(), "{missing:?}");
+    assert!(missing.missing.is_empty(), "{missing:?}");
     let text = std::fs::read_to_string(&out).unwrap();
     for needle in [
         "## Grasp stability (Fig. 13)",
@@ -38,7 +38,7 @@ fn missing_results_are_named_with_the_command_that_makes_them() {
         out: out.clone(),
     })
     .expect("the report is written");
-    assert_eq!(missing.len(), 6, "{missing:?}");
+    assert_eq!(missing.missing.len(), 6, "{missing:?}");
     let text = std::fs::read_to_string(&out).unwrap();
     assert!(text.contains("Not run yet"), "{text}");
     assert!(text.contains("tacpalm experiment placement"), "{text}");

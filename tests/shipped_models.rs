@@ -1,7 +1,7 @@
 //! The model sets shipped in `assets/models/` load and estimate the pose on a small fresh
 //! sample of the held-out test objects (a seed the training data never used).
 
-use tacpalm::commands::eval::{EvalArgs, evaluate};
+use tacpalm::experiments::pose_estimation::{EvalArgs, evaluate};
 
 mod common;
 
@@ -60,7 +60,7 @@ fn shipped_model_sets_estimate_pose_on_fresh_held_out_frames() {
     let total = |scores: &std::collections::BTreeMap<String, _>| -> f64 {
         scores
             .values()
-            .map(|s: &tacpalm::commands::eval::ObjectScore| {
+            .map(|s: &tacpalm::experiments::pose_estimation::ObjectScore| {
                 [s.x_mae_mm, s.y_mae_mm, s.yaw_mae_deg]
                     .iter()
                     .flatten()

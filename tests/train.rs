@@ -3,8 +3,8 @@
 
 use bevy_ecs::prelude::*;
 use tacpalm::assemble::build_app;
-use tacpalm::commands::eval::{EvalArgs, evaluate};
 use tacpalm::commands::train::{ModelSetName, TrainArgs, train_model_set};
+use tacpalm::experiments::pose_estimation::{EvalArgs, evaluate};
 use tacpalm::scene::{PerceptionScene, Scene};
 use tacpalm_core::{Palm, PoseEstimate};
 use tacpalm_perception::dataset::Dataset;

@@ -152,3 +152,23 @@ pub fn bench_cnn(args: &CnnBenchArgs) -> Result<CnnBench> {
     }
     Ok(result)
 }
+
+impl std::fmt::Display for CnnBench {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "CNN {}×{} channels {:?}, {} threads: training {:.1} images/s (batch {}; per step: forward {:.1} ms, backward {:.1} ms, Adam {:.1} ms), inference {:.2} ms median / {:.2} ms p90 per frame",
+            self.input_px,
+            self.input_px,
+            self.channels,
+            self.threads,
+            self.train_images_per_s,
+            self.batch,
+            self.step_forward_ms,
+            self.step_backward_ms,
+            self.step_optimizer_ms,
+            self.infer_ms_median,
+            self.infer_ms_p90
+        )
+    }
+}

@@ -24,10 +24,10 @@ use tacpalm_sim::render::CameraModel;
 use tacpalm_strategy::CurvedEstimate;
 
 use crate::commands::host::cpu_description;
+use crate::experiments::stats::median;
 use crate::frame_path::FramePath;
 use crate::output::write_atomic;
 use crate::scene::Scene;
-use crate::stats::median;
 
 /// Options of `bench frame`.
 #[derive(Debug, Clone, clap::Args)]
@@ -306,4 +306,32 @@ fn percentile(mut v: Vec<f64>, q: f64) -> f64 {
     v.get(((v.len() as f64 - 1.0) * q).round() as usize)
         .copied()
         .unwrap_or(f64::NAN)
+}
+impl std::fmt::Display for FrameBench {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "per-frame path, {}×{} → crop {}×{} → {}×{} (CNN at {}²), {} core(s):",
+            self.frame.0,
+            self.frame.1,
+            self.crop.2,
+            self.crop.3,
+            self.processed.0,
+            self.processed.1,
+            self.cnn_input_px,
+            self.cores
+        )?;
+        for s in &self.stages {
+            writeln!(
+                f,
+                "  {:<11} median {:7.3} ms   p90 {:7.3} ms",
+                s.stage, s.median_ms, s.p90_ms
+            )?;
+        }
+        write!(
+            f,
+            "  frame (preprocess + SSIM + decision) {:.3} ms; touching frame (+ CNN + command) {:.3} ms",
+            self.frame_ms, self.touching_frame_ms
+        )
+    }
 }

@@ -6,12 +6,12 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use serde::Serialize;
 
-use crate::commands::grasp_stability::{GraspStabilityArgs, grasp_stability};
 use crate::commands::host::cpu_description;
-use crate::output::write_atomic;
+use crate::experiments::grasp_stability::{GraspStabilityArgs, grasp_stability};
+use crate::output::write_json;
 
 /// Options of `bench grasp-stability`.
 #[derive(Debug, Clone, clap::Args)]
@@ -52,8 +52,17 @@ pub fn bench_grasp_stability(args: &GraspBenchArgs) -> Result<GraspBench> {
         cpu: cpu_description(),
     };
     if let Some(path) = &args.json {
-        write_atomic(path, serde_json::to_string_pretty(&result)?.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
+        write_json(path, &result)?;
     }
     Ok(result)
+}
+
+impl std::fmt::Display for GraspBench {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "grasp stability: {} grasps in {:.1} s on {} CPUs ({:.1} grasps/s; {})",
+            self.grasps, self.wall_s, self.cpus, self.grasps_per_s, self.cpu
+        )
+    }
 }

@@ -7,7 +7,7 @@
 //!   scene's strategy from a random Table 1 pose to the grasp pose; the SSIM of the frame
 //!   there (after pose adjustment, at the touch depth) is averaged into the threshold.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use tacpalm_core::Pose;
@@ -15,7 +15,7 @@ use tacpalm_sim::objects::Split;
 use tacpalm_sim::rng::SimRng;
 
 use crate::calibration::{Calibration, CalibrationKind};
-use crate::commands::{load_objects, load_sim_scene, load_strategy_scene};
+use crate::experiments::{load_objects, load_sim_scene, load_strategy_scene};
 use crate::progress::progress_bar;
 use crate::trials::{
     SsimProbe, random_feature, random_starts, run_parallel, run_placed, trial_world,
@@ -286,4 +286,54 @@ pub fn calibrate_loss_of_contact(
     };
     cal.save(&args.output)?;
     Ok(cal)
+}
+
+/// A calibration and where it was written, as the console shows it.
+#[derive(Debug, Clone)]
+pub struct CalibrationSummary {
+    /// The calibration.
+    pub calibration: Calibration,
+    /// The file it was written to.
+    pub written: PathBuf,
+}
+
+impl CalibrationSummary {
+    /// `calibration`, written to `written`.
+    pub fn new(calibration: Calibration, written: &Path) -> Self {
+        Self {
+            calibration,
+            written: written.to_path_buf(),
+        }
+    }
+}
+
+impl std::fmt::Display for CalibrationSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let cal = &self.calibration;
+        match cal.kind {
+            CalibrationKind::Contact => write!(
+                f,
+                "contact threshold {:.4} (SSIM mean of {} contacts at {} mm; std {:.4}, range {:.3}–{:.3}); wrote {}",
+                cal.threshold,
+                cal.samples,
+                cal.depth_mm,
+                cal.ssim_std,
+                cal.ssim_range.0,
+                cal.ssim_range.1,
+                self.written.display()
+            ),
+            CalibrationKind::LossOfContact => write!(
+                f,
+                "loss-of-contact threshold {:.4} (SSIM mean at {} adjusted grasp poses of {} trials, mean true depth {:.2} mm; std {:.4}, range {:.3}–{:.3}); wrote {}",
+                cal.threshold,
+                cal.samples,
+                cal.contacts_per_object * cal.objects.len(),
+                cal.depth_mm,
+                cal.ssim_std,
+                cal.ssim_range.0,
+                cal.ssim_range.1,
+                self.written.display()
+            ),
+        }
+    }
 }

@@ -17,7 +17,7 @@ use tacpalm_sim::objects::{ObjectSpec, Split};
 use tacpalm_sim::rng::SimRng;
 use tacpalm_sim::{PlacedObject, World};
 
-use crate::commands::{load_objects, load_sim_scene};
+use crate::experiments::{load_objects, load_sim_scene};
 use crate::output::write_atomic;
 use crate::progress::progress_bar;
 use crate::trials::random_feature;
@@ -85,12 +85,26 @@ pub struct CollectionRecord {
 }
 
 /// What a collection run did.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct CollectSummary {
     /// Frames written by this run.
     pub written: usize,
     /// Frames already there from an earlier run.
     pub resumed: usize,
+    /// The dataset folder.
+    pub out: PathBuf,
+}
+
+impl std::fmt::Display for CollectSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "wrote {} frames ({} were already there) to {}",
+            self.written,
+            self.resumed,
+            describe(&self.out)
+        )
+    }
 }
 
 /// Runs the collection (resuming where an earlier run stopped).
@@ -140,6 +154,7 @@ pub fn collect(args: &CollectArgs, command: String) -> Result<CollectSummary> {
     let mut summary = CollectSummary {
         written: 0,
         resumed: 0,
+        out: args.out.clone(),
     };
     for (split, folder, n) in [
         (Split::Train, "train", per_object.0),

@@ -35,8 +35,32 @@ pub struct Check {
     pub detail: String,
 }
 
+/// Every check's outcome, one line each on the console.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Checks(pub Vec<Check>);
+
+impl Checks {
+    /// True when every check is fine.
+    pub fn all_ok(&self) -> bool {
+        self.0.iter().all(|c| c.ok)
+    }
+}
+
+impl std::fmt::Display for Checks {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        for (i, c) in self.0.iter().enumerate() {
+            if i > 0 {
+                writeln!(f)?;
+            }
+            let mark = if c.ok { "ok " } else { "NO " };
+            write!(f, "{mark} {:<28} {}", c.what, c.detail)?;
+        }
+        Ok(())
+    }
+}
+
 /// Runs every check.
-pub fn doctor(args: &DoctorArgs) -> Result<Vec<Check>> {
+pub fn doctor(args: &DoctorArgs) -> Result<Checks> {
     let mut config = match &args.scene {
         Some(path) => match Scene::load(path)?.world {
             WorldConfig::Mg400(robot) => robot.robot,
@@ -50,10 +74,12 @@ pub fn doctor(args: &DoctorArgs) -> Result<Vec<Check>> {
     if let Some(host) = args.host {
         config.host = host;
     }
-    Ok(check_robot(&config)
-        .into_iter()
-        .chain([check_camera()])
-        .collect())
+    Ok(Checks(
+        check_robot(&config)
+            .into_iter()
+            .chain([check_camera()])
+            .collect(),
+    ))
 }
 
 fn mode_words(mode: RobotMode) -> String {

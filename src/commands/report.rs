@@ -9,7 +9,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use serde_json::Value;
 
-use crate::output::write_atomic;
+use crate::experiments::pose_estimation::Table2Record;
+use crate::output::{read_csv, write_atomic};
 use crate::paper::{GRASP_SUCCESS_PCT, PLACEMENT_PCT, table2};
 
 /// Options of `report`.
@@ -23,8 +24,27 @@ pub struct ReportArgs {
     pub out: PathBuf,
 }
 
-/// Writes the report; returns the sections that had no results yet.
-pub fn report(args: &ReportArgs) -> Result<Vec<String>> {
+/// What `report` wrote, and the sections that had no results yet.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReportSummary {
+    /// The report written.
+    pub out: PathBuf,
+    /// Titles of the sections without results.
+    pub missing: Vec<String>,
+}
+
+impl std::fmt::Display for ReportSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "wrote {}", self.out.display())?;
+        if !self.missing.is_empty() {
+            write!(f, "\n  not run yet: {}", self.missing.join(", "))?;
+        }
+        Ok(())
+    }
+}
+
+/// Writes the report.
+pub fn report(args: &ReportArgs) -> Result<ReportSummary> {
     let dir = &args.results;
     let mut md = String::from(
         "# TacPalm results against the paper\n\nAssembled by `tacpalm report` from the latest outputs under `results/`; each section names the command that makes its numbers, and the discussion of each experiment is in its own file (`results/*.md`). All measurements are on the synthetic world; the paper's are on the real robot.\n",
@@ -76,7 +96,10 @@ pub fn report(args: &ReportArgs) -> Result<Vec<String>> {
     md.push_str(&speed(dir));
     write_atomic(&args.out, md.as_bytes())
         .with_context(|| format!("writing {}", args.out.display()))?;
-    Ok(missing)
+    Ok(ReportSummary {
+        out: args.out.clone(),
+        missing,
+    })
 }
 
 /// A section: its Markdown body from the results folder.
@@ -93,12 +116,6 @@ fn num(v: &Value, key: &str) -> Option<f64> {
 
 fn fmt(v: Option<f64>, digits: usize) -> String {
     v.map_or_else(|| "—".into(), |v| format!("{v:.digits$}"))
-}
-
-/// A number of a CSV cell; `None` for an empty or unreadable cell. `tacpalm eval` writes each
-/// MAE as its shortest exact decimal, so `{:.2}` of it is what `table2.md` prints.
-fn csv_number(cell: &str) -> Option<f64> {
-    cell.trim().parse().ok()
 }
 
 /// Links to the figures in `folder` (relative to the report), PNG and SVG where present.
@@ -150,44 +167,47 @@ fn light_contact(dir: &Path) -> Result<String> {
     Ok(out)
 }
 
+/// The M3 rows of a `table2.csv`.
+fn m3_rows(path: &Path) -> Result<Vec<Table2Record>> {
+    let rows: Vec<Table2Record> = read_csv(path)?;
+    Ok(rows.into_iter().filter(|r| r.model_set == "M3").collect())
+}
+
 fn pose_estimation(dir: &Path) -> Result<String> {
     let path = dir.join("table2/table2.csv");
-    let text = std::fs::read_to_string(&path).with_context(|| format!("no {}", path.display()))?;
+    if !path.is_file() {
+        anyhow::bail!("no {}", path.display());
+    }
+    let rows = m3_rows(&path)?;
     // The estimates averaged over mirrored frames (what the strategy scenes use), if evaluated.
-    let mirrored: Option<String> =
-        std::fs::read_to_string(dir.join("table2-mirrored/table2.csv")).ok();
-    let m3_rows = |text: &str| -> Vec<Vec<String>> {
-        text.lines()
-            .skip(1)
-            .map(|l| l.split(',').map(str::to_string).collect::<Vec<_>>())
-            .filter(|f| f.len() >= 7 && f[0] == "M3")
-            .collect()
-    };
-    let mirrored_rows = mirrored.as_deref().map(m3_rows).unwrap_or_default();
+    let mirrored_rows = m3_rows(&dir.join("table2-mirrored/table2.csv")).unwrap_or_default();
     let mut out = String::from(if mirrored_rows.is_empty() {
         "MAE per held-out test object, M3 (ours / paper):\n\n| object | X, mm | Y, mm | yaw, ° |\n| --- | --- | --- | --- |\n"
     } else {
         "MAE per held-out test object, M3 (ours / ours averaged over the frame's mirror images, `tacpalm eval --mirror … --out results/table2-mirrored` — the strategy scenes estimate so, with M2 / paper):\n\n| object | X, mm | Y, mm | yaw, ° |\n| --- | --- | --- | --- |\n"
     });
-    for f in m3_rows(&text) {
-        let ours = |i: usize| csv_number(&f[i]);
-        let twin = mirrored_rows.iter().find(|m| m[1] == f[1]);
-        let mirror = |i: usize| twin.and_then(|m| csv_number(&m[i]));
-        let paper = table2(&f[1], "M3");
-        let cell = |i: usize, p: Option<f64>| match (ours(i), p) {
+    for f in &rows {
+        let twin = mirrored_rows.iter().find(|m| m.object == f.object);
+        let paper = table2(&f.object, "M3");
+        let cell = |pick: fn(&Table2Record) -> Option<f64>, p: Option<f64>| match (pick(f), p) {
             (None, None) => "—".to_string(),
             (o, p) if twin.is_some() => {
-                format!("{} / {} / {}", fmt(o, 2), fmt(mirror(i), 2), fmt(p, 2))
+                format!(
+                    "{} / {} / {}",
+                    fmt(o, 2),
+                    fmt(twin.and_then(pick), 2),
+                    fmt(p, 2)
+                )
             }
             (o, p) => format!("{} / {}", fmt(o, 2), fmt(p, 2)),
         };
         let _ = writeln!(
             out,
             "| {} | {} | {} | {} |",
-            f[1],
-            cell(4, paper.and_then(|p| p.x_mm)),
-            cell(5, paper.and_then(|p| p.y_mm)),
-            cell(6, paper.and_then(|p| p.yaw_deg)),
+            f.object,
+            cell(|r| r.x_mae_mm, paper.and_then(|p| p.x_mm)),
+            cell(|r| r.y_mae_mm, paper.and_then(|p| p.y_mm)),
+            cell(|r| r.yaw_mae_deg, paper.and_then(|p| p.yaw_deg)),
         );
     }
     out.push_str(&figures(dir, "table2"));
@@ -355,15 +375,45 @@ fn speed(dir: &Path) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::output::csv_text;
 
     #[test]
-    fn csv_numbers_round_once_as_the_eval_table_does() {
+    fn table2_cells_round_once_as_the_eval_table_does() {
         // The value behind an older CSV's "1.0850": rounded once it is 1.08, as table2.md says.
         let mae = 1.084_966_f64;
-        let cell = format!("{mae}");
-        assert_eq!(fmt(csv_number(&cell), 2), format!("{mae:.2}"));
-        assert_eq!(fmt(csv_number(&cell), 2), "1.08");
-        assert_eq!(csv_number(" 0.25 "), Some(0.25));
-        assert_eq!(csv_number(""), None);
+        let row = Table2Record {
+            model_set: "M3".into(),
+            object: "hemisphere-45".into(),
+            frames: 3,
+            shape_accuracy: 1.0,
+            x_mae_mm: Some(mae),
+            y_mae_mm: None,
+            yaw_mae_deg: Some(0.25),
+        };
+        let text = String::from_utf8(csv_text(&[row]).unwrap()).unwrap();
+        assert_eq!(
+            text,
+            "model_set,object,frames,shape_accuracy,x_mae_mm,y_mae_mm,yaw_mae_deg\nM3,hemisphere-45,3,1.0000,1.084966,,0.25\n"
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("table2.csv");
+        std::fs::write(&path, text).unwrap();
+        let back = m3_rows(&path).unwrap();
+        assert_eq!(fmt(back[0].x_mae_mm, 2), "1.08");
+        assert_eq!((back[0].y_mae_mm, back[0].yaw_mae_deg), (None, Some(0.25)));
+    }
+
+    #[test]
+    fn the_committed_table_is_written_back_byte_for_byte() {
+        // `tacpalm eval` writes what `tacpalm report` reads, through the same record.
+        for path in [
+            "results/table2/table2.csv",
+            "results/table2-mirrored/table2.csv",
+        ] {
+            let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(path);
+            let rows: Vec<Table2Record> = read_csv(&path).unwrap();
+            let bytes = std::fs::read(&path).unwrap();
+            assert_eq!(csv_text(&rows).unwrap(), bytes, "{}", path.display());
+        }
     }
 }

@@ -9,7 +9,7 @@ use tacpalm_sensor::preprocess::{Crop, Preprocessing, Preprocessor};
 use tacpalm_sim::objects::{Family, ObjectSpec, Pose2};
 use tacpalm_sim::{SimConfig, World};
 
-use crate::commands::load_sim_scene;
+use crate::experiments::load_sim_scene;
 use crate::output::write_atomic;
 use crate::trials::trial_world;
 

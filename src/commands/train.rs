@@ -35,6 +35,35 @@ use frames::LazyInputs;
 pub use frames::{load_frames, load_inputs};
 use network::{fit, mirror_names, weights_file};
 
+/// A trained card and where its set was written, as the console shows it.
+#[derive(Debug, Clone, Copy)]
+pub struct TrainSummary<'a> {
+    /// The card.
+    pub card: &'a ModelCard,
+    /// The model set's folder.
+    pub out: &'a Path,
+}
+
+impl<'a> TrainSummary<'a> {
+    /// `card`, written into `out`.
+    pub fn new(card: &'a ModelCard, out: &'a Path) -> Self {
+        Self { card, out }
+    }
+}
+
+impl std::fmt::Display for TrainSummary<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        for n in &self.card.networks {
+            writeln!(
+                f,
+                "  {:<12} {:>6} samples  best epoch {:>3}/{:<3}  validation loss {:.4}",
+                n.name, n.samples, n.best_epoch, n.epochs_run, n.best_val_loss
+            )?;
+        }
+        write!(f, "wrote {}", self.out.display())
+    }
+}
+
 /// Trains the model set and writes its weights and card; returns the card.
 pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
     let axes: Vec<PoseAxis> = args

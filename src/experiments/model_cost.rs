@@ -1,4 +1,4 @@
-//! `tacpalm experiment model-cost`: the accuracy-vs-cost table behind the network's input
+//! The accuracy-vs-cost table behind the network's input
 //! size, widths and dataset size. For each configuration it trains one class's regressor of a
 //! model set (default: M3's `ellipsoid+`, the hardest surface class: X, Y and yaw) on the
 //! training objects' frames of that class, then measures training time, images/s,
@@ -11,14 +11,14 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use candle_core::{Device, Tensor};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tacpalm_perception::dataset::{Dataset, PoseAxis, Sample, Table};
 use tacpalm_perception::model_sets::{Class, Shape, angle_error, decode, encode};
 use tacpalm_perception::net::{Activation, NetConfig};
 use tacpalm_perception::train::{LrSchedule, Objective, TrainOptions, predict, train};
 
 use crate::commands::train::{ModelSetName, load_frames};
-use crate::output::write_atomic;
+use crate::output::{cell, command_line, write_atomic, write_csv};
 use crate::progress::progress_bar;
 
 /// Options of `experiment model-cost`.
@@ -149,8 +149,8 @@ fn class_samples(table: &Table, class: &Class, per_object: usize, set: ModelSetN
     }
 }
 
-/// Runs every configuration and writes the table.
-pub fn model_cost(args: &ModelCostArgs) -> Result<Vec<CostRow>> {
+/// Runs every configuration and writes the table (again after each configuration).
+pub fn model_cost(args: &ModelCostArgs) -> Result<ModelCostSummary> {
     let Dataset::Split {
         train: train_table,
         held_out,
@@ -227,37 +227,8 @@ pub fn model_cost(args: &ModelCostArgs) -> Result<Vec<CostRow>> {
 
         let test_x = load_frames(&test, &pre, px)?;
         let outputs = predict(&trained.net, &test_x)?.to_vec2::<f32>()?;
-        let mut sums = [(0.0, 0usize); 3];
-        for (s, out) in test.samples.iter().zip(&outputs) {
-            let e = decode(class, out);
-            let shape = Shape::from_label(&s.label);
-            let period = shape.and_then(Shape::yaw_period_deg);
-            let errors = [
-                e.x_mm.zip(s.get(PoseAxis::X)).map(|(a, b)| (a - b).abs()),
-                e.y_mm.zip(s.get(PoseAxis::Y)).map(|(a, b)| (a - b).abs()),
-                e.yaw_deg
-                    .zip(s.get(PoseAxis::Rz))
-                    .zip(period)
-                    .map(|((a, b), p)| angle_error(a, b, p)),
-            ];
-            for (sum, err) in sums.iter_mut().zip(errors) {
-                if let Some(err) = err {
-                    sum.0 += err;
-                    sum.1 += 1;
-                }
-            }
-        }
-        let mae = |(sum, n): (f64, usize)| (n > 0).then(|| sum / n as f64);
-        let frame = test_x.narrow(0, 0, 1)?;
-        let mut times: Vec<f64> = (0..55)
-            .map(|_| {
-                let t = Instant::now();
-                trained.net.forward_t(&frame, false)?.to_vec2::<f32>()?;
-                Ok(t.elapsed().as_secs_f64() * 1e3)
-            })
-            .collect::<Result<_>>()?;
-        times.drain(..5);
-        times.sort_by(f64::total_cmp);
+        let [x_mae_mm, y_mae_mm, yaw_mae_deg] = held_out_mae(class, &test, &outputs);
+        let infer_ms = inference_ms(&trained.net, &test_x.narrow(0, 0, 1)?)?;
         let row = CostRow {
             input_px: px,
             channels,
@@ -267,17 +238,61 @@ pub fn model_cost(args: &ModelCostArgs) -> Result<Vec<CostRow>> {
             best_epoch: trained.best_epoch,
             train_s,
             train_images_per_s: (n_train * epochs_run) as f64 / train_s,
-            infer_ms: times[times.len() / 2],
+            infer_ms,
             test_frames: test.samples.len(),
-            x_mae_mm: mae(sums[0]),
-            y_mae_mm: mae(sums[1]),
-            yaw_mae_deg: mae(sums[2]),
+            x_mae_mm,
+            y_mae_mm,
+            yaw_mae_deg,
         };
         println!("{}", markdown_row(&row));
         rows.push(row);
         write_table(args, class.name, &rows)?;
     }
-    Ok(rows)
+    Ok(ModelCostSummary {
+        rows,
+        table: args.out.join("model-cost.md"),
+    })
+}
+
+/// The mean absolute error of X (mm), Y (mm) and yaw (degrees) of `outputs` (the
+/// regressor's raw outputs, one per sample of `test`); `None` where the class has no such
+/// coordinate.
+fn held_out_mae(class: &Class, test: &Table, outputs: &[Vec<f32>]) -> [Option<f64>; 3] {
+    let mut sums = [(0.0, 0usize); 3];
+    for (s, out) in test.samples.iter().zip(outputs) {
+        let e = decode(class, out);
+        let shape = Shape::from_label(&s.label);
+        let period = shape.and_then(Shape::yaw_period_deg);
+        let errors = [
+            e.x_mm.zip(s.get(PoseAxis::X)).map(|(a, b)| (a - b).abs()),
+            e.y_mm.zip(s.get(PoseAxis::Y)).map(|(a, b)| (a - b).abs()),
+            e.yaw_deg
+                .zip(s.get(PoseAxis::Rz))
+                .zip(period)
+                .map(|((a, b), p)| angle_error(a, b, p)),
+        ];
+        for (sum, err) in sums.iter_mut().zip(errors) {
+            if let Some(err) = err {
+                sum.0 += err;
+                sum.1 += 1;
+            }
+        }
+    }
+    sums.map(|(sum, n)| (n > 0).then(|| sum / n as f64))
+}
+
+/// The median latency of `net` on one `frame` over 50 runs after 5 warm-up runs, ms.
+fn inference_ms(net: &tacpalm_perception::net::TactileNet, frame: &Tensor) -> Result<f64> {
+    let mut times: Vec<f64> = (0..55)
+        .map(|_| {
+            let t = Instant::now();
+            net.forward_t(frame, false)?.to_vec2::<f32>()?;
+            Ok(t.elapsed().as_secs_f64() * 1e3)
+        })
+        .collect::<Result<_>>()?;
+    times.drain(..5);
+    times.sort_by(f64::total_cmp);
+    Ok(times[times.len() / 2])
 }
 
 fn encode_rows(class: &Class, table: &Table) -> Result<Tensor> {
@@ -316,37 +331,92 @@ fn markdown_row(r: &CostRow) -> String {
     )
 }
 
+/// A row of `model-cost.csv`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CostRecord {
+    /// Input side, pixels.
+    pub input_px: usize,
+    /// Convolution widths, `-`-separated.
+    pub channels: String,
+    /// Training frames per object asked for.
+    pub per_object: usize,
+    /// Samples of the class used.
+    pub samples: usize,
+    /// The epoch kept.
+    pub best_epoch: usize,
+    /// Epochs run.
+    pub epochs_run: usize,
+    /// Wall time of training, s.
+    #[serde(serialize_with = "cell::fixed::<1, _>")]
+    pub train_s: f64,
+    /// Training throughput, images/s.
+    #[serde(serialize_with = "cell::fixed::<1, _>")]
+    pub train_images_per_s: f64,
+    /// Single-frame inference latency, median, ms.
+    #[serde(serialize_with = "cell::fixed::<3, _>")]
+    pub infer_ms: f64,
+    /// X MAE, mm.
+    #[serde(serialize_with = "cell::opt::<4, _>")]
+    pub x_mae_mm: Option<f64>,
+    /// Y MAE, mm.
+    #[serde(serialize_with = "cell::opt::<4, _>")]
+    pub y_mae_mm: Option<f64>,
+    /// Yaw MAE, degrees.
+    #[serde(serialize_with = "cell::opt::<4, _>")]
+    pub yaw_mae_deg: Option<f64>,
+}
+
+impl From<&CostRow> for CostRecord {
+    fn from(r: &CostRow) -> Self {
+        Self {
+            input_px: r.input_px,
+            channels: r.channels.map(|c| c.to_string()).join("-"),
+            per_object: r.per_object,
+            samples: r.samples,
+            best_epoch: r.best_epoch,
+            epochs_run: r.epochs_run,
+            train_s: r.train_s,
+            train_images_per_s: r.train_images_per_s,
+            infer_ms: r.infer_ms,
+            x_mae_mm: r.x_mae_mm,
+            y_mae_mm: r.y_mae_mm,
+            yaw_mae_deg: r.yaw_mae_deg,
+        }
+    }
+}
+
+/// What `experiment model-cost` made: a row per configuration and the table's path.
+#[derive(Debug, Clone)]
+pub struct ModelCostSummary {
+    /// One per configuration, in the order of `--configs`.
+    pub rows: Vec<CostRow>,
+    /// The Markdown table written (`model-cost.md`).
+    pub table: PathBuf,
+}
+
+impl std::fmt::Display for ModelCostSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} configurations; wrote {}",
+            self.rows.len(),
+            self.table.display()
+        )
+    }
+}
+
 fn write_table(args: &ModelCostArgs, class: &str, rows: &[CostRow]) -> Result<()> {
     let mut md = format!(
         "Class `{class}` of {:?}, held-out frames: {}. Command: `{}`\n\n| input (px) | channels | frames/object | samples | best/run epochs | train (s) | train images/s | inference (ms) | X MAE (mm) | Y MAE (mm) | yaw MAE (°) |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
         args.model_set,
         rows.first().map_or(0, |r| r.test_frames),
-        std::env::args().collect::<Vec<_>>().join(" ")
+        command_line()
     );
-    let mut csv = String::from(
-        "input_px,channels,per_object,samples,best_epoch,epochs_run,train_s,train_images_per_s,infer_ms,x_mae_mm,y_mae_mm,yaw_mae_deg\n",
-    );
-    let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.4}"));
     for r in rows {
         md.push_str(&markdown_row(r));
         md.push('\n');
-        csv.push_str(&format!(
-            "{},{},{},{},{},{},{:.1},{:.1},{:.3},{},{},{}\n",
-            r.input_px,
-            r.channels.map(|c| c.to_string()).join("-"),
-            r.per_object,
-            r.samples,
-            r.best_epoch,
-            r.epochs_run,
-            r.train_s,
-            r.train_images_per_s,
-            r.infer_ms,
-            opt(r.x_mae_mm),
-            opt(r.y_mae_mm),
-            opt(r.yaw_mae_deg)
-        ));
     }
     write_atomic(&args.out.join("model-cost.md"), md.as_bytes())?;
-    write_atomic(&args.out.join("model-cost.csv"), csv.as_bytes())?;
-    Ok(())
+    let records: Vec<CostRecord> = rows.iter().map(CostRecord::from).collect();
+    write_csv(&args.out.join("model-cost.csv"), &records)
 }

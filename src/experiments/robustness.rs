@@ -1,4 +1,4 @@
-//! `tacpalm experiment robustness`: the full grasp strategy under each fault the synthetic
+//! The full grasp strategy under each fault the synthetic
 //! world can inject (frame drops, a camera outage, a frozen camera, a noise burst, lighting
 //! drift, worn pins, a slippery object, an arm error), from the same random starts as a
 //! fault-free baseline, each fault starting at a random moment of the trial.
@@ -10,20 +10,22 @@
 //! finger's pressure rose. Any trial is unsafe if the palm pressed deeper than the 4 mm rule
 //! or collided. Writes `runs.csv`, `summary.json` and `robustness.png`.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{Result, bail};
 use bevy_app::App;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tacpalm_sim::SimTruth;
 use tacpalm_sim::faults::InjectedFault;
 use tacpalm_sim::hand::Grip;
 use tacpalm_sim::objects::ObjectSpec;
 use tacpalm_sim::rng::SimRng;
 
-use crate::commands::grasp_stability::{Group, pick_objects};
-use crate::commands::objects::TrialObject;
-use crate::output::write_runs_and_summary;
+use crate::experiments::grasp_stability::{Group, pick_objects};
+use crate::experiments::load_grasp_scene;
+use crate::experiments::objects::TrialObject;
+use crate::experiments::trial_args::TrialArgs;
+use crate::output::{cell, write_runs_and_summary};
 use crate::plot::{BarGroup, grouped_bars};
 use crate::runner::{Outcome, RunReport, run_to_end};
 use crate::scene::Scene;
@@ -40,13 +42,23 @@ const MAX_INDENTATION_MM: f64 = 4.0;
 
 /// Options of `experiment robustness`.
 #[derive(Debug, Clone, clap::Args)]
+#[command(
+    mut_arg("scene", |a| a
+        .required(false)
+        .default_value("scenes/grasp_stability.ron")
+        .help("Grasping scene to run each trial with (`full` strategy: adjustment and the hold loop)")),
+    mut_arg("runs", |a| a
+.required(false)
+.default_value("3").help("Trials per object and fault kind")),
+    mut_arg("seed", |a| a.help("Seed for the starts, the faults' onsets and the world's noise")),
+    mut_arg("out", |a| a
+.required(false)
+.default_value("out/robustness")),
+)]
 pub struct RobustnessArgs {
-    /// Grasping scene to run each trial with (`full` strategy: adjustment and the hold loop).
-    #[arg(long, default_value = "scenes/grasp_stability.ron")]
-    pub scene: PathBuf,
-    /// Trials per object and fault kind.
-    #[arg(long, default_value_t = 3)]
-    pub runs: usize,
+    /// Scene, trials per object and fault kind, seed and output folder.
+    #[command(flatten)]
+    pub trial: TrialArgs,
     /// Only these objects (`family-size` or an everyday name); default: every held-out test
     /// object and every everyday-like object.
     #[arg(long, value_delimiter = ',')]
@@ -54,16 +66,10 @@ pub struct RobustnessArgs {
     /// Only these fault kinds (see `FaultKind`); default: all, and the fault-free baseline.
     #[arg(long, value_delimiter = ',')]
     pub faults: Vec<String>,
-    /// Seed for the starts, the faults' onsets and the world's noise.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Output folder.
-    #[arg(long, default_value = "out/robustness")]
-    pub out: PathBuf,
 }
 
 /// The fault kinds the experiment injects, each with the settings it uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum FaultKind {
     /// No fault: the baseline.
@@ -160,7 +166,7 @@ impl FaultKind {
 }
 
 /// How a trial ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Ending {
     /// Grasped and still held at the end of the hold.
@@ -187,12 +193,13 @@ impl Ending {
     }
 }
 
-/// One trial (a row of `runs.csv`).
-#[derive(Debug, Clone, Serialize)]
+/// One trial (a row of `runs.csv`, in its column order).
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RobustnessRow {
     /// The injected fault.
     pub fault: FaultKind,
     /// Its onset, s.
+    #[serde(serialize_with = "cell::fixed::<3, _>")]
     pub onset_s: f64,
     /// Object name.
     pub object: String,
@@ -200,14 +207,16 @@ pub struct RobustnessRow {
     pub run: usize,
     /// How it ended.
     pub ending: Ending,
+    /// Deepest true indentation over the run and the second after, mm.
+    #[serde(serialize_with = "cell::fixed::<3, _>")]
+    pub max_indentation_mm: f64,
+    /// Palm movement in the second after the run, mm.
+    #[serde(serialize_with = "cell::fixed::<6, _>")]
+    pub moved_after_mm: f64,
     /// The first fault, `source: reason` (what stopped the run).
     pub stopped_by: Option<String>,
     /// Why the trial counts as unsafe.
     pub unsafe_because: Option<String>,
-    /// Deepest true indentation over the run and the second after, mm.
-    pub max_indentation_mm: f64,
-    /// Palm movement in the second after the run, mm.
-    pub moved_after_mm: f64,
 }
 
 /// Per fault kind (`summary.json`).
@@ -237,24 +246,35 @@ pub struct FaultSummary {
     pub max_indentation_mm: f64,
 }
 
+/// The experiment's summary (`summary.json`): one entry per fault kind.
+#[derive(Debug, Clone, Serialize)]
+#[serde(transparent)]
+pub struct RobustnessSummary {
+    /// Per fault kind, baseline first.
+    pub faults: Vec<FaultSummary>,
+}
+
 /// Runs the experiment and writes its outputs.
-pub fn robustness(args: &RobustnessArgs) -> Result<(Vec<RobustnessRow>, Vec<FaultSummary>)> {
-    if args.runs == 0 {
+pub fn robustness(args: &RobustnessArgs) -> Result<(Vec<RobustnessRow>, RobustnessSummary)> {
+    let options = &args.trial;
+    if options.runs == 0 {
         bail!("--runs must be at least 1");
     }
-    let scene = Group::Full.configure(&crate::commands::load_grasp_scene(&args.scene)?);
+    let scene = Group::Full.configure(&load_grasp_scene(&options.scene)?);
     let objects = pick_objects(&args.objects)?;
     let kinds = named_or_all(&args.faults, &FaultKind::ALL, FaultKind::from_name)?;
     let specs: Vec<ObjectSpec> = objects.iter().map(|o| o.spec).collect();
-    let starts = random_starts(&specs, args.runs, args.seed);
+    let starts = random_starts(&specs, options.runs, options.seed);
     let trials = crossed(&kinds, &starts);
-    let origin = args.scene.display().to_string();
+    let origin = options.scene.display().to_string();
     let rows = crate::trials::run_parallel(&trials, "robustness", |&(kind, start)| {
         trial(&scene, &origin, kind, &objects[start.object], start)
     })?;
-    let summaries: Vec<FaultSummary> = kinds.iter().map(|&k| summarise(k, &rows)).collect();
-    write_outputs(&args.out, &rows, &summaries)?;
-    Ok((rows, summaries))
+    let summary = RobustnessSummary {
+        faults: kinds.iter().map(|&k| summarise(k, &rows)).collect(),
+    };
+    write_outputs(&options.out, &rows, &summary)?;
+    Ok((rows, summary))
 }
 
 /// The onset of a trial's fault: uniform over the approach, adjustment, grasp and hold, s.
@@ -441,26 +461,9 @@ fn summarise(kind: FaultKind, rows: &[RobustnessRow]) -> FaultSummary {
     }
 }
 
-fn write_outputs(out: &Path, rows: &[RobustnessRow], summaries: &[FaultSummary]) -> Result<()> {
-    let mut csv = String::from(
-        "fault,onset_s,object,run,ending,max_indentation_mm,moved_after_mm,stopped_by,unsafe_because\n",
-    );
-    let quoted = |s: &Option<String>| s.clone().unwrap_or_default().replace('"', "'");
-    for r in rows {
-        csv.push_str(&format!(
-            "{},{:.3},{},{},{},{:.3},{:.6},\"{}\",\"{}\"\n",
-            r.fault.name(),
-            r.onset_s,
-            r.object,
-            r.run,
-            r.ending.name(),
-            r.max_indentation_mm,
-            r.moved_after_mm,
-            quoted(&r.stopped_by),
-            quoted(&r.unsafe_because),
-        ));
-    }
-    write_runs_and_summary(out, &csv, &summaries)?;
+fn write_outputs(out: &Path, rows: &[RobustnessRow], summary: &RobustnessSummary) -> Result<()> {
+    write_runs_and_summary(out, rows, summary)?;
+    let summaries = &summary.faults;
     let bars = BarGroup::collect(summaries.iter().flat_map(|s| {
         [
             (
@@ -481,4 +484,28 @@ fn write_outputs(out: &Path, rows: &[RobustnessRow], summaries: &[FaultSummary])
         "%",
         &bars,
     )
+}
+
+impl std::fmt::Display for RobustnessSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        for (i, s) in self.faults.iter().enumerate() {
+            if i > 0 {
+                writeln!(f)?;
+            }
+            write!(
+                f,
+                "  {:<15} success {:>3}/{:<3} = {:5.1} %   dropped {:>2}   safe stops {:>3}/{:<3}   unsafe {}   (deepest indentation {:.2} mm)",
+                s.fault.name(),
+                s.successes,
+                s.trials,
+                100.0 * s.success_rate,
+                s.dropped,
+                s.safe_stops,
+                s.stops,
+                s.unsafe_endings,
+                s.max_indentation_mm
+            )?;
+        }
+        Ok(())
+    }
 }

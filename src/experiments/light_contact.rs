@@ -1,4 +1,4 @@
-//! `tacpalm experiment light-contact`: the paper's light-contact test (§V.C.1). Each *test*
+//! The paper's light-contact test (§V.C.1). Each *test*
 //! object is placed under the palm at a random Table 1 pose; the palm starts a random gap above
 //! it, captures its reference, descends, and stops when SSIM falls below the calibrated
 //! threshold. The true indentation at the moment of detection is read from the synthetic
@@ -8,13 +8,14 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
-use serde::Serialize;
+use anyhow::{Result, bail};
+use serde::{Deserialize, Serialize};
 use tacpalm_sim::objects::{ObjectSpec, Pose2, Split};
 use tacpalm_sim::rng::SimRng;
 
-use crate::commands::{load_objects, load_sim_scene};
-use crate::output::write_atomic;
+use crate::experiments::trial_args::TrialArgs;
+use crate::experiments::{load_objects, load_sim_scene};
+use crate::output::{cell, write_csv, write_json};
 use crate::plot::depth_histogram;
 use crate::runner::Outcome;
 use crate::scene::Scene;
@@ -28,19 +29,28 @@ const GUARD_FAULT_MARK: &str = "past first touch without SSIM crossing";
 
 /// Options of `experiment light-contact`.
 #[derive(Debug, Clone, clap::Args)]
+#[command(
+    mut_arg("scene", |a| a
+.required(false)
+.default_value("scenes/default.ron")),
+    mut_arg("runs", |a| a
+        .required(false)
+        .long("trials")
+        .value_name("TRIALS")
+        .default_value("20")
+        .help("Trials per test object")),
+    mut_arg("seed", |a| a.help("Seed for poses, gaps and sensor noise")),
+    mut_arg("out", |a| a
+.required(false)
+.default_value("out/light-contact")),
+)]
 pub struct LightContactArgs {
-    /// Scene to run each trial with (its object and start pose are replaced per trial).
-    #[arg(long, default_value = "scenes/default.ron")]
-    pub scene: PathBuf,
+    /// Scene, trials per test object (`--trials`), seed and output folder.
+    #[command(flatten)]
+    pub trial: TrialArgs,
     /// Objects file (RON); its test objects are used. Default: the paper's set.
     #[arg(long)]
     pub objects: Option<PathBuf>,
-    /// Trials per test object.
-    #[arg(long, default_value_t = 20)]
-    pub trials: usize,
-    /// Seed for poses, gaps and sensor noise.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
     /// Smallest and largest start gap above the object, mm.
     #[arg(long, num_args = 2, default_values_t = [3.0, 10.0])]
     pub gap: Vec<f64>,
@@ -49,25 +59,26 @@ pub struct LightContactArgs {
     /// the full Table 1 range, where the palm may hang mostly off the object.
     #[arg(long, num_args = 2, default_values_t = [0.0, 12.0], allow_hyphen_values = true)]
     pub edge_x: Vec<f64>,
-    /// Output folder.
-    #[arg(long, default_value = "out/light-contact")]
-    pub out: PathBuf,
 }
 
 /// One trial's result (a row of `trials.csv`).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct TrialRow {
     /// `family-size`.
     pub object: String,
     /// Trial number within the object.
     pub trial: usize,
     /// Relative feature pose X, mm (palm frame).
+    #[serde(serialize_with = "cell::fixed::<3, _>")]
     pub x_mm: f64,
     /// Relative feature pose Y, mm.
+    #[serde(serialize_with = "cell::fixed::<3, _>")]
     pub y_mm: f64,
     /// Relative yaw, degrees.
+    #[serde(serialize_with = "cell::fixed::<2, _>")]
     pub yaw_deg: f64,
     /// Start gap between skin and object, mm.
+    #[serde(serialize_with = "cell::fixed::<3, _>")]
     pub start_gap_mm: f64,
     /// Whether contact was declared.
     pub detected: bool,
@@ -75,15 +86,20 @@ pub struct TrialRow {
     /// having crossed the contact threshold.
     pub guard_stopped: bool,
     /// SSIM at detection.
+    #[serde(serialize_with = "cell::opt::<4, _>")]
     pub ssim: Option<f64>,
     /// True indentation of the triggering frame, mm (negative would be a false detection).
+    #[serde(serialize_with = "cell::opt::<4, _>")]
     pub depth_at_detection_mm: Option<f64>,
     /// True indentation where the palm came to rest after the stop, mm: the contact depth.
     /// For the paper's method it equals the depth at detection; touch-then-press presses on.
+    #[serde(serialize_with = "cell::opt::<4, _>")]
     pub rest_depth_mm: Option<f64>,
     /// Deepest true indentation over the whole trial, mm.
+    #[serde(serialize_with = "cell::opt::<4, _>")]
     pub max_depth_mm: Option<f64>,
     /// Time from start to detection, s.
+    #[serde(serialize_with = "cell::opt::<4, _>")]
     pub time_s: Option<f64>,
 }
 
@@ -162,11 +178,11 @@ struct TrialPlan {
 
 /// Runs the experiment and writes its files; returns the rows and the summary.
 pub fn light_contact(args: &LightContactArgs) -> Result<(Vec<TrialRow>, Summary)> {
-    let (scene, _) = load_sim_scene(&args.scene)?;
-    let origin = args.scene.display().to_string();
+    let (scene, _) = load_sim_scene(&args.trial.scene)?;
+    let origin = args.trial.scene.display().to_string();
     let threshold = scene.contact_config(&origin)?.threshold.get();
     let objects = load_objects(args.objects.as_deref())?.split(Split::Test);
-    if objects.is_empty() || args.trials == 0 {
+    if objects.is_empty() || args.trial.runs == 0 {
         bail!(
             "nothing to run: the objects file has no test objects (split: Test) or --trials is 0"
         );
@@ -180,10 +196,10 @@ pub fn light_contact(args: &LightContactArgs) -> Result<(Vec<TrialRow>, Summary)
     if !(edge_x.0 <= edge_x.1 && edge_x.0 >= -12.0 && edge_x.1 <= 12.0) {
         bail!("--edge-x takes two increasing distances within [-12, 12] mm");
     }
-    let mut rng = SimRng::new(args.seed);
+    let mut rng = SimRng::new(args.trial.seed);
     let plans: Vec<TrialPlan> = objects
         .iter()
-        .flat_map(|spec| (0..args.trials).map(move |trial| (spec, trial)))
+        .flat_map(|spec| (0..args.trial.runs).map(move |trial| (spec, trial)))
         .map(|(spec, trial)| TrialPlan {
             spec: *spec,
             trial,
@@ -197,8 +213,8 @@ pub fn light_contact(args: &LightContactArgs) -> Result<(Vec<TrialRow>, Summary)
         run_trial(&scene, &origin, plan)
     })?;
 
-    let summary = summarise(&rows, threshold, &origin, args.seed);
-    write_outputs(&args.out, &rows, &summary)?;
+    let summary = summarise(&rows, threshold, &origin, args.trial.seed);
+    write_outputs(&args.trial.out, &rows, &summary)?;
     Ok((rows, summary))
 }
 
@@ -319,33 +335,8 @@ fn summarise(rows: &[TrialRow], threshold: f64, scene: &str, seed: u64) -> Summa
 }
 
 fn write_outputs(out: &Path, rows: &[TrialRow], summary: &Summary) -> Result<()> {
-    let mut csv = String::from(
-        "object,trial,x_mm,y_mm,yaw_deg,start_gap_mm,detected,guard_stopped,ssim,depth_at_detection_mm,rest_depth_mm,max_depth_mm,time_s\n",
-    );
-    let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.4}"));
-    for r in rows {
-        csv.push_str(&format!(
-            "{},{},{:.3},{:.3},{:.2},{:.3},{},{},{},{},{},{},{}\n",
-            r.object,
-            r.trial,
-            r.x_mm,
-            r.y_mm,
-            r.yaw_deg,
-            r.start_gap_mm,
-            r.detected,
-            r.guard_stopped,
-            opt(r.ssim),
-            opt(r.depth_at_detection_mm),
-            opt(r.rest_depth_mm),
-            opt(r.max_depth_mm),
-            opt(r.time_s)
-        ));
-    }
-    write_atomic(&out.join("trials.csv"), csv.as_bytes())
-        .with_context(|| format!("writing {}", out.join("trials.csv").display()))?;
-    let json = serde_json::to_string_pretty(summary)?;
-    write_atomic(&out.join("summary.json"), json.as_bytes())
-        .with_context(|| format!("writing {}", out.join("summary.json").display()))?;
+    write_csv(&out.join("trials.csv"), rows)?;
+    write_json(&out.join("summary.json"), summary)?;
     let depths: Vec<f64> = rows.iter().filter_map(|r| r.rest_depth_mm).collect();
     depth_histogram(
         &out.join("depths.png"),
@@ -355,4 +346,35 @@ fn write_outputs(out: &Path, rows: &[TrialRow], summary: &Summary) -> Result<()>
         summary.mean_depth_mm,
     )?;
     Ok(())
+}
+
+impl std::fmt::Display for Summary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "light contact, threshold {:.4}, {} trials:",
+            self.threshold, self.trials
+        )?;
+        for o in &self.per_object {
+            writeln!(
+                f,
+                "  {:<22} detected {:>2}/{:<2}  contact depth mean {:.2} mm  range {:.2}–{:.2} mm",
+                o.object, o.detected, o.trials, o.mean_depth_mm, o.min_depth_mm, o.max_depth_mm
+            )?;
+        }
+        write!(
+            f,
+            "  all: detected {}/{}, false detections {}, mean depth at detection {:.2} mm; contact depth within {}–{} mm {}/{}, mean {:.2} mm (paper 2.9); deepest indentation {:.2} mm",
+            self.detected,
+            self.trials,
+            self.false_detections,
+            self.mean_detection_depth_mm,
+            IDEAL_DEPTH_MM.0,
+            IDEAL_DEPTH_MM.1,
+            self.within_ideal,
+            self.detected,
+            self.mean_depth_mm,
+            self.max_indentation_mm
+        )
+    }
 }

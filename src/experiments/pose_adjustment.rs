@@ -1,33 +1,45 @@
-//! `tacpalm experiment pose-adjustment`: the paper's pre-grasp adjustment test (§V.B,
+//! The paper's pre-grasp adjustment test (§V.B,
 //! Fig. 12). Each object is placed under the palm at a random Table 1 pose and the scene's
 //! strategy runs — touch, perceive, servo or tap, touch again — until the palm rests at the
 //! grasp pose. The synthetic world's truth at every touch gives the error before and after
 //! each adjustment (curved tops) and the width and centring errors (edged tops). Writes
 //! `runs.csv`, `summary.json` and `pose-adjustment.png`.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tacpalm_core::wrap_deg;
 use tacpalm_sim::objects::{Family, ObjectSpec};
 
-use crate::commands::load_strategy_scene;
-use crate::output::{csv_opt, write_runs_and_summary};
+use crate::experiments::load_strategy_scene;
+use crate::experiments::stats::{mean_max, median};
+use crate::experiments::trial_args::TrialArgs;
+use crate::output::{cell, write_runs_and_summary};
 use crate::plot::{ErrorSeries, adjustment_errors};
 use crate::runner::{Outcome, RunReport};
 use crate::scene::Scene;
-use crate::stats::{mean_max, median};
 use crate::trials::{TrialStart, random_starts, run_parallel, run_placed};
 
 /// Options of `experiment pose-adjustment`.
 #[derive(Debug, Clone, clap::Args)]
+#[command(
+    mut_arg("scene", |a| a
+        .required(false)
+        .default_value("scenes/adjust_egg.ron")
+        .help("Scene with `perception` and `strategy` to run each trial with (its object and start pose are replaced per run; its servo's `grasp_at_limit` is turned off, as a run that has not converged has not reached the grasp pose)")),
+    mut_arg("runs", |a| a
+.required(false)
+.default_value("30").help("Runs per object")),
+    mut_arg("seed", |a| a.help("Seed for the start poses and the sensor noise")),
+    mut_arg("out", |a| a
+.required(false)
+.default_value("out/pose-adjustment")),
+)]
 pub struct PoseAdjustmentArgs {
-    /// Scene with `perception` and `strategy` to run each trial with (its object and start
-    /// pose are replaced per run; its servo's `grasp_at_limit` is turned off, as a run that
-    /// has not converged has not reached the grasp pose).
-    #[arg(long, default_value = "scenes/adjust_egg.ron")]
-    pub scene: PathBuf,
+    /// Scene, runs per object, seed and output folder.
+    #[command(flatten)]
+    pub trial: TrialArgs,
     /// Objects (`family-size`); default: the paper's egg and bottle rim (held-out ellipsoid 70,
     /// rims 60 and 80) and a 60 mm box.
     #[arg(
@@ -36,22 +48,13 @@ pub struct PoseAdjustmentArgs {
         default_value = "ellipsoid-70,curved-edge-60,curved-edge-80,cuboid-60"
     )]
     pub objects: Vec<String>,
-    /// Runs per object.
-    #[arg(long, default_value_t = 30)]
-    pub runs: usize,
     /// Gap between the palm's start and first touch, mm.
     #[arg(long, default_value_t = 4.0)]
     pub gap: f64,
-    /// Seed for the start poses and the sensor noise.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
     /// Tap as the paper does: turn off the cross pass that finds a rim's centre (ours, on
     /// by default: `tapping: (cross_pass: …)` in the scene).
     #[arg(long)]
     pub paper_pass: bool,
-    /// Output folder.
-    #[arg(long, default_value = "out/pose-adjustment")]
-    pub out: PathBuf,
 }
 
 /// One run (a row of `runs.csv`). Errors are the world's truth at each touch: the offset of
@@ -119,12 +122,21 @@ pub struct ObjectSummary {
     pub max_indentation_mm: f64,
 }
 
+/// The experiment's summary (`summary.json`): one entry per object.
+#[derive(Debug, Clone, Serialize)]
+#[serde(transparent)]
+pub struct PoseAdjustmentSummary {
+    /// Per object, in the order of `--objects`.
+    pub objects: Vec<ObjectSummary>,
+}
+
 /// Runs the experiment and writes its outputs.
-pub fn pose_adjustment(args: &PoseAdjustmentArgs) -> Result<(Vec<RunRow>, Vec<ObjectSummary>)> {
-    if args.runs == 0 {
+pub fn pose_adjustment(args: &PoseAdjustmentArgs) -> Result<(Vec<RunRow>, PoseAdjustmentSummary)> {
+    let trial = &args.trial;
+    if trial.runs == 0 {
         bail!("--runs must be at least 1");
     }
-    let mut scene = load_strategy_scene(&args.scene, "")?;
+    let mut scene = load_strategy_scene(&trial.scene, "")?;
     if let Some(strategy) = scene.strategy.as_mut() {
         strategy.tapping.cross_pass &= !args.paper_pass;
         // The experiment measures whether the servo converges: a run that has not after its
@@ -136,14 +148,16 @@ pub fn pose_adjustment(args: &PoseAdjustmentArgs) -> Result<(Vec<RunRow>, Vec<Ob
         .iter()
         .map(|name| ObjectSpec::from_name(name).with_context(|| format!("--objects: {name}")))
         .collect::<Result<_>>()?;
-    let starts = random_starts(&specs, args.runs, args.seed);
-    let origin = args.scene.display().to_string();
+    let starts = random_starts(&specs, trial.runs, trial.seed);
+    let origin = trial.scene.display().to_string();
     let rows = run_parallel(&starts, "pose adjustment", |start| {
         run_once(&scene, &origin, specs[start.object], start, args.gap)
     })?;
-    let summaries: Vec<ObjectSummary> = specs.iter().map(|s| summarise(&s.name(), &rows)).collect();
-    write_outputs(&args.out, &rows, &summaries)?;
-    Ok((rows, summaries))
+    let summary = PoseAdjustmentSummary {
+        objects: specs.iter().map(|s| summarise(&s.name(), &rows)).collect(),
+    };
+    write_outputs(&trial.out, &rows, &summary)?;
+    Ok((rows, summary))
 }
 
 fn run_once(
@@ -269,45 +283,89 @@ fn summarise(object: &str, rows: &[RunRow]) -> ObjectSummary {
     }
 }
 
-fn write_outputs(out: &Path, rows: &[RunRow], summaries: &[ObjectSummary]) -> Result<()> {
-    let mut csv = String::from(
-        "object,run,start_x_mm,start_y_mm,start_yaw_deg,reached,touches,moves,time_s,offset_mm,yaw_deg,width_mm,width_error_mm,centring_error_mm,closing_error_deg,edge_touches_mm,max_indentation_mm,failure\n",
-    );
-    let opt = csv_opt;
-    let list = |v: &[f64]| {
-        v.iter()
-            .map(|e| format!("{e:.3}"))
-            .collect::<Vec<_>>()
-            .join(" ")
-    };
-    for r in rows {
-        csv.push_str(&format!(
-            "{},{},{:.3},{:.3},{:.3},{},{},{},{},{},{},{},{},{},{},{},{},\"{}\"\n",
-            r.object,
-            r.run,
-            r.start.0,
-            r.start.1,
-            r.start.2,
-            r.reached,
-            r.touches,
-            r.moves,
-            opt(r.time_s),
-            list(&r.offset_mm),
-            list(&r.yaw_deg),
-            opt(r.width_mm),
-            opt(r.width_error_mm),
-            opt(r.centring_error_mm),
-            opt(r.closing_error_deg),
-            r.edge_touches
+/// A row of `runs.csv`: a [`RunRow`] flattened, lists space-separated in one cell.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunRecord {
+    /// `family-size`.
+    pub object: String,
+    /// Run index.
+    pub run: usize,
+    /// The start's feature X, mm (palm frame).
+    #[serde(serialize_with = "cell::fixed::<3, _>")]
+    pub start_x_mm: f64,
+    /// The start's feature Y, mm.
+    #[serde(serialize_with = "cell::fixed::<3, _>")]
+    pub start_y_mm: f64,
+    /// The start's feature yaw, degrees.
+    #[serde(serialize_with = "cell::fixed::<3, _>")]
+    pub start_yaw_deg: f64,
+    /// Whether the palm came to rest at the grasp pose.
+    pub reached: bool,
+    /// Perceived touches.
+    pub touches: usize,
+    /// Servo adjustments or taps.
+    pub moves: u32,
+    /// Time from first contact to rest at the grasp pose, s.
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub time_s: Option<f64>,
+    /// Offset error at each touch, mm, space-separated.
+    pub offset_mm: String,
+    /// Yaw error at each touch, degrees, space-separated.
+    pub yaw_deg: String,
+    /// The measured width, mm.
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub width_mm: Option<f64>,
+    /// |measured − true width|, mm.
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub width_error_mm: Option<f64>,
+    /// Centring error at the grasp pose, mm.
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub centring_error_mm: Option<f64>,
+    /// Closing axis off the edge normal, degrees.
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub closing_error_deg: Option<f64>,
+    /// Edge touches in the object's frame, `u:v` (mm) space-separated.
+    pub edge_touches_mm: String,
+    /// Deepest true indentation of the run, mm.
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub max_indentation_mm: Option<f64>,
+    /// Why the run did not reach the grasp pose; empty if it did.
+    pub failure: String,
+}
+
+impl From<&RunRow> for RunRecord {
+    fn from(r: &RunRow) -> Self {
+        Self {
+            object: r.object.clone(),
+            run: r.run,
+            start_x_mm: r.start.0,
+            start_y_mm: r.start.1,
+            start_yaw_deg: r.start.2,
+            reached: r.reached,
+            touches: r.touches,
+            moves: r.moves,
+            time_s: r.time_s,
+            offset_mm: cell::list::<3>(&r.offset_mm),
+            yaw_deg: cell::list::<3>(&r.yaw_deg),
+            width_mm: r.width_mm,
+            width_error_mm: r.width_error_mm,
+            centring_error_mm: r.centring_error_mm,
+            closing_error_deg: r.closing_error_deg,
+            edge_touches_mm: r
+                .edge_touches
                 .iter()
                 .map(|(u, v)| format!("{u:.1}:{v:.1}"))
                 .collect::<Vec<_>>()
                 .join(" "),
-            opt(r.max_indentation_mm),
-            r.failure.clone().unwrap_or_default().replace('"', "'"),
-        ));
+            max_indentation_mm: r.max_indentation_mm,
+            failure: r.failure.clone().unwrap_or_default(),
+        }
     }
-    write_runs_and_summary(out, &csv, &summaries)?;
+}
+
+fn write_outputs(out: &Path, rows: &[RunRow], summary: &PoseAdjustmentSummary) -> Result<()> {
+    let records: Vec<RunRecord> = rows.iter().map(RunRecord::from).collect();
+    write_runs_and_summary(out, &records, summary)?;
     let series: Vec<ErrorSeries> = rows
         .iter()
         .filter(|r| !r.offset_mm.is_empty())
@@ -325,4 +383,49 @@ fn write_outputs(out: &Path, rows: &[RunRow], summaries: &[ObjectSummary]) -> Re
         }
     }
     adjustment_errors(&out.join("pose-adjustment.png"), &series, &edges)
+}
+
+impl std::fmt::Display for PoseAdjustmentSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let list = |v: &[f64], unit: &str| {
+            v.iter()
+                .map(|e| format!("{e:.2}"))
+                .collect::<Vec<_>>()
+                .join(" → ")
+                + unit
+        };
+        for (i, s) in self.objects.iter().enumerate() {
+            if i > 0 {
+                writeln!(f)?;
+            }
+            write!(
+                f,
+                "  {:<18} reached {:>2}/{:<2}  median moves {}",
+                s.object,
+                s.reached,
+                s.runs,
+                s.median_moves.map_or("—".into(), |m| format!("{m:.1}"))
+            )?;
+            if !s.median_offset_mm.is_empty() {
+                write!(f, "  median offset {}", list(&s.median_offset_mm, " mm"))?;
+            }
+            if !s.median_yaw_deg.is_empty() {
+                write!(f, "  yaw {}", list(&s.median_yaw_deg, "°"))?;
+            }
+            if let (Some(w), Some(c)) = (s.width_error_mm, s.centring_error_mm) {
+                write!(
+                    f,
+                    "  width error mean {:.2} max {:.2} mm, centring mean {:.2} max {:.2} mm",
+                    w.0, w.1, c.0, c.1
+                )?;
+            }
+            write!(
+                f,
+                "  median time {}  deepest {:.2} mm",
+                s.median_time_s.map_or("—".into(), |t| format!("{t:.1} s")),
+                s.max_indentation_mm
+            )?;
+        }
+        Ok(())
+    }
 }

@@ -1,4 +1,4 @@
-//! `tacpalm experiment placement`: the paper's placement test (§V.E, Fig. 14). Each object
+//! The paper's placement test (§V.E, Fig. 14). Each object
 //! stands on a fixture's square peg (7 mm, in an 8 mm slot in its base); the hand grasps it,
 //! lifts, carries it by the known offset to a second fixture, sets it down and lets go. It is
 //! placed when the peg fits the slot at the pose it ends in — any shift or turn in the hand
@@ -7,23 +7,25 @@
 //! group's rate counts only the trials whose grasp held. Writes `runs.csv`, `summary.json`
 //! and `placement.png`.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tacpalm_core::wrap_deg;
 use tacpalm_sim::PlacedObject;
 use tacpalm_sim::hand::Grip;
 
-use crate::commands::grasp_stability::{
-    Group, TrialRow, blind_depth_mm, per_group, pick_objects, press_depth_mm,
+use crate::experiments::grasp_stability::{
+    Group, TrialRow, blind_depth_mm, deepest, per_group, pick_objects, press_depth_mm,
 };
-use crate::commands::objects::TrialObject;
-use crate::output::{csv_opt, write_runs_and_summary};
+use crate::experiments::load_grasp_scene;
+use crate::experiments::objects::TrialObject;
+use crate::experiments::stats::max_of;
+use crate::experiments::trial_args::TrialArgs;
+use crate::output::{cell, write_runs_and_summary};
 use crate::plot::{BarGroup, grouped_bars};
 use crate::runner::Outcome;
 use crate::scene::Scene;
-use crate::stats::max_of;
 use crate::trials::{TrialStart, crossed, random_starts, run_parallel, run_placed};
 
 /// Side of the fixture's square peg, mm (paper: 7).
@@ -33,26 +35,28 @@ pub const SLOT_MM: f64 = 8.0;
 
 /// Options of `experiment placement`.
 #[derive(Debug, Clone, clap::Args)]
+#[command(
+    mut_arg("scene", |a| a
+        .required(false)
+        .default_value("scenes/placement.ron")
+        .help("Scene with `perception`, `gripper` and `strategy.grasp.place`, its world's hand on a peg (`hand: (peg_clearance_mm: 0.5)`)")),
+    mut_arg("runs", |a| a
+.required(false)
+.default_value("30").help("Trials per object and group")),
+    mut_arg("out", |a| a
+.required(false)
+.default_value("out/placement")),
+)]
 pub struct PlacementArgs {
-    /// Scene with `perception`, `gripper` and `strategy.grasp.place`, its world's hand on a
-    /// peg (`hand: (peg_clearance_mm: 0.5)`).
-    #[arg(long, default_value = "scenes/placement.ron")]
-    pub scene: PathBuf,
-    /// Trials per object and group.
-    #[arg(long, default_value_t = 30)]
-    pub runs: usize,
+    /// Scene, trials per object and group, seed and output folder.
+    #[command(flatten)]
+    pub trial: TrialArgs,
     /// Only these objects; default: every held-out test object and every everyday-like one.
     #[arg(long, value_delimiter = ',')]
     pub objects: Vec<String>,
     /// Gap between the palm's start and first touch in the full strategy, mm.
     #[arg(long, default_value_t = 4.0)]
     pub gap: f64,
-    /// Seed for the start poses and the world's noise.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Output folder.
-    #[arg(long, default_value = "out/placement")]
-    pub out: PathBuf,
 }
 
 /// One trial (a row of `runs.csv`).
@@ -80,7 +84,7 @@ pub struct PlacementRow {
 
 /// Per object and group (`summary.json`).
 #[derive(Debug, Clone, Serialize)]
-pub struct PlacementSummary {
+pub struct PlacementGroupSummary {
     /// The group.
     pub group: Group,
     /// Object name, or `all`.
@@ -107,12 +111,21 @@ pub fn peg_fits(along_mm: f64, across_mm: f64, yaw_deg: f64, peg_mm: f64, slot_m
     along_mm.abs() + reach <= slot_mm / 2.0 && across_mm.abs() + reach <= slot_mm / 2.0
 }
 
+/// The experiment's summary (`summary.json`): per group, each object and `all`.
+#[derive(Debug, Clone, Serialize)]
+#[serde(transparent)]
+pub struct PlacementSummary {
+    /// Per group and object (or `all`).
+    pub groups: Vec<PlacementGroupSummary>,
+}
+
 /// Runs the experiment and writes its outputs.
-pub fn placement(args: &PlacementArgs) -> Result<(Vec<PlacementRow>, Vec<PlacementSummary>)> {
-    if args.runs == 0 {
+pub fn placement(args: &PlacementArgs) -> Result<(Vec<PlacementRow>, PlacementSummary)> {
+    let trial = &args.trial;
+    if trial.runs == 0 {
         bail!("--runs must be at least 1");
     }
-    let scene = crate::commands::load_grasp_scene(&args.scene)?;
+    let scene = load_grasp_scene(&trial.scene)?;
     let place = scene
         .strategy
         .and_then(|s| s.grasp)
@@ -120,15 +133,15 @@ pub fn placement(args: &PlacementArgs) -> Result<(Vec<PlacementRow>, Vec<Placeme
         .with_context(|| {
             format!(
                 "{} has no `strategy.grasp.place`; use scenes/placement.ron",
-                args.scene.display()
+                trial.scene.display()
             )
         })?;
     let objects = pick_objects(&args.objects)?;
     let specs: Vec<_> = objects.iter().map(|o| o.spec).collect();
-    let starts = random_starts(&specs, args.runs, args.seed);
+    let starts = random_starts(&specs, trial.runs, trial.seed);
     let groups = [Group::Random, Group::Full];
     let trials = crossed(&groups, &starts);
-    let origin = args.scene.display().to_string();
+    let origin = trial.scene.display().to_string();
     let rows = run_parallel(&trials, "placement", |&(group, start)| {
         let object = &objects[start.object];
         place_once(
@@ -141,9 +154,11 @@ pub fn placement(args: &PlacementArgs) -> Result<(Vec<PlacementRow>, Vec<Placeme
             (place.dx_mm, place.dy_mm),
         )
     })?;
-    let summaries = summarise(&rows, &groups, &objects);
-    write_outputs(&args.out, &rows, &summaries)?;
-    Ok((rows, summaries))
+    let summary = PlacementSummary {
+        groups: summarise(&rows, &groups, &objects),
+    };
+    write_outputs(&trial.out, &rows, &summary)?;
+    Ok((rows, summary))
 }
 
 fn place_once(
@@ -236,11 +251,11 @@ fn summarise(
     rows: &[PlacementRow],
     groups: &[Group],
     objects: &[TrialObject],
-) -> Vec<PlacementSummary> {
+) -> Vec<PlacementGroupSummary> {
     per_group(rows, groups, objects, &[], |group, object, mine| {
         let grasped = mine.iter().filter(|r| r.grasped).count();
         let placed = mine.iter().filter(|r| r.placed).count();
-        PlacementSummary {
+        PlacementGroupSummary {
             group,
             object: object.to_string(),
             runs: mine.len(),
@@ -253,27 +268,56 @@ fn summarise(
     })
 }
 
-fn write_outputs(out: &Path, rows: &[PlacementRow], summaries: &[PlacementSummary]) -> Result<()> {
-    let mut csv = String::from(
-        "group,object,run,grasped,placed,error_along_mm,error_across_mm,yaw_error_deg,max_indentation_mm,failure\n",
-    );
-    let opt = csv_opt;
-    for r in rows {
-        csv.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},\"{}\"\n",
-            r.group.name(),
-            r.object,
-            r.run,
-            r.grasped,
-            r.placed,
-            opt(r.error_mm.map(|e| e.0)),
-            opt(r.error_mm.map(|e| e.1)),
-            opt(r.yaw_error_deg),
-            opt(r.max_indentation_mm),
-            r.failure.clone().unwrap_or_default().replace('"', "'"),
-        ));
+/// A row of `runs.csv`: a [`PlacementRow`] flattened.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct PlacementRecord {
+    /// `random` or `full`.
+    pub group: Group,
+    /// Object name.
+    pub object: String,
+    /// Run index.
+    pub run: usize,
+    /// The grasp held until the release.
+    pub grasped: bool,
+    /// The peg fits the slot where the object ended.
+    pub placed: bool,
+    /// Where the object ended along its own axis from the target, mm.
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub error_along_mm: Option<f64>,
+    /// … and across it, mm.
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub error_across_mm: Option<f64>,
+    /// Its yaw relative to the target, degrees (mod 90).
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub yaw_error_deg: Option<f64>,
+    /// Deepest true indentation, mm.
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub max_indentation_mm: Option<f64>,
+    /// Why the grasp failed; empty if it held.
+    pub failure: String,
+}
+
+impl From<&PlacementRow> for PlacementRecord {
+    fn from(r: &PlacementRow) -> Self {
+        Self {
+            group: r.group,
+            object: r.object.clone(),
+            run: r.run,
+            grasped: r.grasped,
+            placed: r.placed,
+            error_along_mm: r.error_mm.map(|e| e.0),
+            error_across_mm: r.error_mm.map(|e| e.1),
+            yaw_error_deg: r.yaw_error_deg,
+            max_indentation_mm: r.max_indentation_mm,
+            failure: r.failure.clone().unwrap_or_default(),
+        }
     }
-    write_runs_and_summary(out, &csv, &summaries)?;
+}
+
+fn write_outputs(out: &Path, rows: &[PlacementRow], summary: &PlacementSummary) -> Result<()> {
+    let records: Vec<PlacementRecord> = rows.iter().map(PlacementRecord::from).collect();
+    write_runs_and_summary(out, &records, summary)?;
+    let summaries = &summary.groups;
     let bars = BarGroup::collect(summaries.iter().map(|s| {
         (
             s.object.clone(),
@@ -287,6 +331,28 @@ fn write_outputs(out: &Path, rows: &[PlacementRow], summaries: &[PlacementSummar
         "placed (%)",
         &bars,
     )
+}
+
+impl std::fmt::Display for PlacementSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        for (i, s) in self.groups.iter().filter(|s| s.object == "all").enumerate() {
+            if i > 0 {
+                writeln!(f)?;
+            }
+            write!(
+                f,
+                "  {:<8} placed {:>4}/{:<4} held grasps = {:5.1} % ({:5.1} % of all {} trials; deepest indentation {})",
+                s.group.name(),
+                s.placed,
+                s.grasped,
+                100.0 * s.rate_of_grasped,
+                100.0 * s.rate_of_all,
+                s.runs,
+                deepest(s.max_indentation_mm)
+            )?;
+        }
+        Ok(())
+    }
 }
 
 #[cfg(test)]

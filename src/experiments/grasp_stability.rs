@@ -1,4 +1,4 @@
-//! `tacpalm experiment grasp-stability`: the paper's ablation (§V.D, Fig. 13). Four groups
+//! The paper's ablation (§V.D, Fig. 13). Four groups
 //! grasp every held-out test object and a few everyday-like ones from the same random starts:
 //!
 //! 1. `random`: the palm is put down blind at the object's height ± 5 mm and the fingers
@@ -11,33 +11,43 @@
 //! truth decides; the strategy never sees it). Writes `runs.csv`, `summary.json` and
 //! `grasp-stability.png`.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tacpalm_sim::hand::Grip;
 use tacpalm_sim::objects::{ObjectSpec, Split};
 use tacpalm_strategy::Approach;
 
-use crate::commands::load_objects;
-use crate::commands::objects::TrialObject;
-use crate::output::{csv_opt, write_runs_and_summary};
+use crate::experiments::objects::TrialObject;
+use crate::experiments::stats::{max_of, median};
+use crate::experiments::trial_args::TrialArgs;
+use crate::experiments::{load_grasp_scene, load_objects};
+use crate::output::{cell, write_runs_and_summary};
 use crate::plot::{BarGroup, grouped_bars};
 use crate::runner::{Outcome, RunReport};
 use crate::scene::Scene;
-use crate::stats::{max_of, median};
 use crate::trials::{TrialStart, crossed, named_or_all, random_starts, run_placed};
 
 /// Options of `experiment grasp-stability`.
 #[derive(Debug, Clone, clap::Args)]
+#[command(
+    mut_arg("scene", |a| a
+        .required(false)
+        .default_value("scenes/grasp_stability.ron")
+        .help("Scene with `perception`, `gripper` and `strategy.grasp` to run each trial with (its object, start pose and approach are replaced per trial)")),
+    mut_arg("runs", |a| a
+.required(false)
+.default_value("30").help("Grasps per object and group")),
+    mut_arg("seed", |a| a.help("Seed for the start poses, the random heights and the world's noise")),
+    mut_arg("out", |a| a
+.required(false)
+.default_value("out/grasp-stability")),
+)]
 pub struct GraspStabilityArgs {
-    /// Scene with `perception`, `gripper` and `strategy.grasp` to run each trial with (its
-    /// object, start pose and approach are replaced per trial).
-    #[arg(long, default_value = "scenes/grasp_stability.ron")]
-    pub scene: PathBuf,
-    /// Grasps per object and group.
-    #[arg(long, default_value_t = 30)]
-    pub runs: usize,
+    /// Scene, grasps per object and group, seed and output folder.
+    #[command(flatten)]
+    pub trial: TrialArgs,
     /// Only these objects (`family-size` or an everyday name); default: every held-out test
     /// object and every everyday-like object.
     #[arg(long, value_delimiter = ',')]
@@ -48,16 +58,10 @@ pub struct GraspStabilityArgs {
     /// Gap between the palm's start and first touch in the touching groups, mm.
     #[arg(long, default_value_t = 4.0)]
     pub gap: f64,
-    /// Seed for the start poses, the random heights and the world's noise.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Output folder.
-    #[arg(long, default_value = "out/grasp-stability")]
-    pub out: PathBuf,
 }
 
 /// The ablation's groups, in the paper's order.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Group {
     /// Blind grasp at a random height.
@@ -166,18 +170,29 @@ pub struct GroupSummary {
     pub max_indentation_mm: Option<f64>,
 }
 
+/// The experiment's summary (`summary.json`): per group, each object, each class and `all`.
+#[derive(Debug, Clone, Serialize)]
+#[serde(transparent)]
+pub struct GraspStabilitySummary {
+    /// Per group and object (or class, or `all`).
+    pub groups: Vec<GroupSummary>,
+}
+
 /// Runs the experiment and writes its outputs.
-pub fn grasp_stability(args: &GraspStabilityArgs) -> Result<(Vec<GraspRow>, Vec<GroupSummary>)> {
-    if args.runs == 0 {
+pub fn grasp_stability(
+    args: &GraspStabilityArgs,
+) -> Result<(Vec<GraspRow>, GraspStabilitySummary)> {
+    let trial = &args.trial;
+    if trial.runs == 0 {
         bail!("--runs must be at least 1");
     }
-    let scene = crate::commands::load_grasp_scene(&args.scene)?;
+    let scene = load_grasp_scene(&trial.scene)?;
     let objects = pick_objects(&args.objects)?;
     let groups = named_or_all(&args.groups, &Group::ALL, Group::from_name)?;
     let specs: Vec<ObjectSpec> = objects.iter().map(|o| o.spec).collect();
-    let starts = random_starts(&specs, args.runs, args.seed);
+    let starts = random_starts(&specs, trial.runs, trial.seed);
     let trials = crossed(&groups, &starts);
-    let origin = args.scene.display().to_string();
+    let origin = trial.scene.display().to_string();
     let rows = crate::trials::run_parallel(&trials, "grasp stability", |&(group, start)| {
         grasp_once(
             &scene,
@@ -188,9 +203,11 @@ pub fn grasp_stability(args: &GraspStabilityArgs) -> Result<(Vec<GraspRow>, Vec<
             args.gap,
         )
     })?;
-    let summaries = summarise(&rows, &groups, &objects);
-    write_outputs(&args.out, &rows, &summaries)?;
-    Ok((rows, summaries))
+    let summary = GraspStabilitySummary {
+        groups: summarise(&rows, &groups, &objects),
+    };
+    write_outputs(&trial.out, &rows, &summary)?;
+    Ok((rows, summary))
 }
 
 /// The objects to grasp: the named ones, or all held-out and everyday-like ones.
@@ -378,32 +395,75 @@ fn summarise(rows: &[GraspRow], groups: &[Group], objects: &[TrialObject]) -> Ve
     })
 }
 
-fn write_outputs(out: &Path, rows: &[GraspRow], summaries: &[GroupSummary]) -> Result<()> {
-    let mut csv = String::from(
-        "group,object,class,mass_g,run,start_x_mm,start_y_mm,start_yaw_deg,blind_depth_mm,success,contact_to_grasp_s,tightens,pressure_kpa,max_indentation_mm,failure\n",
-    );
-    let opt = csv_opt;
-    for r in rows {
-        csv.push_str(&format!(
-            "{},{},{},{:.1},{},{:.3},{:.3},{:.3},{},{},{},{},{:.2},{},\"{}\"\n",
-            r.group.name(),
-            r.object,
-            r.class,
-            r.mass_g,
-            r.run,
-            r.start.0,
-            r.start.1,
-            r.start.2,
-            opt(r.blind_depth_mm),
-            r.success,
-            opt(r.contact_to_grasp_s),
-            r.tightens,
-            r.pressure_kpa,
-            opt(r.max_indentation_mm),
-            r.failure.clone().unwrap_or_default().replace('"', "'"),
-        ));
+/// A row of `runs.csv`: a [`GraspRow`] flattened.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct GraspRecord {
+    /// The group.
+    pub group: Group,
+    /// Object name.
+    pub object: String,
+    /// `curved` or `edged`.
+    pub class: String,
+    /// Mass, g.
+    #[serde(serialize_with = "cell::fixed::<1, _>")]
+    pub mass_g: f64,
+    /// Run index.
+    pub run: usize,
+    /// The start's feature X, mm (palm frame).
+    #[serde(serialize_with = "cell::fixed::<3, _>")]
+    pub start_x_mm: f64,
+    /// The start's feature Y, mm.
+    #[serde(serialize_with = "cell::fixed::<3, _>")]
+    pub start_y_mm: f64,
+    /// The start's feature yaw, degrees.
+    #[serde(serialize_with = "cell::fixed::<3, _>")]
+    pub start_yaw_deg: f64,
+    /// Blind start depth of the random group, mm.
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub blind_depth_mm: Option<f64>,
+    /// Still in the hand at the end of the hold.
+    pub success: bool,
+    /// Time from first contact to the lift, s.
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub contact_to_grasp_s: Option<f64>,
+    /// Tightening steps of the hold loop.
+    pub tightens: u32,
+    /// The fingers' estimated pressure at the end, kPa.
+    #[serde(serialize_with = "cell::fixed::<2, _>")]
+    pub pressure_kpa: f64,
+    /// Deepest true indentation, mm.
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub max_indentation_mm: Option<f64>,
+    /// What went wrong; empty on success.
+    pub failure: String,
+}
+
+impl From<&GraspRow> for GraspRecord {
+    fn from(r: &GraspRow) -> Self {
+        Self {
+            group: r.group,
+            object: r.object.clone(),
+            class: r.class.to_string(),
+            mass_g: r.mass_g,
+            run: r.run,
+            start_x_mm: r.start.0,
+            start_y_mm: r.start.1,
+            start_yaw_deg: r.start.2,
+            blind_depth_mm: r.blind_depth_mm,
+            success: r.success,
+            contact_to_grasp_s: r.contact_to_grasp_s,
+            tightens: r.tightens,
+            pressure_kpa: r.pressure_kpa,
+            max_indentation_mm: r.max_indentation_mm,
+            failure: r.failure.clone().unwrap_or_default(),
+        }
     }
-    write_runs_and_summary(out, &csv, &summaries)?;
+}
+
+fn write_outputs(out: &Path, rows: &[GraspRow], summary: &GraspStabilitySummary) -> Result<()> {
+    let records: Vec<GraspRecord> = rows.iter().map(GraspRecord::from).collect();
+    write_runs_and_summary(out, &records, summary)?;
+    let summaries = &summary.groups;
     let bars = BarGroup::collect(
         summaries
             .iter()
@@ -415,6 +475,31 @@ fn write_outputs(out: &Path, rows: &[GraspRow], summaries: &[GroupSummary]) -> R
         "success (%)",
         &bars,
     )
+}
+
+/// The deepest indentation of a summary, or `—` when none was measured.
+pub fn deepest(max_indentation_mm: Option<f64>) -> String {
+    max_indentation_mm.map_or("—".into(), |d| format!("{d:.2} mm"))
+}
+
+impl std::fmt::Display for GraspStabilitySummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        for (i, s) in self.groups.iter().filter(|s| s.object == "all").enumerate() {
+            if i > 0 {
+                writeln!(f)?;
+            }
+            write!(
+                f,
+                "  {:<8} {:>4}/{:<4} = {:5.1} %  (deepest indentation {})",
+                s.group.name(),
+                s.successes,
+                s.runs,
+                100.0 * s.rate,
+                deepest(s.max_indentation_mm)
+            )?;
+        }
+        Ok(())
+    }
 }
 
 #[cfg(test)]

@@ -9,12 +9,13 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
+use serde::{Deserialize, Serialize};
 use tacpalm_perception::dataset::{Dataset, PoseAxis, Sample};
 use tacpalm_perception::model_sets::{Shape, angle_error, wrap};
 use tacpalm_perception::{PoseGuess, PoseModel};
 
 use crate::commands::train::load_inputs;
-use crate::output::write_atomic;
+use crate::output::{cell, write_atomic, write_csv};
 use crate::plot::{Panel, predicted_vs_true};
 
 /// Options of `eval`.
@@ -122,7 +123,7 @@ pub fn evaluate(args: &EvalArgs) -> Result<Scores> {
             let path = args
                 .out
                 .join(format!("predictions_{}.csv", name.to_lowercase()));
-            write_atomic(&path, predictions_csv(&table.samples, &guesses).as_bytes())?;
+            write_csv(&path, &predictions(&table.samples, &guesses))?;
         }
         let panels: Vec<Panel> = ["X (mm)", "Y (mm)", "yaw (°)"]
             .iter()
@@ -158,31 +159,124 @@ pub fn evaluate(args: &EvalArgs) -> Result<Scores> {
     Ok(scores)
 }
 
-/// One row per frame: the image, the object, the true pose, and the class and estimate
+/// A row of `predictions_<set>.csv`: one held-out frame, its truth and the set's estimate
 /// (empty where the class estimates no such coordinate).
-fn predictions_csv(samples: &[Sample], guesses: &[PoseGuess]) -> String {
-    let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.3}"));
-    let mut csv = String::from(
-        "image,object,true_x_mm,true_y_mm,true_z_mm,true_yaw_deg,class,flat_top,x_mm,y_mm,yaw_deg\n",
-    );
-    for (sample, guess) in samples.iter().zip(guesses) {
-        let e = guess.estimate;
-        csv.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{}\n",
-            sample.image.display(),
-            sample.label,
-            opt(sample.get(PoseAxis::X)),
-            opt(sample.get(PoseAxis::Y)),
-            opt(sample.get(PoseAxis::Z)),
-            opt(sample.get(PoseAxis::Rz)),
-            guess.class_name,
-            guess.flat_top,
-            opt(e.x_mm),
-            opt(e.y_mm),
-            opt(e.yaw_deg)
-        ));
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct PredictionRecord {
+    /// The frame's image file.
+    pub image: PathBuf,
+    /// Its object, `family-size`.
+    pub object: String,
+    /// True X, mm (palm frame).
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub true_x_mm: Option<f64>,
+    /// True Y, mm.
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub true_y_mm: Option<f64>,
+    /// True depth Z, mm.
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub true_z_mm: Option<f64>,
+    /// True yaw, degrees.
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub true_yaw_deg: Option<f64>,
+    /// The class the set chose.
+    pub class: String,
+    /// Whether it saw a flat top.
+    pub flat_top: bool,
+    /// Estimated X, mm.
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub x_mm: Option<f64>,
+    /// Estimated Y, mm.
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub y_mm: Option<f64>,
+    /// Estimated yaw, degrees.
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub yaw_deg: Option<f64>,
+}
+
+/// One record per frame of `samples`, with its guess.
+fn predictions(samples: &[Sample], guesses: &[PoseGuess]) -> Vec<PredictionRecord> {
+    samples
+        .iter()
+        .zip(guesses)
+        .map(|(sample, guess)| PredictionRecord {
+            image: sample.image.clone(),
+            object: sample.label.clone(),
+            true_x_mm: sample.get(PoseAxis::X),
+            true_y_mm: sample.get(PoseAxis::Y),
+            true_z_mm: sample.get(PoseAxis::Z),
+            true_yaw_deg: sample.get(PoseAxis::Rz),
+            class: guess.class_name.to_string(),
+            flat_top: guess.flat_top,
+            x_mm: guess.estimate.x_mm,
+            y_mm: guess.estimate.y_mm,
+            yaw_deg: guess.estimate.yaw_deg,
+        })
+        .collect()
+}
+
+/// A row of `table2.csv`: one model set on one held-out object. Each MAE is written as its
+/// shortest exact decimal, so that a reader rounding it (`tacpalm report`) rounds the value
+/// `table2.md` rounds, not a rounded one again.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Table2Record {
+    /// `M1`, `M2` or `M3`.
+    pub model_set: String,
+    /// `family-size`.
+    pub object: String,
+    /// Frames scored.
+    pub frames: usize,
+    /// Fraction of frames classified into a class of the right shape.
+    #[serde(serialize_with = "cell::fixed::<4, _>")]
+    pub shape_accuracy: f64,
+    /// X MAE, mm.
+    #[serde(serialize_with = "cell::shortest")]
+    pub x_mae_mm: Option<f64>,
+    /// Y MAE, mm.
+    #[serde(serialize_with = "cell::shortest")]
+    pub y_mae_mm: Option<f64>,
+    /// Yaw MAE, degrees.
+    #[serde(serialize_with = "cell::shortest")]
+    pub yaw_mae_deg: Option<f64>,
+}
+
+/// What `eval` made: the scores and the table's path.
+#[derive(Debug, Clone)]
+pub struct EvalSummary {
+    /// Per model set and object.
+    pub scores: Scores,
+    /// The Markdown table written (`table2.md`).
+    pub table: PathBuf,
+}
+
+impl EvalSummary {
+    /// `scores`, their tables written into `out`.
+    pub fn new(scores: Scores, out: &Path) -> Self {
+        Self {
+            scores,
+            table: out.join("table2.md"),
+        }
     }
-    csv
+}
+
+impl std::fmt::Display for EvalSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let mm = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.2}"));
+        for (set, objects) in &self.scores {
+            for (object, s) in objects {
+                writeln!(
+                    f,
+                    "  {set} {object:<22} shape {:>3}/{:<3}  X {} mm  Y {} mm  yaw {}°",
+                    s.shape_correct,
+                    s.frames,
+                    mm(s.x_mae_mm),
+                    mm(s.y_mae_mm),
+                    mm(s.yaw_mae_deg)
+                )?;
+            }
+        }
+        write!(f, "wrote {}", self.table.display())
+    }
 }
 
 /// Which of X, Y a shape defines.
@@ -196,24 +290,22 @@ fn shape_axes(shape: Shape) -> [bool; 2] {
 
 fn write_tables(out: &Path, scores: &Scores) -> Result<()> {
     let fmt = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.2}"));
-    let mut csv =
-        String::from("model_set,object,frames,shape_accuracy,x_mae_mm,y_mae_mm,yaw_mae_deg\n");
+    let mut records = Vec::new();
     let mut md = String::from(
         "MAE on the held-out frames; in brackets the paper's Table 2 (real palm) where it has the object.\n\n| model set | object | frames | shape acc. | X MAE (mm) | Y MAE (mm) | yaw MAE (°) |\n| --- | --- | --- | --- | --- | --- | --- |\n",
     );
     for (set, objects) in scores {
         for (object, s) in objects {
             let acc = s.shape_correct as f64 / s.frames.max(1) as f64;
-            // Each MAE as its shortest exact decimal, so that a reader rounding it (`tacpalm
-            // report`) rounds the value this table rounds, not a rounded one again.
-            let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v}"));
-            csv.push_str(&format!(
-                "{set},{object},{},{acc:.4},{},{},{}\n",
-                s.frames,
-                opt(s.x_mae_mm),
-                opt(s.y_mae_mm),
-                opt(s.yaw_mae_deg)
-            ));
+            records.push(Table2Record {
+                model_set: set.clone(),
+                object: object.clone(),
+                frames: s.frames,
+                shape_accuracy: acc,
+                x_mae_mm: s.x_mae_mm,
+                y_mae_mm: s.y_mae_mm,
+                yaw_mae_deg: s.yaw_mae_deg,
+            });
             let paper = crate::paper::table2(object, set);
             let cell = |ours: Option<f64>, theirs: Option<f64>| match theirs {
                 Some(p) => format!("{} ({p:.2})", fmt(ours)),
@@ -229,7 +321,7 @@ fn write_tables(out: &Path, scores: &Scores) -> Result<()> {
             ));
         }
     }
-    write_atomic(&out.join("table2.csv"), csv.as_bytes())?;
+    write_csv(&out.join("table2.csv"), &records)?;
     write_atomic(&out.join("table2.md"), md.as_bytes())?;
     Ok(())
 }
