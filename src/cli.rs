@@ -18,7 +18,6 @@ use tacpalm::commands::replay::{ReplayArgs, replay};
 use tacpalm::commands::report::{ReportArgs, report};
 use tacpalm::commands::run::{RunArgs, run_scene};
 use tacpalm::commands::tools::{RenderArgs, SsimArgs, render_frame, ssim_of_files};
-use tacpalm::commands::train::{TrainArgs, TrainSummary, train_model_set};
 use tacpalm::experiments::grasp_stability::{GraspStabilityArgs, grasp_stability};
 use tacpalm::experiments::light_contact::{LightContactArgs, light_contact};
 use tacpalm::experiments::model_cost::{ModelCostArgs, model_cost};
@@ -27,6 +26,7 @@ use tacpalm::experiments::pose_adjustment::{PoseAdjustmentArgs, pose_adjustment}
 use tacpalm::experiments::pose_estimation::{EvalArgs, EvalSummary, evaluate};
 use tacpalm::experiments::robustness::{RobustnessArgs, robustness};
 use tacpalm::output::command_line;
+use tacpalm::training::{TrainArgs, TrainSummary, train_model_set};
 
 /// TacPalm: feel for an object with a tactile palm, then grasp it. Runs headless against the
 /// synthetic world (default) or the real robot.

@@ -26,4 +26,5 @@ pub mod plot;
 pub mod progress;
 pub mod runner;
 pub mod scene;
+pub mod training;
 pub mod trials;

@@ -1,8 +1,8 @@
 //! The CNN learns from the synthetic world: a tiny collected dataset, one regressor trained for
 //! about a minute, and its held-out error compared with predicting the training mean.
 
-use tacpalm::commands::train::ModelSetName;
 use tacpalm::experiments::model_cost::{ModelCostArgs, model_cost};
+use tacpalm::training::ModelSetName;
 use tacpalm_perception::dataset::{Dataset, PoseAxis};
 use tacpalm_perception::train::LrSchedule;
 

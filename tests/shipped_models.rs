@@ -90,7 +90,7 @@ fn the_mirrored_estimate_of_a_mirrored_frame_is_the_mirrored_estimate() {
     let scene = tacpalm::scene::Scene::load(std::path::Path::new("scenes/default.ron")).unwrap();
     let model = tacpalm_perception::PoseModel::load(std::path::Path::new("assets/models/m2"))
         .expect("the shipped M2 set loads");
-    let frames = tacpalm::commands::train::load_inputs(
+    let frames = tacpalm::training::load_inputs(
         &held_out,
         &scene.sensor.preprocessing,
         &model.input_sizes(),

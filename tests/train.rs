@@ -3,9 +3,9 @@
 
 use bevy_ecs::prelude::*;
 use tacpalm::assemble::build_app;
-use tacpalm::commands::train::{ModelSetName, TrainArgs, train_model_set};
 use tacpalm::experiments::pose_estimation::{EvalArgs, evaluate};
 use tacpalm::scene::{PerceptionScene, Scene};
+use tacpalm::training::{ModelSetName, TrainArgs, train_model_set};
 use tacpalm_core::{Palm, PoseEstimate};
 use tacpalm_perception::dataset::Dataset;
 use tacpalm_perception::model_sets::{MagnitudeEncoding, YawEncoding};

@@ -2,7 +2,7 @@
 //! classifier, regressors training would reproduce, and a set's own networks trained apart
 //! (`--networks`) and assembled (`--assemble`) — the same bytes as one training.
 
-use tacpalm::commands::train::{ModelSetName, TrainArgs, train_model_set};
+use tacpalm::training::{ModelSetName, TrainArgs, train_model_set};
 
 mod common;
 

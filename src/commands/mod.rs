@@ -12,4 +12,3 @@ pub mod replay;
 pub mod report;
 pub mod run;
 pub mod tools;
-pub mod train;

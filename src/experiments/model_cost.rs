@@ -17,9 +17,9 @@ use tacpalm_perception::model_sets::{Class, Shape, angle_error, decode, encode};
 use tacpalm_perception::net::{Activation, NetConfig};
 use tacpalm_perception::train::{LrSchedule, Objective, TrainOptions, predict, train};
 
-use crate::commands::train::{ModelSetName, load_frames};
 use crate::output::{cell, command_line, write_atomic, write_csv};
 use crate::progress::progress_bar;
+use crate::training::{ModelSetName, load_frames};
 
 /// Options of `experiment model-cost`.
 #[derive(Debug, Clone, clap::Args)]

@@ -14,9 +14,9 @@ use tacpalm_perception::dataset::{Dataset, PoseAxis, Sample};
 use tacpalm_perception::model_sets::{Shape, angle_error, wrap};
 use tacpalm_perception::{PoseGuess, PoseModel};
 
-use crate::commands::train::load_inputs;
 use crate::output::{cell, write_atomic, write_csv};
 use crate::plot::{Panel, predicted_vs_true};
+use crate::training::load_inputs;
 
 /// Options of `eval`.
 #[derive(Debug, Clone, clap::Args)]

@@ -2,7 +2,7 @@
 //! includes `common` uses only some of it (or none).
 #![allow(dead_code)]
 
-use tacpalm::commands::train::{ModelSetName, TrainArgs};
+use tacpalm::training::{ModelSetName, TrainArgs};
 use tacpalm_perception::model_sets::{MagnitudeEncoding, YawEncoding};
 use tacpalm_perception::train::LrSchedule;
 
