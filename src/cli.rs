@@ -6,12 +6,12 @@ use clap::{Parser, Subcommand};
 use tacpalm::commands::bench::{CnnBenchArgs, bench_cnn};
 use tacpalm::commands::bench_frame::{FrameBenchArgs, bench_frame};
 use tacpalm::commands::bench_grasp::{GraspBenchArgs, bench_grasp_stability};
-use tacpalm::commands::calibrate::{
+use tacpalm::commands::collect::{CollectArgs, collect};
+use tacpalm::commands::doctor::{DoctorArgs, doctor};
+use tacpalm::experiments::calibrate::{
     CalibrationSummary, ContactCalibrationArgs, LossCalibrationArgs, calibrate_contact,
     calibrate_loss_of_contact,
 };
-use tacpalm::commands::collect::{CollectArgs, collect};
-use tacpalm::commands::doctor::{DoctorArgs, doctor};
 
 use tacpalm::commands::fake_mg400::{FakeMg400Args, fake_mg400};
 use tacpalm::commands::replay::{ReplayArgs, replay};

@@ -80,6 +80,22 @@ pub fn read_csv<R: serde::de::DeserializeOwned>(path: &Path) -> anyhow::Result<V
         .collect()
 }
 
+/// Writes one line per item of `items` with `line`, newline-separated and without a newline
+/// after the last (the caller's `println!` ends it): the console text of a summary.
+pub fn write_lines<T>(
+    f: &mut std::fmt::Formatter<'_>,
+    items: impl IntoIterator<Item = T>,
+    mut line: impl FnMut(&mut std::fmt::Formatter<'_>, T) -> std::fmt::Result,
+) -> std::fmt::Result {
+    for (i, item) in items.into_iter().enumerate() {
+        if i > 0 {
+            writeln!(f)?;
+        }
+        line(f, item)?;
+    }
+    Ok(())
+}
+
 /// CSV cell formats: `#[serde(serialize_with = "…")]` helpers that write a number with a fixed
 /// count of decimals (`{:.N}`), or an absent one as an empty cell; reading takes any number.
 pub mod cell {

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use tacpalm::calibration::Calibration;
-use tacpalm::commands::calibrate::{ContactCalibrationArgs, calibrate_contact};
+use tacpalm::experiments::calibrate::{ContactCalibrationArgs, calibrate_contact};
 use tacpalm::experiments::light_contact::{LightContactArgs, light_contact};
 use tacpalm::experiments::trial_args::TrialArgs;
 
@@ -139,7 +139,7 @@ fn pose_adjustment_runs_the_strategy_and_measures_it() {
 #[test]
 fn loss_of_contact_calibration_averages_ssim_at_the_grasp_pose() {
     use tacpalm::calibration::CalibrationKind;
-    use tacpalm::commands::calibrate::{LossCalibrationArgs, calibrate_loss_of_contact};
+    use tacpalm::experiments::calibrate::{LossCalibrationArgs, calibrate_loss_of_contact};
     let dir = tempfile::tempdir().unwrap();
     let output = dir.path().join("loss.ron");
     let args = LossCalibrationArgs {

@@ -13,7 +13,7 @@ use serde::Serialize;
 use tacpalm_perception::net::{Activation, NetConfig, seeded_net};
 
 use crate::commands::host::cpu_description;
-use crate::output::write_atomic;
+use crate::output::write_json;
 
 /// Options of `bench cnn`.
 #[derive(Debug, Clone, clap::Args)]
@@ -147,8 +147,7 @@ pub fn bench_cnn(args: &CnnBenchArgs) -> Result<CnnBench> {
         infer_ms_p90: at(0.9),
     };
     if let Some(path) = &args.json {
-        write_atomic(path, serde_json::to_string_pretty(&result)?.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
+        write_json(path, &result)?;
     }
     Ok(result)
 }

@@ -26,7 +26,7 @@ use tacpalm_strategy::CurvedEstimate;
 use crate::commands::host::cpu_description;
 use crate::experiments::stats::median;
 use crate::frame_path::FramePath;
-use crate::output::write_atomic;
+use crate::output::write_json;
 use crate::scene::Scene;
 
 /// Options of `bench frame`.
@@ -203,8 +203,7 @@ pub fn bench_frame(args: &FrameBenchArgs) -> Result<FrameBench> {
         touching_frame_ms: median(touching_ms).unwrap_or(f64::NAN),
     };
     if let Some(path) = &args.json {
-        write_atomic(path, serde_json::to_string_pretty(&result)?.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
+        write_json(path, &result)?;
     }
     Ok(result)
 }
@@ -294,11 +293,7 @@ fn write_frames(
         "preprocessing": preprocessing,
         "threshold": threshold.get(),
     });
-    write_atomic(
-        &dir.join("settings.json"),
-        serde_json::to_string_pretty(&settings)?.as_bytes(),
-    )?;
-    Ok(())
+    write_json(&dir.join("settings.json"), &settings)
 }
 
 fn percentile(mut v: Vec<f64>, q: f64) -> f64 {

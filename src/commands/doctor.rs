@@ -10,6 +10,7 @@ use mg400::{Command, CommandClient, FeedbackClient, RobotMode};
 use tacpalm_robot::Mg400Config;
 use tacpalm_robot::guard::plausible_pose;
 
+use crate::output::write_lines;
 use crate::scene::{Scene, WorldConfig};
 
 /// Options of `doctor`.
@@ -48,14 +49,10 @@ impl Checks {
 
 impl std::fmt::Display for Checks {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        for (i, c) in self.0.iter().enumerate() {
-            if i > 0 {
-                writeln!(f)?;
-            }
+        write_lines(f, &self.0, |f, c| {
             let mark = if c.ok { "ok " } else { "NO " };
-            write!(f, "{mark} {:<28} {}", c.what, c.detail)?;
-        }
-        Ok(())
+            write!(f, "{mark} {:<28} {}", c.what, c.detail)
+        })
     }
 }
 

@@ -3,7 +3,6 @@
 pub mod bench;
 pub mod bench_frame;
 pub mod bench_grasp;
-pub mod calibrate;
 pub mod collect;
 pub mod doctor;
 pub mod fake_mg400;

@@ -21,9 +21,9 @@ use tacpalm_strategy::Approach;
 
 use crate::experiments::objects::TrialObject;
 use crate::experiments::stats::{max_of, median};
-use crate::experiments::trial_args::TrialArgs;
+use crate::experiments::trial_args::{TrialArgs, defaults_to};
 use crate::experiments::{load_grasp_scene, load_objects};
-use crate::output::{cell, write_runs_and_summary};
+use crate::output::{cell, write_lines, write_runs_and_summary};
 use crate::plot::{BarGroup, grouped_bars};
 use crate::runner::{Outcome, RunReport};
 use crate::scene::Scene;
@@ -32,17 +32,11 @@ use crate::trials::{TrialStart, crossed, named_or_all, random_starts, run_placed
 /// Options of `experiment grasp-stability`.
 #[derive(Debug, Clone, clap::Args)]
 #[command(
-    mut_arg("scene", |a| a
-        .required(false)
-        .default_value("scenes/grasp_stability.ron")
+    mut_arg("scene", |a| defaults_to(a, "scenes/grasp_stability.ron")
         .help("Scene with `perception`, `gripper` and `strategy.grasp` to run each trial with (its object, start pose and approach are replaced per trial)")),
-    mut_arg("runs", |a| a
-.required(false)
-.default_value("30").help("Grasps per object and group")),
+    mut_arg("runs", |a| defaults_to(a, "30").help("Grasps per object and group")),
     mut_arg("seed", |a| a.help("Seed for the start poses, the random heights and the world's noise")),
-    mut_arg("out", |a| a
-.required(false)
-.default_value("out/grasp-stability")),
+    mut_arg("out", |a| defaults_to(a, "out/grasp-stability")),
 )]
 pub struct GraspStabilityArgs {
     /// Scene, grasps per object and group, seed and output folder.
@@ -484,21 +478,21 @@ pub fn deepest(max_indentation_mm: Option<f64>) -> String {
 
 impl std::fmt::Display for GraspStabilitySummary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        for (i, s) in self.groups.iter().filter(|s| s.object == "all").enumerate() {
-            if i > 0 {
-                writeln!(f)?;
-            }
-            write!(
-                f,
-                "  {:<8} {:>4}/{:<4} = {:5.1} %  (deepest indentation {})",
-                s.group.name(),
-                s.successes,
-                s.runs,
-                100.0 * s.rate,
-                deepest(s.max_indentation_mm)
-            )?;
-        }
-        Ok(())
+        write_lines(
+            f,
+            self.groups.iter().filter(|s| s.object == "all"),
+            |f, s| {
+                write!(
+                    f,
+                    "  {:<8} {:>4}/{:<4} = {:5.1} %  (deepest indentation {})",
+                    s.group.name(),
+                    s.successes,
+                    s.runs,
+                    100.0 * s.rate,
+                    deepest(s.max_indentation_mm)
+                )
+            },
+        )
     }
 }
 

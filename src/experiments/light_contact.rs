@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use tacpalm_sim::objects::{ObjectSpec, Pose2, Split};
 use tacpalm_sim::rng::SimRng;
 
-use crate::experiments::trial_args::TrialArgs;
+use crate::experiments::trial_args::{TrialArgs, defaults_to};
 use crate::experiments::{load_objects, load_sim_scene};
 use crate::output::{cell, write_csv, write_json};
 use crate::plot::depth_histogram;
@@ -30,19 +30,13 @@ const GUARD_FAULT_MARK: &str = "past first touch without SSIM crossing";
 /// Options of `experiment light-contact`.
 #[derive(Debug, Clone, clap::Args)]
 #[command(
-    mut_arg("scene", |a| a
-.required(false)
-.default_value("scenes/default.ron")),
-    mut_arg("runs", |a| a
-        .required(false)
+    mut_arg("scene", |a| defaults_to(a, "scenes/default.ron")),
+    mut_arg("runs", |a| defaults_to(a, "20")
         .long("trials")
         .value_name("TRIALS")
-        .default_value("20")
         .help("Trials per test object")),
     mut_arg("seed", |a| a.help("Seed for poses, gaps and sensor noise")),
-    mut_arg("out", |a| a
-.required(false)
-.default_value("out/light-contact")),
+    mut_arg("out", |a| defaults_to(a, "out/light-contact")),
 )]
 pub struct LightContactArgs {
     /// Scene, trials per test object (`--trials`), seed and output folder.

@@ -3,6 +3,8 @@
 //! figure), and a summary whose `Display` is what the console shows. The command line
 //! (`tacpalm experiment …`) only parses the options, calls the function and prints.
 //!
+//! - [`calibrate`]: the contact and loss-of-contact thresholds, from trials on the training
+//!   objects.
 //! - [`light_contact`]: the light-contact test (§V.C.1).
 //! - [`pose_adjustment`]: the pre-grasp adjustment test (Fig. 12).
 //! - [`grasp_stability`]: the grasp-stability ablation (Fig. 13).
@@ -12,6 +14,7 @@
 //! - [`model_cost`]: accuracy against cost of the CNN.
 //! - [`trial_args`], [`objects`], [`stats`]: the options, objects and statistics they share.
 
+pub mod calibrate;
 pub mod grasp_stability;
 pub mod light_contact;
 pub mod model_cost;

@@ -21,8 +21,8 @@ use crate::experiments::grasp_stability::{
 use crate::experiments::load_grasp_scene;
 use crate::experiments::objects::TrialObject;
 use crate::experiments::stats::max_of;
-use crate::experiments::trial_args::TrialArgs;
-use crate::output::{cell, write_runs_and_summary};
+use crate::experiments::trial_args::{TrialArgs, defaults_to};
+use crate::output::{cell, write_lines, write_runs_and_summary};
 use crate::plot::{BarGroup, grouped_bars};
 use crate::runner::Outcome;
 use crate::scene::Scene;
@@ -36,16 +36,10 @@ pub const SLOT_MM: f64 = 8.0;
 /// Options of `experiment placement`.
 #[derive(Debug, Clone, clap::Args)]
 #[command(
-    mut_arg("scene", |a| a
-        .required(false)
-        .default_value("scenes/placement.ron")
+    mut_arg("scene", |a| defaults_to(a, "scenes/placement.ron")
         .help("Scene with `perception`, `gripper` and `strategy.grasp.place`, its world's hand on a peg (`hand: (peg_clearance_mm: 0.5)`)")),
-    mut_arg("runs", |a| a
-.required(false)
-.default_value("30").help("Trials per object and group")),
-    mut_arg("out", |a| a
-.required(false)
-.default_value("out/placement")),
+    mut_arg("runs", |a| defaults_to(a, "30").help("Trials per object and group")),
+    mut_arg("out", |a| defaults_to(a, "out/placement")),
 )]
 pub struct PlacementArgs {
     /// Scene, trials per object and group, seed and output folder.
@@ -335,23 +329,23 @@ fn write_outputs(out: &Path, rows: &[PlacementRow], summary: &PlacementSummary) 
 
 impl std::fmt::Display for PlacementSummary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        for (i, s) in self.groups.iter().filter(|s| s.object == "all").enumerate() {
-            if i > 0 {
-                writeln!(f)?;
-            }
-            write!(
-                f,
-                "  {:<8} placed {:>4}/{:<4} held grasps = {:5.1} % ({:5.1} % of all {} trials; deepest indentation {})",
-                s.group.name(),
-                s.placed,
-                s.grasped,
-                100.0 * s.rate_of_grasped,
-                100.0 * s.rate_of_all,
-                s.runs,
-                deepest(s.max_indentation_mm)
-            )?;
-        }
-        Ok(())
+        write_lines(
+            f,
+            self.groups.iter().filter(|s| s.object == "all"),
+            |f, s| {
+                write!(
+                    f,
+                    "  {:<8} placed {:>4}/{:<4} held grasps = {:5.1} % ({:5.1} % of all {} trials; deepest indentation {})",
+                    s.group.name(),
+                    s.placed,
+                    s.grasped,
+                    100.0 * s.rate_of_grasped,
+                    100.0 * s.rate_of_all,
+                    s.runs,
+                    deepest(s.max_indentation_mm)
+                )
+            },
+        )
     }
 }
 

@@ -14,8 +14,8 @@ use tacpalm_sim::objects::{Family, ObjectSpec};
 
 use crate::experiments::load_strategy_scene;
 use crate::experiments::stats::{mean_max, median};
-use crate::experiments::trial_args::TrialArgs;
-use crate::output::{cell, write_runs_and_summary};
+use crate::experiments::trial_args::{TrialArgs, defaults_to};
+use crate::output::{cell, write_lines, write_runs_and_summary};
 use crate::plot::{ErrorSeries, adjustment_errors};
 use crate::runner::{Outcome, RunReport};
 use crate::scene::Scene;
@@ -24,17 +24,11 @@ use crate::trials::{TrialStart, random_starts, run_parallel, run_placed};
 /// Options of `experiment pose-adjustment`.
 #[derive(Debug, Clone, clap::Args)]
 #[command(
-    mut_arg("scene", |a| a
-        .required(false)
-        .default_value("scenes/adjust_egg.ron")
+    mut_arg("scene", |a| defaults_to(a, "scenes/adjust_egg.ron")
         .help("Scene with `perception` and `strategy` to run each trial with (its object and start pose are replaced per run; its servo's `grasp_at_limit` is turned off, as a run that has not converged has not reached the grasp pose)")),
-    mut_arg("runs", |a| a
-.required(false)
-.default_value("30").help("Runs per object")),
+    mut_arg("runs", |a| defaults_to(a, "30").help("Runs per object")),
     mut_arg("seed", |a| a.help("Seed for the start poses and the sensor noise")),
-    mut_arg("out", |a| a
-.required(false)
-.default_value("out/pose-adjustment")),
+    mut_arg("out", |a| defaults_to(a, "out/pose-adjustment")),
 )]
 pub struct PoseAdjustmentArgs {
     /// Scene, runs per object, seed and output folder.
@@ -394,10 +388,7 @@ impl std::fmt::Display for PoseAdjustmentSummary {
                 .join(" → ")
                 + unit
         };
-        for (i, s) in self.objects.iter().enumerate() {
-            if i > 0 {
-                writeln!(f)?;
-            }
+        write_lines(f, &self.objects, |f, s| {
             write!(
                 f,
                 "  {:<18} reached {:>2}/{:<2}  median moves {}",
@@ -424,8 +415,7 @@ impl std::fmt::Display for PoseAdjustmentSummary {
                 "  median time {}  deepest {:.2} mm",
                 s.median_time_s.map_or("—".into(), |t| format!("{t:.1} s")),
                 s.max_indentation_mm
-            )?;
-        }
-        Ok(())
+            )
+        })
     }
 }

@@ -24,8 +24,8 @@ use tacpalm_sim::rng::SimRng;
 use crate::experiments::grasp_stability::{Group, pick_objects};
 use crate::experiments::load_grasp_scene;
 use crate::experiments::objects::TrialObject;
-use crate::experiments::trial_args::TrialArgs;
-use crate::output::{cell, write_runs_and_summary};
+use crate::experiments::trial_args::{TrialArgs, defaults_to};
+use crate::output::{cell, write_lines, write_runs_and_summary};
 use crate::plot::{BarGroup, grouped_bars};
 use crate::runner::{Outcome, RunReport, run_to_end};
 use crate::scene::Scene;
@@ -43,17 +43,11 @@ const MAX_INDENTATION_MM: f64 = 4.0;
 /// Options of `experiment robustness`.
 #[derive(Debug, Clone, clap::Args)]
 #[command(
-    mut_arg("scene", |a| a
-        .required(false)
-        .default_value("scenes/grasp_stability.ron")
+    mut_arg("scene", |a| defaults_to(a, "scenes/grasp_stability.ron")
         .help("Grasping scene to run each trial with (`full` strategy: adjustment and the hold loop)")),
-    mut_arg("runs", |a| a
-.required(false)
-.default_value("3").help("Trials per object and fault kind")),
+    mut_arg("runs", |a| defaults_to(a, "3").help("Trials per object and fault kind")),
     mut_arg("seed", |a| a.help("Seed for the starts, the faults' onsets and the world's noise")),
-    mut_arg("out", |a| a
-.required(false)
-.default_value("out/robustness")),
+    mut_arg("out", |a| defaults_to(a, "out/robustness")),
 )]
 pub struct RobustnessArgs {
     /// Scene, trials per object and fault kind, seed and output folder.
@@ -488,10 +482,7 @@ fn write_outputs(out: &Path, rows: &[RobustnessRow], summary: &RobustnessSummary
 
 impl std::fmt::Display for RobustnessSummary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        for (i, s) in self.faults.iter().enumerate() {
-            if i > 0 {
-                writeln!(f)?;
-            }
+        write_lines(f, self.faults.iter(), |f, s| {
             write!(
                 f,
                 "  {:<15} success {:>3}/{:<3} = {:5.1} %   dropped {:>2}   safe stops {:>3}/{:<3}   unsafe {}   (deepest indentation {:.2} mm)",
@@ -504,8 +495,7 @@ impl std::fmt::Display for RobustnessSummary {
                 s.stops,
                 s.unsafe_endings,
                 s.max_indentation_mm
-            )?;
-        }
-        Ok(())
+            )
+        })
     }
 }

@@ -1,6 +1,6 @@
 //! The options every trial experiment takes, declared once and flattened into each
 //! experiment's options (`#[command(flatten)]`). Each experiment sets its own defaults and
-//! help text on them with `#[command(mut_arg(…))]`.
+//! help text on them with `#[command(mut_arg(…))]` and [`defaults_to`].
 
 use std::path::PathBuf;
 
@@ -19,4 +19,10 @@ pub struct TrialArgs {
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
+}
+
+/// `arg`, no longer required, with the default `value`: how an experiment gives a shared
+/// option its own default (`mut_arg("runs", |a| defaults_to(a, "30"))`).
+pub fn defaults_to(arg: clap::Arg, value: &'static str) -> clap::Arg {
+    arg.required(false).default_value(value)
 }
