@@ -6,11 +6,14 @@
 //! - [`calibration`]: calibration files.
 //! - [`assemble`]: scene → bevy `App`.
 //! - [`runner`]: the headless runner and its [`runner::RunReport`].
-//! - [`commands`]: `run`, `calibrate`, `collect`, `train`, `ssim`, `render`, `report`, … (thin).
-//! - [`experiments`]: the paper's experiments, each options → typed results and files.
+//! - [`experiments`]: the calibrations and the paper's experiments, each a function from
+//!   options to typed rows (CSV) and a summary (JSON, and `Display` for the console).
+//! - [`training`]: training a model set (`tacpalm train`).
+//! - [`commands`]: the other subcommands: `run`, `replay`, `collect`, `doctor`, `report`,
+//!   `ssim`, `render`, `fake-mg400`, `bench`.
 //! - [`paper`]: the paper's published numbers, for side-by-side tables.
 //! - [`frame_path`]: the per-frame path as plain calls (benchmarked, allocation-tested).
-//! - [`trials`], [`plot`], [`progress`], [`output`]: shared helpers.
+//! - [`trials`], [`plot`], [`progress`], [`output`] (files, CSV, JSON): shared helpers.
 
 #![warn(missing_docs)]
 

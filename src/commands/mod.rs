@@ -1,4 +1,5 @@
-//! The subcommands, one module each, and the helpers they share.
+//! The subcommands that are not experiments or training, one module each (the command line
+//! itself, its clap structs and dispatch, is the binary's `cli.rs`).
 
 pub mod bench;
 pub mod bench_frame;
