@@ -2,7 +2,7 @@
 
 use bevy_app::{App, Update};
 use bevy_ecs::schedule::IntoScheduleConfigs;
-use tacpalm_capture::ReplayPlugin;
+use tacpalm_capture::FolderPlugin;
 use tacpalm_contact::ContactPlugin;
 use tacpalm_core::{Clock, CorePlugin};
 use tacpalm_gripper::GripperPlugin;
@@ -87,8 +87,8 @@ fn build(scene: &Scene, origin: &str, world: World) -> Result<App, SceneError> {
                 SimPlugin::new(sim.as_ref().clone()).map_err(|e| invalid(format!("world: {e}")))?;
             app.add_plugins(plugin);
         }
-        WorldConfig::Replay(replay) => {
-            let plugin = ReplayPlugin::new(replay).map_err(|e| invalid(format!("world: {e}")))?;
+        WorldConfig::Folder(folder) => {
+            let plugin = FolderPlugin::new(folder).map_err(|e| invalid(format!("world: {e}")))?;
             app.add_plugins(plugin);
         }
         WorldConfig::Mg400(robot) => {

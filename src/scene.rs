@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use tacpalm_capture::{CameraConfig, ReplayConfig};
+use tacpalm_capture::{CameraConfig, FolderConfig};
 use tacpalm_contact::{ContactConfig, Threshold, TouchGuard};
 use tacpalm_gripper::GripperConfig;
 use tacpalm_robot::Mg400Config;
@@ -80,7 +80,8 @@ pub enum WorldConfig {
     /// from the synthetic world at the pose the robot reports.
     Mg400(RobotWorld),
     /// Recorded palm frames from a folder, played one per frame; the arm stands still.
-    Replay(ReplayConfig),
+    #[serde(alias = "Replay")]
+    Folder(FolderConfig),
 }
 
 /// The robot path: a real (or fake) MG400 arm, and where the palm frames come from.
@@ -112,7 +113,7 @@ impl WorldConfig {
                 frames: FrameSource::Sim(sim),
                 ..
             }) => Some(sim.as_ref()),
-            WorldConfig::Mg400(_) | WorldConfig::Replay(_) => None,
+            WorldConfig::Mg400(_) | WorldConfig::Folder(_) => None,
         }
     }
 
@@ -122,8 +123,8 @@ impl WorldConfig {
     pub fn validate(&self) -> Result<(), String> {
         match self {
             WorldConfig::Sim(sim) => sim.validate().map_err(|e| format!("world.Sim.{e}")),
-            WorldConfig::Replay(replay) => {
-                replay.validate().map_err(|e| format!("world.Replay.{e}"))
+            WorldConfig::Folder(folder) => {
+                folder.validate().map_err(|e| format!("world.Folder.{e}"))
             }
             WorldConfig::Mg400(RobotWorld { frames, .. }) => match frames {
                 FrameSource::Sim(sim) => sim
@@ -144,7 +145,7 @@ impl WorldConfig {
                 frames: FrameSource::Sim(sim),
                 ..
             }) => Some(sim.as_mut()),
-            WorldConfig::Mg400(_) | WorldConfig::Replay(_) => None,
+            WorldConfig::Mg400(_) | WorldConfig::Folder(_) => None,
         }
     }
 }
@@ -363,7 +364,7 @@ impl Scene {
         {
             *p = dir.join(&*p);
         }
-        if let WorldConfig::Replay(r) = &mut self.world
+        if let WorldConfig::Folder(r) = &mut self.world
             && r.folder.is_relative()
         {
             r.folder = dir.join(&r.folder);
@@ -551,7 +552,7 @@ impl Scene {
             .map_err(|e| invalid(format!("contact.touch_guard.threshold: {e}")))?;
         let latency_s = c.actuation_latency_s.unwrap_or(match self.world {
             WorldConfig::Mg400(_) => MG400_LATENCY_S,
-            WorldConfig::Sim(_) | WorldConfig::Replay(_) => 0.0,
+            WorldConfig::Sim(_) | WorldConfig::Folder(_) => 0.0,
         });
         if !(0.0..=tacpalm_contact::detect::MAX_LATENCY_S).contains(&latency_s) {
             return Err(invalid(format!(

@@ -61,7 +61,7 @@ pub fn doctor(args: &DoctorArgs) -> Result<Checks> {
     let mut config = match &args.scene {
         Some(path) => match Scene::load(path)?.world {
             WorldConfig::Mg400(robot) => robot.robot,
-            WorldConfig::Sim(_) | WorldConfig::Replay(_) => anyhow::bail!(
+            WorldConfig::Sim(_) | WorldConfig::Folder(_) => anyhow::bail!(
                 "{} has no robot (its world is the synthetic one or a replay); give a robot scene (`world: Mg400(…)`, e.g. scenes/robot_fake.ron)",
                 path.display()
             ),

@@ -246,8 +246,8 @@ pub fn count_unplayed(world: &mut World) -> Result<PlaybackCheck, RecordingError
 /// A fault's source as the `&'static str` a [`Fault`] carries: the worlds' own names, else
 /// `"recorded world"`.
 fn static_source(source: &str) -> &'static str {
-    const KNOWN: [&str; 7] = [
-        "sim", "sim-arm", "mg400", "camera", "replay", "sensor", "record",
+    const KNOWN: [&str; 8] = [
+        "sim", "sim-arm", "mg400", "camera", "folder", "replay", "sensor", "record",
     ];
     KNOWN
         .into_iter()

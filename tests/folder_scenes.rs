@@ -1,5 +1,5 @@
-//! A replay source feeds recorded frames through the same pipeline: frames of a descent onto
-//! an egg, rendered by the synthetic world and saved as PNGs, are replayed through the sensor
+//! A folder of frames feeds recorded frames through the same pipeline: frames of a descent onto
+//! an egg, rendered by the synthetic world and saved as PNGs, are played through the sensor
 //! and contact plugins; contact is declared on the first frame whose SSIM to the reference,
 //! computed offline with the same preprocessing and SSIM, falls below the threshold.
 
@@ -8,14 +8,14 @@ use std::path::Path;
 use tacpalm::assemble::build_app;
 use tacpalm::runner::{Outcome, run_headless};
 use tacpalm::scene::{Scene, WorldConfig};
-use tacpalm_capture::ReplayConfig;
+use tacpalm_capture::FolderConfig;
 use tacpalm_core::Pose;
 use tacpalm_sensor::preprocess::Preprocessor;
 use tacpalm_sensor::ssim::SsimScratch;
 use tacpalm_sim::World;
 
 #[test]
-fn recorded_frames_replay_through_the_contact_pipeline() {
+fn a_folder_of_frames_plays_through_the_contact_pipeline() {
     let scene = Scene::load(Path::new("scenes/paper_threshold.ron")).expect("the scene");
     let sim = scene.world.sim().expect("a synthetic world").clone();
     let mut world =
@@ -61,15 +61,15 @@ fn recorded_frames_replay_through_the_contact_pipeline() {
         "no contact before the skin touches"
     );
 
-    let mut replay = scene.clone();
-    replay.world = WorldConfig::Replay(ReplayConfig {
+    let mut played = scene.clone();
+    played.world = WorldConfig::Folder(FolderConfig {
         folder: dir.path().to_path_buf(),
         arm_pose: sim.arm_start,
     });
-    let report = run_headless(build_app(&replay, "replay").expect("the app builds"));
+    let report = run_headless(build_app(&played, "folder").expect("the app builds"));
     assert_eq!(report.outcome, Outcome::Contact, "{report:?}");
     let contact = report.contact.expect("a contact");
     assert_eq!(contact.ssim, expected_ssim, "frame {expected_frame}");
-    // No world truth in a replay.
+    // No world truth in a folder of frames.
     assert_eq!(contact.true_indentation_mm, None);
 }

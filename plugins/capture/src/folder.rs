@@ -1,4 +1,4 @@
-//! Replaying a folder of frames.
+//! A folder of frames, played in name order as the palm camera's.
 
 use std::path::{Path, PathBuf};
 
@@ -7,10 +7,10 @@ use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
 use tacpalm_core::{Arm, ArmPose, Fault, FrameCaptured, Palm, Pose, SensorFrame, TacPalmSet};
 
-/// A replay, as written in a scene file (`world: Replay((folder: "…"))`).
+/// A folder of frames, as written in a scene file (`world: Folder((folder: "…"))`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct ReplayConfig {
+pub struct FolderConfig {
     /// The folder of frames (relative paths: relative to the scene file).
     pub folder: PathBuf,
     /// The pose the arm is reported at throughout (robot base frame): x, y, z finite and
@@ -19,7 +19,7 @@ pub struct ReplayConfig {
     pub arm_pose: Pose,
 }
 
-impl ReplayConfig {
+impl FolderConfig {
     /// Checks the arm pose; the error names the coordinate and its range.
     pub fn validate(&self) -> Result<(), String> {
         let p = &self.arm_pose;
@@ -39,11 +39,11 @@ impl ReplayConfig {
     }
 }
 
-/// Why a replay cannot start or go on.
+/// Why a folder of frames cannot start or go on.
 #[derive(Debug, thiserror::Error)]
-pub enum ReplayError {
+pub enum FolderError {
     /// The folder cannot be listed.
-    #[error("cannot read the replay folder {path}: {source}")]
+    #[error("cannot read the frames folder {path}: {source}")]
     Folder {
         /// The folder.
         path: String,
@@ -51,10 +51,10 @@ pub enum ReplayError {
         source: std::io::Error,
     },
     /// No PNG in it.
-    #[error("the replay folder {0} holds no .png frames")]
+    #[error("the frames folder {0} holds no .png frames")]
     Empty(String),
     /// A frame cannot be read.
-    #[error("replay frame {path}: {source}")]
+    #[error("frame {path}: {source}")]
     Frame {
         /// The file.
         path: String,
@@ -65,8 +65,8 @@ pub enum ReplayError {
 
 /// The PNG frames of `folder` in playing order: by the number in `image_{n}.png` where every
 /// file has one, else by name.
-pub fn frame_paths(folder: &Path) -> Result<Vec<PathBuf>, ReplayError> {
-    let entries = std::fs::read_dir(folder).map_err(|source| ReplayError::Folder {
+pub fn frame_paths(folder: &Path) -> Result<Vec<PathBuf>, FolderError> {
+    let entries = std::fs::read_dir(folder).map_err(|source| FolderError::Folder {
         path: folder.display().to_string(),
         source,
     })?;
@@ -75,7 +75,7 @@ pub fn frame_paths(folder: &Path) -> Result<Vec<PathBuf>, ReplayError> {
         .filter(|p| p.extension().is_some_and(|x| x.eq_ignore_ascii_case("png")))
         .collect();
     if paths.is_empty() {
-        return Err(ReplayError::Empty(folder.display().to_string()));
+        return Err(FolderError::Empty(folder.display().to_string()));
     }
     let number = |p: &PathBuf| -> Option<u64> {
         p.file_stem()?
@@ -94,14 +94,14 @@ pub fn frame_paths(folder: &Path) -> Result<Vec<PathBuf>, ReplayError> {
 
 /// Plays recorded frames into the palm, one per app frame; the last stays on once played.
 #[derive(Debug, Clone)]
-pub struct ReplayPlugin {
+pub struct FolderPlugin {
     frames: Vec<PathBuf>,
     arm_pose: Pose,
 }
 
-impl ReplayPlugin {
-    /// A replay of `config`'s folder; fails if it holds no frames.
-    pub fn new(config: &ReplayConfig) -> Result<Self, ReplayError> {
+impl FolderPlugin {
+    /// Plays `config`'s folder; fails if it holds no frames.
+    pub fn new(config: &FolderConfig) -> Result<Self, FolderError> {
         Ok(Self {
             frames: frame_paths(&config.folder)?,
             arm_pose: config.arm_pose,
@@ -110,15 +110,15 @@ impl ReplayPlugin {
 }
 
 #[derive(Resource, Debug)]
-struct Replay {
+struct Folder {
     frames: Vec<PathBuf>,
     next: usize,
     arm_pose: Pose,
 }
 
-impl Plugin for ReplayPlugin {
+impl Plugin for FolderPlugin {
     fn build(&self, app: &mut App) {
-        app.insert_resource(Replay {
+        app.insert_resource(Folder {
             frames: self.frames.clone(),
             next: 0,
             arm_pose: self.arm_pose,
@@ -128,39 +128,39 @@ impl Plugin for ReplayPlugin {
     }
 }
 
-fn spawn_palm_and_arm(mut commands: Commands, replay: Res<Replay>) {
+fn spawn_palm_and_arm(mut commands: Commands, folder: Res<Folder>) {
     commands.spawn(Palm);
-    commands.spawn((Arm, ArmPose(replay.arm_pose)));
+    commands.spawn((Arm, ArmPose(folder.arm_pose)));
 }
 
 /// Loads the next recorded frame into the palm's sensor frame.
 fn play_next_frame(
-    mut replay: ResMut<Replay>,
+    mut folder: ResMut<Folder>,
     clock: Res<tacpalm_core::Clock>,
     mut frame: Single<&mut SensorFrame, With<Palm>>,
     mut captured: MessageWriter<FrameCaptured>,
     mut faults: MessageWriter<Fault>,
 ) {
-    let Some(path) = replay.frames.get(replay.next).cloned() else {
+    let Some(path) = folder.frames.get(folder.next).cloned() else {
         return;
     };
     match image::open(&path) {
         Ok(img) => frame.image = img.into_luma8(),
         Err(source) => {
             faults.write(Fault {
-                source: "replay",
-                reason: ReplayError::Frame {
+                source: "folder",
+                reason: FolderError::Frame {
                     path: path.display().to_string(),
                     source,
                 }
                 .to_string(),
             });
-            replay.next = replay.frames.len();
+            folder.next = folder.frames.len();
             return;
         }
     }
-    replay.next += 1;
-    let sequence = replay.next as u64;
+    folder.next += 1;
+    let sequence = folder.next as u64;
     frame.sequence = sequence;
     frame.timestamp_s = clock.now_s;
     captured.write(FrameCaptured { sequence });
@@ -172,7 +172,7 @@ mod tests {
 
     #[test]
     fn frames_play_in_number_order_and_an_empty_folder_is_refused() {
-        let dir = std::env::temp_dir().join(format!("tacpalm-replay-{}", std::process::id()));
+        let dir = std::env::temp_dir().join(format!("tacpalm-folder-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         for n in [10, 2, 1] {
             image::GrayImage::new(2, 2)
@@ -187,7 +187,7 @@ mod tests {
         assert_eq!(names, ["image_1.png", "image_2.png", "image_10.png"]);
         let empty = dir.join("empty");
         std::fs::create_dir_all(&empty).unwrap();
-        assert!(matches!(frame_paths(&empty), Err(ReplayError::Empty(_))));
+        assert!(matches!(frame_paths(&empty), Err(FolderError::Empty(_))));
         assert!(frame_paths(&dir.join("missing")).is_err());
         std::fs::remove_dir_all(&dir).unwrap();
     }
