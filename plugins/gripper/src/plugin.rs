@@ -88,11 +88,11 @@ impl GripperPlugin {
 }
 
 #[derive(Resource, Debug, Clone, Copy)]
-struct Settings(GripperConfig, Morphology);
+struct GripperSettings(GripperConfig, Morphology);
 
 impl Plugin for GripperPlugin {
     fn build(&self, app: &mut App) {
-        app.insert_resource(Settings(self.config, self.morphology))
+        app.insert_resource(GripperSettings(self.config, self.morphology))
             .add_systems(Startup, spawn_gripper)
             .add_systems(
                 Update,
@@ -103,7 +103,7 @@ impl Plugin for GripperPlugin {
     }
 }
 
-fn spawn_gripper(mut commands: Commands, settings: Res<Settings>) {
+fn spawn_gripper(mut commands: Commands, settings: Res<GripperSettings>) {
     let morphology = settings.1;
     commands.spawn((
         Gripper,
@@ -150,7 +150,7 @@ pub(crate) fn valves_for(pressure_kpa: f64, target_kpa: f64, tolerance_kpa: f64)
 }
 
 fn apply_grip_commands(
-    settings: Res<Settings>,
+    settings: Res<GripperSettings>,
     mut commands: MessageReader<GripCommand>,
     mut state: Single<&mut FingerState, With<Gripper>>,
 ) {
@@ -161,7 +161,7 @@ fn apply_grip_commands(
 }
 
 fn drive_valves(
-    settings: Res<Settings>,
+    settings: Res<GripperSettings>,
     clock: Res<Clock>,
     stop: Res<SafeStop>,
     gripper: Single<(&mut FingerState, &mut PumpCommand), With<Gripper>>,

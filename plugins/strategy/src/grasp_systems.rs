@@ -10,7 +10,7 @@ use tacpalm_core::{
 };
 
 use crate::grasp::{GraspAction, GraspConfig, carry_waypoints, should_tighten};
-use crate::plugin::{Settings, arrived};
+use crate::settings::{StrategySettings, arrived};
 use crate::{GraspPhase, StrategyLog};
 
 /// Pressure counts as reached within this, kPa.
@@ -33,7 +33,7 @@ pub(crate) struct GraspRun {
 /// Moves the grasp on by one frame.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn advance_grasp(
-    settings: Res<Settings>,
+    settings: Res<StrategySettings>,
     clock: Res<Clock>,
     mut phase: ResMut<GraspPhase>,
     mut run: ResMut<GraspRun>,

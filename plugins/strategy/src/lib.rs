@@ -23,6 +23,7 @@ pub mod touch;
 
 mod grasp_systems;
 mod plugin;
+mod settings;
 
 pub use explore::{EdgeEstimate, EdgeExplorer, ExploreStep, TapConfig, adjustment_angle_deg};
 pub use grasp::{GraspConfig, PlaceConfig};

@@ -11,11 +11,11 @@ use serde::{Deserialize, Serialize};
 use tacpalm_core::{
     Arm, ArmCommand, ArmIntent, ArmPose, ContactSettled, DEFAULT_CLOSING_AXIS_DEG, Fault,
     FingerLayout, Gripper, Palm, Pose, PoseEstimate, PoseEstimated, TacPalmSet, TouchRequested,
-    wrap_deg,
 };
 
 use crate::grasp::GraspConfig;
 use crate::grasp_systems::{GraspRun, advance_grasp};
+use crate::settings::{StrategySettings, arrived};
 use crate::{
     CurvedEstimate, EdgeEstimate, EdgeExplorer, ExploreStep, ServoConfig, ServoStep, StrategyError,
     TapConfig, check_positive, servo_step,
@@ -193,12 +193,9 @@ impl StrategyPlugin {
     }
 }
 
-#[derive(Resource, Debug, Clone, Copy)]
-pub(crate) struct Settings(pub(crate) StrategyConfig);
-
 impl Plugin for StrategyPlugin {
     fn build(&self, app: &mut App) {
-        app.insert_resource(Settings(self.config))
+        app.insert_resource(StrategySettings(self.config))
             .init_resource::<GraspPhase>()
             .insert_resource(StrategyLog {
                 grasps: self.config.grasp.is_some(),
@@ -226,7 +223,7 @@ impl Plugin for StrategyPlugin {
 
 /// A blind grasp starts where the palm is, without touching.
 fn start_blind(
-    settings: Res<Settings>,
+    settings: Res<StrategySettings>,
     mut phase: ResMut<GraspPhase>,
     arm: Single<&ArmPose, With<Arm>>,
 ) {
@@ -241,7 +238,7 @@ fn start_blind(
 /// The palm settled after a descent: perceive, or (after the final move, or at once when the
 /// strategy does not adjust) the grasp pose.
 fn note_settled(
-    settings: Res<Settings>,
+    settings: Res<StrategySettings>,
     mut settled: MessageReader<ContactSettled>,
     mut phase: ResMut<GraspPhase>,
     mut plan: ResMut<Plan>,
@@ -279,7 +276,7 @@ fn note_settled(
 /// a gripper).
 #[allow(clippy::too_many_arguments)]
 fn plan_next_move(
-    settings: Res<Settings>,
+    settings: Res<StrategySettings>,
     mut estimated: MessageReader<PoseEstimated>,
     mut phase: ResMut<GraspPhase>,
     mut plan: ResMut<Plan>,
@@ -431,7 +428,7 @@ fn edge_step(
 
 /// Drives the arm through the planned waypoints; after the last one, asks for a touch.
 fn follow_waypoints(
-    settings: Res<Settings>,
+    settings: Res<StrategySettings>,
     mut phase: ResMut<GraspPhase>,
     mut plan: ResMut<Plan>,
     arm: Single<&ArmPose, With<Arm>>,
@@ -454,11 +451,4 @@ fn follow_waypoints(
     intents.write(ArmIntent::strategy(ArmCommand::stop()));
     touch.write(TouchRequested);
     *phase = GraspPhase::Touching;
-}
-
-/// True when `pose` is within `tolerance_mm` of `target` (and a tenth of it in degrees).
-pub(crate) fn arrived(pose: &Pose, target: &Pose, tolerance_mm: f64) -> bool {
-    pose.planar_distance(target) < tolerance_mm
-        && (pose.z - target.z).abs() < tolerance_mm
-        && wrap_deg(pose.yaw - target.yaw, 360.0).abs() < tolerance_mm / 10.0
 }
