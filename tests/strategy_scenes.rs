@@ -107,7 +107,7 @@ fn a_tap_beyond_the_arms_reach_fails_the_trial_safely() {
     assert_eq!(report.outcome, Outcome::Failed, "{report:?}");
     let faults = report.faults.join("; ");
     assert!(
-        faults.contains("motion refused") && faults.contains("reaches"),
+        faults.contains("motion refused") && faults.contains("outside the workspace"),
         "{faults}"
     );
     assert!(report.max_indentation_mm.expect("sim") <= 4.0);
