@@ -1,13 +1,15 @@
-//! The per-frame path as plain calls, the way the plugins make them each frame: a raw camera
-//! frame → preprocessing (crop, area resize, adaptive threshold) → SSIM against the reference
-//! → the contact decision and the indentation rule → (when touching) the CNN → the arm
-//! command. `tacpalm bench frame` times each stage; `tests/frame_allocations.rs` checks that
+//! The per-frame path as plain calls to the functions the plugins' systems call each frame:
+//! a raw camera frame → preprocessing (crop, area resize, adaptive threshold) → SSIM against
+//! the reference → the contact decision, the descent step and the indentation rule → (when
+//! touching) the CNN → the servo's arm command. No stage has logic of its own here, so the
+//! benchmark cannot drift from the plugins it times. `tacpalm bench frame` times each stage; `tests/frame_allocations.rs` checks that
 //! the path allocates nothing once warm.
 
 use image::GrayImage;
-use tacpalm_contact::ContactConfig;
-use tacpalm_contact::detect::{is_contact, lowest_safe_z};
-use tacpalm_core::{ArmCommand, Pose};
+use tacpalm_contact::descent::{DescentInput, descent_step};
+use tacpalm_contact::detect::{depth_limit, is_contact};
+use tacpalm_contact::{ContactConfig, Descent};
+use tacpalm_core::{ArmCommand, ArmIntent, Pose, SafeStop, resolve_arm_command};
 use tacpalm_perception::{PoseGuess, PoseModel};
 use tacpalm_sensor::preprocess::{PreprocessError, Preprocessing, Preprocessor};
 use tacpalm_sensor::ssim::{SsimError, SsimScratch};
@@ -82,26 +84,24 @@ impl FramePath {
         Ok(self.ssim.ssim(&self.processed, &self.reference)?)
     }
 
-    /// Stage 3: the contact decision and the descent's next command under the indentation
-    /// rule (palm at `palm`, descending at `speed_mm_s`; contact declared at `declared_z`).
-    pub fn decide_contact(
-        &self,
-        ssim: f64,
-        palm: &Pose,
-        declared_z: Option<f64>,
-        speed_mm_s: f64,
-    ) -> FrameDecision {
+    /// Stage 3: the contact decision, the descent's next command ([`descent_step`], as the
+    /// contact plugin runs it) and the arm's owner's clamp to the indentation limit
+    /// ([`resolve_arm_command`]); palm at `palm`, contact declared at `declared_z`.
+    pub fn decide_contact(&self, ssim: f64, palm: &Pose, declared_z: Option<f64>) -> FrameDecision {
         let contact = is_contact(ssim, self.contact.threshold);
-        let command = if contact {
-            ArmCommand::stop()
-        } else {
-            let floor = lowest_safe_z(
-                self.contact.z_floor_mm,
-                declared_z,
-                self.contact.max_indentation_mm,
-            );
-            ArmCommand::move_to(Pose { z: floor, ..*palm }, speed_mm_s)
+        let input = DescentInput {
+            palm: *palm,
+            contact: contact.then_some(*palm),
+            arrived: false,
+            fresh: true,
+            guard_stop_z: None,
         };
+        let step = descent_step(Descent::Descending, &input, &self.contact);
+        let c = &self.contact;
+        let limit = depth_limit(c.z_floor_mm, declared_z, c.max_indentation_mm);
+        let intents = step.command.map(ArmIntent::contact);
+        let command =
+            resolve_arm_command(ArmCommand::stop(), intents, &limit, &SafeStop::default());
         FrameDecision {
             ssim,
             contact,

@@ -122,7 +122,7 @@ fn the_warm_per_frame_path_allocates_nothing() {
     let mut step = |raw: &image::GrayImage| {
         path.preprocess(raw).unwrap();
         let ssim = path.measure().unwrap();
-        let decision = path.decide_contact(ssim, &palm, Some(touch), 5.0);
+        let decision = path.decide_contact(ssim, &palm, Some(touch));
         let command = path.command(&palm, &estimate);
         std::hint::black_box((decision, command));
         decision

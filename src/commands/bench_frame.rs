@@ -147,7 +147,7 @@ pub fn bench_frame(args: &FrameBenchArgs) -> Result<FrameBench> {
         let t1 = Instant::now();
         let ssim = path.measure()?;
         let t2 = Instant::now();
-        let decision = path.decide_contact(ssim, &palm, None, 5.0);
+        let decision = path.decide_contact(ssim, &palm, None);
         let t3 = Instant::now();
         let guess = path.perceive(&mut model, models.mirror)?;
         let t4 = Instant::now();

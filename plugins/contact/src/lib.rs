@@ -6,11 +6,13 @@
 //! - [`detect`]: the detectors and the safety rule as plain functions, with the first-touch
 //!   guard ([`TouchGuard`], [`FirstTouch`]): every descent's indentation limit counts from the
 //!   first frame below the free skin's noise floor, whatever the contact threshold.
+//! - [`descent`]: one frame of the descent as a plain function ([`descent::descent_step`]).
 //! - [`ContactPlugin`]: systems for reference capture, detection, descent and the guard, which
 //!   publishes the limit as `tacpalm_core::DepthLimit`.
 
 #![warn(missing_docs)]
 
+pub mod descent;
 pub mod detect;
 
 mod plugin;

@@ -7,11 +7,12 @@ use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
 use tacpalm_core::{
-    Arm, ArmCommand, ArmIntent, ArmPose, Clock, ContactDetected, ContactLost, ContactRegained,
-    ContactSettled, ContactState, ContactStatus, DepthLimit, Fault, MotionDone, Palm, Pose,
-    ProcessedFrame, ReferenceFrame, Similarity, TacPalmSet, TouchRequested,
+    Arm, ArmIntent, ArmPose, Clock, ContactDetected, ContactLost, ContactRegained, ContactSettled,
+    ContactState, ContactStatus, DepthLimit, Fault, MotionDone, Palm, Pose, ProcessedFrame,
+    ReferenceFrame, Similarity, TacPalmSet, TouchRequested,
 };
 
+use crate::descent::{DescentFailure, DescentInput, descent_step};
 use crate::detect::{
     ContactError, FirstTouch, Threshold, TouchGuard, depth_limit, is_contact, is_loss_of_contact,
     limit_reference_z, stop_short_z,
@@ -149,12 +150,12 @@ impl ContactPlugin {
 }
 
 #[derive(Resource, Debug, Clone, Copy)]
-struct Settings(ContactConfig);
+struct ContactSettings(ContactConfig);
 
 impl Plugin for ContactPlugin {
     fn build(&self, app: &mut App) {
         let c = self.config;
-        app.insert_resource(Settings(c))
+        app.insert_resource(ContactSettings(c))
             .init_resource::<Descent>()
             .init_resource::<TouchWatch>()
             .insert_resource(depth_limit(c.z_floor_mm, None, c.max_indentation_mm))
@@ -177,7 +178,7 @@ impl Plugin for ContactPlugin {
 
 /// Takes the reference frame once the camera has settled, while the palm is still free.
 fn capture_reference(
-    settings: Res<Settings>,
+    settings: Res<ContactSettings>,
     mut descent: ResMut<Descent>,
     palm: Single<(&ProcessedFrame, &mut ReferenceFrame), With<Palm>>,
 ) {
@@ -218,7 +219,7 @@ fn start_retouch(
 /// Follows each new frame's SSIM against the free skin's noise floor, for the guard: the
 /// height of the last frame that looked free, and of the first that did not.
 fn watch_first_touch(
-    settings: Res<Settings>,
+    settings: Res<ContactSettings>,
     mut watch: ResMut<TouchWatch>,
     similarity: Single<&Similarity, With<Palm>>,
     arm: Single<&ArmPose, With<Arm>>,
@@ -241,7 +242,7 @@ fn watch_first_touch(
 
 /// Declares contact when SSIM falls below the threshold.
 fn detect_contact(
-    settings: Res<Settings>,
+    settings: Res<ContactSettings>,
     palm: Single<(&Similarity, &mut ContactState), With<Palm>>,
     arm: Single<&ArmPose, With<Arm>>,
     mut detected: MessageWriter<ContactDetected>,
@@ -269,7 +270,7 @@ fn detect_contact(
 /// Declares loss of contact when SSIM rises above the loss threshold while touching, and
 /// its return when SSIM falls back to the threshold (the hold loop tightens in between).
 fn detect_loss_of_contact(
-    settings: Res<Settings>,
+    settings: Res<ContactSettings>,
     palm: Single<(&Similarity, &mut ContactState), With<Palm>>,
     mut lost: MessageWriter<ContactLost>,
     mut regained: MessageWriter<ContactRegained>,
@@ -296,16 +297,15 @@ fn detect_loss_of_contact(
 }
 
 /// Lowers the palm straight down until contact is declared, then stops the arm — at once, or
-/// after pressing on by `press_mm` (touch-then-press). The palm moves down only on ticks with
-/// a new frame: while frames are dropped it waits, so it never goes more than one frame's
-/// travel past the last frame the detector has seen (else each lost frame would let it press
+/// after pressing on by `press_mm` (touch-then-press): [`descent_step`] on the frame's facts.
+/// The palm moves down only on ticks with a new frame (else each lost frame would let it press
 /// deeper before contact is declared). With the first-touch guard, once the skin has touched
 /// the descent aims no lower than one frame's travel and the latency's above the indentation
 /// limit, and arriving there without a declared contact is a fault: the contact threshold is
 /// too low for this object.
 #[allow(clippy::too_many_arguments)]
 fn descend_until_contact(
-    settings: Res<Settings>,
+    settings: Res<ContactSettings>,
     clock: Res<Clock>,
     watch: Res<TouchWatch>,
     mut descent: ResMut<Descent>,
@@ -332,66 +332,37 @@ fn descend_until_contact(
         let stop = stop_short_z(limit.lowest_z_mm, speed, clock.step_s, g.latency_s);
         (stop > c.z_floor_mm).then_some(stop)
     });
-    match *descent {
-        Descent::Descending => {
-            if let Some(contact) = contact {
-                match settings.0.press_mm {
-                    Some(press) if press > 0.0 => {
-                        intents.write(ArmIntent::contact(ArmCommand::move_to(
-                            Pose {
-                                z: contact.pose.z - press,
-                                ..contact.pose
-                            },
-                            speed,
-                        )));
-                        *descent = Descent::Pressing(contact.pose);
-                    }
-                    _ => {
-                        intents.write(ArmIntent::contact(ArmCommand::stop()));
-                        *descent = Descent::Stopped(contact.pose);
-                        settled.write(ContactSettled { pose: contact.pose });
-                    }
-                }
-            } else if let Some(stop_z) = guard_stop_z
-                && (arrived || pose.0.z <= stop_z + 1e-9)
-            {
-                intents.write(ArmIntent::contact(ArmCommand::stop()));
-                *descent = Descent::Failed;
-                let reason = guard_fault_reason(c, &watch.first, pose.0.z);
-                tracing::warn!("{reason}");
-                faults.write(Fault {
-                    source: "contact",
-                    reason,
-                });
-            } else if arrived && pose.0.z <= settings.0.z_floor_mm + 1e-9 {
-                intents.write(ArmIntent::contact(ArmCommand::stop()));
-                *descent = Descent::Failed;
-                faults.write(Fault {
-                    source: "contact",
-                    reason: format!(
-                        "lowered the palm to the z floor ({} mm) without feeling contact; check that an object is under the palm, or lower `contact.z_floor_mm`",
-                        settings.0.z_floor_mm
-                    ),
-                });
-            } else if !fresh {
-                intents.write(ArmIntent::contact(ArmCommand::stop()));
-            } else {
-                intents.write(ArmIntent::contact(ArmCommand::move_to(
-                    Pose {
-                        z: guard_stop_z.unwrap_or(c.z_floor_mm),
-                        ..pose.0
-                    },
-                    speed,
-                )));
-            }
-        }
-        Descent::Pressing(_) if arrived => {
-            intents.write(ArmIntent::contact(ArmCommand::stop()));
-            *descent = Descent::Stopped(pose.0);
-            settled.write(ContactSettled { pose: pose.0 });
-        }
-        _ => {}
+    let input = DescentInput {
+        palm: pose.0,
+        contact: contact.map(|detected| detected.pose),
+        arrived,
+        fresh,
+        guard_stop_z,
+    };
+    let step = descent_step(*descent, &input, c);
+    *descent = step.descent;
+    if let Some(command) = step.command {
+        intents.write(ArmIntent::contact(command));
     }
+    if let Some(pose) = step.settled {
+        settled.write(ContactSettled { pose });
+    }
+    let reason = match step.failure {
+        None => return,
+        Some(DescentFailure::GuardStop) => {
+            let reason = guard_fault_reason(c, &watch.first, pose.0.z);
+            tracing::warn!("{reason}");
+            reason
+        }
+        Some(DescentFailure::Floor) => format!(
+            "lowered the palm to the z floor ({} mm) without feeling contact; check that an object is under the palm, or lower `contact.z_floor_mm`",
+            c.z_floor_mm
+        ),
+    };
+    faults.write(Fault {
+        source: "contact",
+        reason,
+    });
 }
 
 /// Why the guard stopped a descent: how far past the first touch, and what to do.
@@ -412,7 +383,7 @@ fn guard_fault_reason(c: &ContactConfig, first: &FirstTouch, z_mm: f64) -> Strin
 /// as [`DepthLimit`] every frame: the arm's owner clamps every command to it, and robot
 /// plugins check the measured pose against it.
 fn limit_indentation(
-    settings: Res<Settings>,
+    settings: Res<ContactSettings>,
     watch: Res<TouchWatch>,
     mut limit: ResMut<DepthLimit>,
     palm: Single<&ContactState, With<Palm>>,
