@@ -73,3 +73,18 @@ fn a_folder_of_frames_plays_through_the_contact_pipeline() {
     // No world truth in a folder of frames.
     assert_eq!(contact.true_indentation_mm, None);
 }
+
+#[test]
+fn a_world_written_with_the_older_name_replay_still_loads() {
+    let world = |name: &str| {
+        format!("{name}((folder: \"frames\", arm_pose: (x: 300.0, y: 0.0, z: -40.0, yaw: 0.0)))")
+    };
+    for name in ["Folder", "Replay"] {
+        let parsed: WorldConfig =
+            tacpalm::scene::parse_ron(&world(name), Path::new("world.ron")).expect("it parses");
+        assert!(
+            matches!(&parsed, WorldConfig::Folder(f) if f.folder == Path::new("frames")),
+            "{name}: {parsed:?}"
+        );
+    }
+}

@@ -234,6 +234,15 @@ fn every_system_of_every_app_is_in_a_named_set() {
     let robot = load("robot_fake");
     let mut app = build_dry_run_app(&robot, "robot_fake").expect("the app builds");
     assert_eq!(systems_outside_named_sets(&mut app), Vec::<String>::new());
+    // A robot with synthetic frames: the workers fail to connect (nothing listens), which is
+    // fine here.
+    let mut rendering = load("robot_fake");
+    if let tacpalm::scene::WorldConfig::Mg400(robot) = &mut rendering.world {
+        robot.robot.host = std::net::Ipv4Addr::LOCALHOST.into();
+        robot.robot.dashboard_port = 1;
+    }
+    let mut app = build_app(&rendering, "robot_fake").expect("the app builds");
+    assert_eq!(systems_outside_named_sets(&mut app), Vec::<String>::new());
 }
 
 #[test]
