@@ -27,7 +27,8 @@ pub struct EvalArgs {
     /// Dataset folder; its held-out table (`test/` or `val/`) is used, else the single table.
     #[arg(long, default_value = "data/synthetic")]
     pub data: PathBuf,
-    /// Scene whose preprocessing raw frames get.
+    /// Scene whose preprocessing raw frames get (frames already thresholded to 0/255, at any
+    /// size, are only resized to each network's input).
     #[arg(long, default_value = "scenes/default.ron")]
     pub scene: PathBuf,
     /// Output folder for table2.csv and table2.md.

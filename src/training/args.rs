@@ -159,8 +159,8 @@ pub struct TrainArgs {
     /// Seed of the split, shuffles and initial weights.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Scene whose preprocessing raw frames get (frames that are already 128×128 binary are
-    /// used as they are).
+    /// Scene whose preprocessing raw frames get (frames already thresholded to 0/255, at any
+    /// size, are only resized to each network's input).
     #[arg(long, default_value = "scenes/default.ron")]
     pub scene: PathBuf,
     /// Output folder; the model set goes to OUT/<set>/.

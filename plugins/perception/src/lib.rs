@@ -4,7 +4,8 @@
 //! the frame and its mirror images averaged) and the plugin that runs them at contact.
 //!
 //! - [`card`]: model cards (what a trained model set is and where its weights are).
-//! - [`dataset`]: reading and writing Bristol-layout datasets.
+//! - [`dataset`]: reading Bristol-layout datasets as the lab publishes them (every split
+//!   layout, quoted cells, `image_name` or `sensor_image`), and writing ours.
 //! - [`model_sets`]: the classes and targets of model sets M1–M3.
 //! - [`encoding`]: the pose targets and how a regressor's outputs encode them.
 //! - [`net`]: the CNN (candle, CPU) with seeded weights.

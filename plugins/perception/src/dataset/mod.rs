@@ -153,9 +153,12 @@ pub enum Dataset {
     },
 }
 
-/// Whether a frame still needs preprocessing: everything but a 128×128 binary (0/255) frame.
+/// Whether a frame still needs the scene's preprocessing: a raw camera frame (any grey level
+/// but 0 and 255) does; a frame already thresholded to 0/255, at any size, does not — it is
+/// only resized to each network's input (area filter), and the scene's crop never applies to
+/// it.
 pub fn needs_preprocessing(frame: &GrayImage) -> bool {
-    frame.dimensions() != (128, 128) || frame.pixels().any(|p| p[0] != 0 && p[0] != 255)
+    frame.pixels().any(|p| p[0] != 0 && p[0] != 255)
 }
 
 #[cfg(test)]
@@ -176,9 +179,14 @@ mod tests {
     }
 
     #[test]
-    fn only_128_binary_frames_skip_preprocessing() {
+    fn binary_frames_of_any_size_skip_preprocessing() {
         assert!(!needs_preprocessing(&frame(255)));
         assert!(needs_preprocessing(&frame(7)));
-        assert!(needs_preprocessing(&GrayImage::new(64, 64)));
+        assert!(!needs_preprocessing(&GrayImage::new(64, 64)));
+        let mut published = GrayImage::new(256, 256);
+        published.put_pixel(10, 10, image::Luma([255]));
+        assert!(!needs_preprocessing(&published));
+        published.put_pixel(11, 10, image::Luma([128]));
+        assert!(needs_preprocessing(&published));
     }
 }
