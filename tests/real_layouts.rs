@@ -187,15 +187,23 @@ fn a_plain_train_and_val_layout_opens() {
     check(&held_out, 2, 0, &axes, &dir.path().join("val/images"));
 }
 
-/// `train` reads the 331-pin layout: what it refuses now is the missing shape column (a
-/// dataset of one shape, which `train` does not take yet), not the table.
+/// `train` reads the 331-pin layout. Asked for y, z and the edge angle, it refuses z, which no
+/// class of the paper's sets learns (before, it dropped it in silence); asked for y and the
+/// angle, what it refuses is the missing shape column (a dataset of one shape, which `train`
+/// does not take yet), not the table.
 #[test]
-fn train_reads_the_331_pin_layout_and_refuses_only_the_missing_shape() {
+fn train_reads_the_331_pin_layout_and_refuses_only_what_it_cannot_learn() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("edge_2d");
     edge_331(&data, [8, 2]);
     let mut args = train_args(&data, &dir.path().join("models"));
     args.targets = vec!["pose_2".into(), "pose_3".into(), "pose_6".into()];
+    let e = format!("{:#}", train_model_set(&args, "test".into()).unwrap_err());
+    assert!(
+        e.contains("pose_z") && e.contains("no class of M2 learns"),
+        "{e}"
+    );
+    args.targets = vec!["pose_2".into(), "pose_6".into()];
     let e = format!("{:#}", train_model_set(&args, "test".into()).unwrap_err());
     assert!(
         !e.contains("is not a number") && !e.contains("cells where"),

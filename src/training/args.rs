@@ -37,7 +37,9 @@ pub struct TrainArgs {
     /// Dataset folder (Bristol layout), e.g. from `tacpalm collect`.
     #[arg(long, default_value = "data/synthetic")]
     pub data: PathBuf,
-    /// Pose columns to learn, comma-separated (x, y, Rz; or pose_x …, pose_1 …).
+    /// Pose columns to learn, comma-separated (x, y, Rz; or pose_x …, pose_1 …). Each must be
+    /// one the model set's classes learn (M1–M3: x, y, Rz), a column of the dataset, and not
+    /// the same in every row; training refuses any other, naming it.
     #[arg(long, value_delimiter = ',', default_value = "x,y,Rz")]
     pub targets: Vec<String>,
     /// Network input side, pixels (a multiple of 32).

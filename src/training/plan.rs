@@ -32,6 +32,7 @@ pub(super) fn validate(args: &TrainArgs) -> Result<Checked> {
         .iter()
         .map(|t| PoseAxis::parse(t))
         .collect::<Result<_, _>>()?;
+    refuse_unlearned_axes(args.model_set.set(), &axes)?;
     if args.mirror_augment
         && let Some(axis) = axes
             .iter()
@@ -79,6 +80,58 @@ pub(super) fn validate(args: &TrainArgs) -> Result<Checked> {
         axes,
         edge_sign_margin,
     })
+}
+
+/// Every axis of `--targets` must be one some class of `set` learns: none is dropped in
+/// silence.
+fn refuse_unlearned_axes(set: ModelSet, axes: &[PoseAxis]) -> Result<()> {
+    let learned = |axis: &PoseAxis| {
+        set.classes()
+            .iter()
+            .any(|class| class.targets.iter().any(|t| t.axis() == *axis))
+    };
+    if let Some(axis) = axes.iter().find(|a| !learned(a)) {
+        let names: Vec<&str> = PoseAxis::ALL
+            .iter()
+            .filter(|a| learned(a))
+            .map(|a| a.column())
+            .collect();
+        bail!(
+            "--targets names {}, which no class of {set:?} learns (its classes learn {}); drop \
+             it from --targets",
+            axis.column(),
+            names.join(", ")
+        );
+    }
+    Ok(())
+}
+
+/// Every axis of `--targets` must be a column of the table, and vary over it: a target the
+/// data lacks, or that has one value in every row, teaches nothing.
+fn refuse_missing_or_constant_axes(table: &Table, axes: &[PoseAxis]) -> Result<()> {
+    let file = table.source.display();
+    for &axis in axes {
+        if !table.axes.contains(&axis) {
+            bail!(
+                "--targets names {}, but {file} has no such column ({} or {}); drop it from \
+                 --targets",
+                axis.column(),
+                axis.column(),
+                axis.numbered_column()
+            );
+        }
+        let mut values = table.samples.iter().filter_map(|s| s.get(axis));
+        if let Some(first) = values.next()
+            && values.all(|v| v == first)
+        {
+            bail!(
+                "--targets names {}, which is {first} in every row of {file}: there is nothing \
+                 to learn; drop it from --targets",
+                axis.column()
+            );
+        }
+    }
+    Ok(())
 }
 
 /// Whether `--networks` asks for network `name` (none named: every one).
@@ -147,6 +200,7 @@ impl<'a> Plan<'a> {
     /// Plans the training `args` ask for.
     pub fn new(args: &'a TrainArgs, checked: Checked) -> Result<Self> {
         let table = training_table(args)?;
+        refuse_missing_or_constant_axes(&table, &checked.axes)?;
         let set = args.model_set.set();
         let fingerprint = fingerprint(&table.source)?;
         let classifier_px = args.classifier_input.unwrap_or(args.input);
