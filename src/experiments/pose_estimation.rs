@@ -24,7 +24,8 @@ pub struct EvalArgs {
     /// A trained model-set folder (holding `model_card.ron`); repeat for several sets.
     #[arg(long, required = true)]
     pub models: Vec<PathBuf>,
-    /// Dataset folder; its held-out table (`test/` or `val/`) is used, else the single table.
+    /// Dataset folder; its held-out split (`val/`, `test/` or `csv_val/`) is used, else the single
+    /// table.
     #[arg(long, default_value = "data/synthetic")]
     pub data: PathBuf,
     /// Scene whose preprocessing raw frames get (frames already thresholded to 0/255, at any
