@@ -200,7 +200,6 @@ impl<'a> Plan<'a> {
     /// Plans the training `args` ask for.
     pub fn new(args: &'a TrainArgs, checked: Checked) -> Result<Self> {
         let table = training_table(args)?;
-        refuse_missing_or_constant_axes(&table, &checked.axes)?;
         let set = args.model_set.set();
         let fingerprint = fingerprint(&table.source)?;
         let classifier_px = args.classifier_input.unwrap_or(args.input);
@@ -226,6 +225,7 @@ impl<'a> Plan<'a> {
         sizes.sort_unstable();
         sizes.dedup();
         let (shapes, classes) = labels(&table, set)?;
+        refuse_missing_or_constant_axes(&table, &checked.axes)?;
         let options = TrainOptions {
             epochs: args.epochs,
             patience: args.patience,
