@@ -20,6 +20,11 @@ fn load(name: &str) -> Scene {
 /// as errors, and runs a frame of it (a panic names the pairs).
 fn assert_unambiguous(mut app: App) {
     set_ambiguity_detection(&mut app, LogLevel::Error);
+    run_first_frame(&mut app);
+}
+
+/// Builds every schedule of `app` and runs its first frame.
+fn run_first_frame(app: &mut App) {
     app.finish();
     app.cleanup();
     app.update();
@@ -109,9 +114,7 @@ fn the_robot_app_with_a_rendering_world_orders_every_conflicting_pair() {
 /// The systems of every schedule of `app` (after a first frame) that may write component `T`,
 /// by name; exclusive systems (bevy's own, which run with the whole world) aside.
 fn writers_of<T: bevy_ecs::component::Component>(app: &mut App) -> Vec<String> {
-    app.finish();
-    app.cleanup();
-    app.update();
+    run_first_frame(app);
     let world = app.world();
     let id = world
         .component_id::<T>()
@@ -177,9 +180,7 @@ fn a_second_writer_of_the_arm_command_is_caught() {
 fn systems_outside_named_sets(app: &mut App) -> Vec<String> {
     use bevy_ecs::schedule::NodeId;
     use bevy_ecs::schedule::graph::Direction;
-    app.finish();
-    app.cleanup();
-    app.update();
+    run_first_frame(app);
     let schedules = app.world().resource::<Schedules>();
     let mut loose = Vec::new();
     for (label, schedule) in schedules.iter() {

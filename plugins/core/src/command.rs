@@ -53,13 +53,24 @@ pub fn resolve_arm_command(
     limit: &DepthLimit,
     stop: &SafeStop,
 ) -> ArmCommand {
+    bounded(chosen_command(intents).unwrap_or(held), limit, stop)
+}
+
+/// The command of the highest-priority intent (the last one, where a requester asked twice);
+/// `None` without intents.
+fn chosen_command(intents: impl IntoIterator<Item = ArmIntent>) -> Option<ArmCommand> {
     let mut chosen: Option<ArmIntent> = None;
     for intent in intents {
         if chosen.is_none_or(|c| intent.by <= c.by) {
             chosen = Some(intent);
         }
     }
-    let mut command = chosen.map_or(held, |c| c.command);
+    chosen.map(|c| c.command)
+}
+
+/// `command` within the safety rules: a stop once the safe stop has latched, else its target
+/// no lower than `limit`.
+fn bounded(mut command: ArmCommand, limit: &DepthLimit, stop: &SafeStop) -> ArmCommand {
     if stop.is_stopped() {
         return if command.target.is_some() {
             ArmCommand::stop()
@@ -87,13 +98,10 @@ pub(crate) fn command_arm(
     mut arm: Query<&mut ArmCommand, With<Arm>>,
     mut warned_for: Local<Option<f64>>,
 ) {
-    let intents: Vec<ArmIntent> = intents.read().copied().collect();
+    let chosen = chosen_command(intents.read().copied());
     for mut command in &mut arm {
-        let asked = intents
-            .iter()
-            .min_by_key(|i| i.by)
-            .map_or(*command, |i| i.command);
-        let next = resolve_arm_command(*command, intents.iter().copied(), &limit, &stop);
+        let asked = chosen.unwrap_or(*command);
+        let next = bounded(asked, &limit, &stop);
         if let (Some(a), Some(n)) = (asked.target, next.target)
             && a.z != n.z
             && *warned_for != Some(a.z)
