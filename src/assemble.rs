@@ -64,6 +64,7 @@ fn build(scene: &Scene, origin: &str, world: World) -> Result<App, SceneError> {
     if let Some(p) = &scene.perception {
         let model =
             PoseModel::load_shared(&p.models).map_err(|e| invalid(format!("perception: {e}")))?;
+        refuse_single_set_misuse(scene, &model).map_err(invalid)?;
         app.add_plugins(PerceptionPlugin::new(model, p.mirror));
     }
     if let Some(config) = scene.gripper {
@@ -137,4 +138,30 @@ fn add_camera(app: &mut App, camera: &tacpalm_capture::CameraConfig) -> Result<(
 #[cfg(not(feature = "camera"))]
 fn add_camera(_: &mut App, _: &tacpalm_capture::CameraConfig) -> Result<(), String> {
     Err("world.frames: Camera needs a build with the camera: `cargo build --release --features camera` (Linux: `apt-get install libclang-dev` first)".into())
+}
+
+/// A one-shape model set estimates the pose with no class: it cannot average over mirror
+/// images (its skin is not known to be symmetric) nor drive the adjustment, which picks its
+/// move by the class's shape.
+fn refuse_single_set_misuse(scene: &Scene, model: &PoseModel) -> Result<(), String> {
+    if model.card().model_set.has_classifier() {
+        return Ok(());
+    }
+    if scene.perception.as_ref().is_some_and(|p| p.mirror) {
+        return Err(
+            "perception: a Single model set estimates from the frame alone; set \
+             `mirror: false`"
+                .into(),
+        );
+    }
+    if let Some(strategy) = &scene.strategy
+        && strategy.approach == tacpalm_strategy::Approach::Adjust
+    {
+        return Err(
+            "strategy: the adjustment moves by the shape class, which a Single model \
+             set does not estimate; use an M1–M3 set or `strategy: (approach: Touch)`"
+                .into(),
+        );
+    }
+    Ok(())
 }

@@ -95,7 +95,7 @@ fn mirror_augmentation_sees_each_network_through_the_mirrors_that_keep_its_class
     let data = egg_and_box(dir.path());
     let out = dir.path().join("models");
     let args = TrainArgs {
-        model_set: ModelSetName::M3,
+        model_set: Some(ModelSetName::M3),
         channels: vec![8, 8, 8, 8, 8],
         mirror_augment: true,
         ..train_args(&data, &out)
@@ -167,7 +167,7 @@ fn m3_may_share_one_trunk_per_kind_of_class_each_class_a_head() {
     let data = egg_and_box(dir.path());
     let models = dir.path().join("models");
     let args = TrainArgs {
-        model_set: ModelSetName::M3,
+        model_set: Some(ModelSetName::M3),
         channels: vec![8, 8, 8, 8, 8],
         mirror_augment: true,
         sign_margin: 30.0,
@@ -282,7 +282,7 @@ fn m1_and_m2_may_learn_yaw_in_degrees_for_the_aliasing_comparison() {
 
     // M3 learns |yaw| either way: the option is refused there.
     let m3 = TrainArgs {
-        model_set: ModelSetName::M3,
+        model_set: Some(ModelSetName::M3),
         ..args
     };
     let e = train_model_set(&m3, "test".into()).unwrap_err();
@@ -294,7 +294,7 @@ fn m3_may_learn_its_yaw_magnitude_as_sin_cos() {
     let dir = tempfile::tempdir().unwrap();
     let data = egg_and_box(dir.path());
     let args = TrainArgs {
-        model_set: ModelSetName::M3,
+        model_set: Some(ModelSetName::M3),
         magnitude_encoding: MagnitudeEncoding::SinCos,
         ..train_args(&data, &dir.path().join("models"))
     };
@@ -310,7 +310,7 @@ fn m3_may_learn_its_yaw_magnitude_as_sin_cos() {
 
     // M1 and M2 learn a signed yaw: the option is refused there.
     let m2 = TrainArgs {
-        model_set: ModelSetName::M2,
+        model_set: Some(ModelSetName::M2),
         ..args
     };
     let e = train_model_set(&m2, "test".into()).unwrap_err();
@@ -385,7 +385,7 @@ fn edge_and_classifier_networks_may_take_a_finer_frame_and_other_widths_than_the
     // The set loads, estimates one frame and evaluates a dataset at both sizes.
     let mut model = tacpalm_perception::PoseModel::load(&dir.path().join("mixed/m2")).unwrap();
     assert_eq!(model.input_sizes(), vec![32, 64]);
-    assert_eq!(model.classifier_input_px(), 64);
+    assert_eq!(model.classifier_input_px(), Some(64));
     let frame = image::GrayImage::from_pixel(128, 128, image::Luma([255]));
     model.estimate(&frame).unwrap();
     model.estimate_mirrored(&frame).unwrap();

@@ -14,7 +14,7 @@ fn a_coarser_set_takes_the_finer_sets_classifier() {
     let data = egg_and_box(dir.path());
     let out = dir.path().join("models");
     let small = |set| TrainArgs {
-        model_set: set,
+        model_set: Some(set),
         channels: vec![8, 8, 8, 8, 8],
         ..train_args(&data, &out)
     };
@@ -142,7 +142,7 @@ fn a_regressor_that_training_would_reproduce_is_taken_from_the_other_set() {
     let dir = tempfile::tempdir().unwrap();
     let data = egg_and_box(dir.path());
     let small = |set, out: &str| TrainArgs {
-        model_set: set,
+        model_set: Some(set),
         channels: vec![8, 8, 8, 8, 8],
         ..train_args(&data, &dir.path().join(out))
     };
@@ -213,7 +213,7 @@ fn a_sets_networks_trained_apart_and_assembled_are_the_sets_own() {
     let dir = tempfile::tempdir().unwrap();
     let data = egg_and_box(dir.path());
     let m3 = |out: &str, networks: &[&str]| TrainArgs {
-        model_set: ModelSetName::M3,
+        model_set: Some(ModelSetName::M3),
         channels: vec![8, 8, 8, 8, 8],
         shared_trunk: true,
         sign_margin: 15.0,

@@ -187,15 +187,15 @@ pub fn bench_frame(args: &FrameBenchArgs) -> Result<FrameBench> {
         .map_or((0, 0, args.width, args.height), |c| {
             (c.x, c.y, c.width, c.height)
         });
+    let regressor_px = model.regressor_input_px(class);
+    let classifier_px = model.classifier_input_px().or(regressor_px).unwrap_or(0);
     let result = FrameBench {
         implementation: "tacpalm",
         frame: (args.width, args.height),
         crop,
         processed: path.processed().dimensions(),
-        cnn_input_px: model.classifier_input_px(),
-        cnn_regressor_input_px: model
-            .regressor_input_px(class)
-            .unwrap_or(model.classifier_input_px()),
+        cnn_input_px: classifier_px,
+        cnn_regressor_input_px: regressor_px.unwrap_or(classifier_px),
         cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
         cpu: cpu_description(),
         stages,

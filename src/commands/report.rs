@@ -385,16 +385,27 @@ mod tests {
             model_set: "M3".into(),
             object: "hemisphere-45".into(),
             frames: 3,
-            shape_accuracy: 1.0,
+            shape_accuracy: Some(1.0),
             x_mae_mm: Some(mae),
             y_mae_mm: None,
+            z_mae_mm: None,
+            rx_mae_deg: None,
+            ry_mae_deg: None,
             yaw_mae_deg: Some(0.25),
         };
         let text = String::from_utf8(csv_text(&[row]).unwrap()).unwrap();
         assert_eq!(
             text,
-            "model_set,object,frames,shape_accuracy,x_mae_mm,y_mae_mm,yaw_mae_deg\nM3,hemisphere-45,3,1.0000,1.084966,,0.25\n"
+            "model_set,object,frames,shape_accuracy,x_mae_mm,y_mae_mm,z_mae_mm,rx_mae_deg,\
+             ry_mae_deg,yaw_mae_deg\nM3,hemisphere-45,3,1.0000,1.084966,,,,,0.25\n"
         );
+        // A table written before the depth and tilt columns reads as it did.
+        let old = "model_set,object,frames,shape_accuracy,x_mae_mm,y_mae_mm,yaw_mae_deg\n\
+                   M3,hemisphere-45,3,1.0000,1.084966,,0.25\n";
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("old.csv"), old).unwrap();
+        let back = m3_rows(&dir.path().join("old.csv")).unwrap();
+        assert_eq!((back[0].z_mae_mm, back[0].yaw_mae_deg), (None, Some(0.25)));
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("table2.csv");
         std::fs::write(&path, text).unwrap();

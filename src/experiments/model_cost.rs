@@ -162,6 +162,9 @@ pub fn model_cost(args: &ModelCostArgs) -> Result<ModelCostSummary> {
         );
     };
     let set = args.model_set.set();
+    if !set.has_classifier() {
+        bail!("model-cost measures a class of M1, M2 or M3; --model-set single has no classes");
+    }
     let Some(class) = set.classes().iter().find(|c| c.name == args.class) else {
         let names: Vec<&str> = set.classes().iter().map(|c| c.name).collect();
         bail!(

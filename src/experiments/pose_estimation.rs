@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use tacpalm_perception::dataset::{Dataset, PoseAxis, Sample};
-use tacpalm_perception::model_sets::{Shape, angle_error, wrap};
+use tacpalm_perception::model_sets::{Class, ModelSet, Shape, angle_error, wrap};
 use tacpalm_perception::{PoseGuess, PoseModel};
 
 use crate::output::{cell, write_atomic, write_csv};
@@ -46,8 +46,9 @@ pub struct EvalArgs {
 }
 
 /// Errors of one model set on one object. MAEs are over the frames whose predicted class
-/// estimates that coordinate; `shape_correct` tells how many were classified into a class of the
-/// right shape.
+/// estimates that coordinate (M1–M3: where the object's shape defines it; a one-shape set:
+/// every coordinate it learned); `shape_correct` tells how many were classified into a class
+/// of the right shape (0 for a one-shape set, which has no classifier).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ObjectScore {
     /// Frames scored.
@@ -60,10 +61,140 @@ pub struct ObjectScore {
     pub y_mae_mm: Option<f64>,
     /// Mean |yaw error| modulo the shape's period, degrees.
     pub yaw_mae_deg: Option<f64>,
+    /// Mean |depth error|, mm (one-shape sets that learned it).
+    pub z_mae_mm: Option<f64>,
+    /// Mean |Rx error|, degrees (one-shape sets that learned it).
+    pub rx_mae_deg: Option<f64>,
+    /// Mean |Ry error|, degrees (one-shape sets that learned it).
+    pub ry_mae_deg: Option<f64>,
+}
+
+impl ObjectScore {
+    /// The MAE of `axis` (mm or degrees), if scored.
+    pub fn mae(&self, axis: PoseAxis) -> Option<f64> {
+        match axis {
+            PoseAxis::X => self.x_mae_mm,
+            PoseAxis::Y => self.y_mae_mm,
+            PoseAxis::Z => self.z_mae_mm,
+            PoseAxis::Rx => self.rx_mae_deg,
+            PoseAxis::Ry => self.ry_mae_deg,
+            PoseAxis::Rz => self.yaw_mae_deg,
+        }
+    }
 }
 
 /// Scores per model set and object: `scores[set][object]`.
 pub type Scores = BTreeMap<String, BTreeMap<String, ObjectScore>>;
+
+/// The object name of the frames of a dataset with no object column.
+pub const ALL_FRAMES: &str = "all frames";
+
+/// Running sums of one object's scores: frames, frames of the right shape, and per axis the
+/// summed absolute error and the frames it was scored on.
+#[derive(Debug, Clone, Copy, Default)]
+struct Sums {
+    frames: usize,
+    shape_correct: usize,
+    errors: [(f64, usize); 6],
+}
+
+impl Sums {
+    fn score(&self) -> ObjectScore {
+        let mae = |axis: PoseAxis| {
+            let (sum, n) = self.errors[axis as usize];
+            (n > 0).then(|| sum / n as f64)
+        };
+        ObjectScore {
+            frames: self.frames,
+            shape_correct: self.shape_correct,
+            x_mae_mm: mae(PoseAxis::X),
+            y_mae_mm: mae(PoseAxis::Y),
+            yaw_mae_deg: mae(PoseAxis::Rz),
+            z_mae_mm: mae(PoseAxis::Z),
+            rx_mae_deg: mae(PoseAxis::Rx),
+            ry_mae_deg: mae(PoseAxis::Ry),
+        }
+    }
+}
+
+/// One frame's scored coordinates: per axis its |error| and the point (true, shown) for the
+/// figure, a rotation shown as the truth plus its error modulo the period.
+type FrameScore = [Option<(f64, (f64, f64))>; 6];
+
+/// Scores a frame of a set of classes: the coordinates its object's shape defines, yaw modulo
+/// the shape's period; also whether the class chosen holds the shape.
+fn score_classified(
+    sample: &Sample,
+    guess: &PoseGuess,
+    classes: &[Class],
+) -> Result<(FrameScore, bool)> {
+    let shape = Shape::from_label(&sample.label).with_context(|| {
+        format!(
+            "{}: label '{}' names no known shape; a set of classes is scored by shape (a \
+             dataset of one shape takes a Single set)",
+            sample.image.display(),
+            sample.label
+        )
+    })?;
+    let right = classes[guess.class].shapes.contains(&shape);
+    let has = shape_axes(shape);
+    let mut out: FrameScore = Default::default();
+    for (axis, defined) in [(PoseAxis::X, has[0]), (PoseAxis::Y, has[1])] {
+        if let (true, Some(e), Some(t)) = (defined, guess.estimate.get(axis), sample.get(axis)) {
+            out[axis as usize] = Some(((e - t).abs(), (t, e)));
+        }
+    }
+    if let (Some(period), Some(e), Some(t)) = (
+        shape.yaw_period_deg(),
+        guess.estimate.yaw_deg,
+        sample.get(PoseAxis::Rz),
+    ) {
+        out[PoseAxis::Rz as usize] =
+            Some((angle_error(e, t, period), (t, t + wrap(e - t, period))));
+    }
+    Ok((out, right))
+}
+
+/// Scores a frame of a one-shape set: every coordinate it estimates and the frame has,
+/// rotations modulo 360°.
+fn score_single(sample: &Sample, guess: &PoseGuess) -> FrameScore {
+    let mut out: FrameScore = Default::default();
+    for axis in PoseAxis::ALL {
+        let (Some(e), Some(t)) = (guess.estimate.get(axis), sample.get(axis)) else {
+            continue;
+        };
+        out[axis as usize] = Some(match axis.is_rotation() {
+            true => (angle_error(e, t, 360.0), (t, t + wrap(e - t, 360.0))),
+            false => ((e - t).abs(), (t, e)),
+        });
+    }
+    out
+}
+
+/// The axes a figure shows for a set: M1–M3's X, Y and yaw; a one-shape set's targets.
+fn figure_axes(model: &PoseModel) -> Vec<PoseAxis> {
+    let card = model.card();
+    match card.model_set {
+        ModelSet::Single => card
+            .targets
+            .iter()
+            .filter_map(|t| PoseAxis::parse(t).ok())
+            .collect(),
+        _ => vec![PoseAxis::X, PoseAxis::Y, PoseAxis::Rz],
+    }
+}
+
+/// An axis as a figure or table names it, with its unit.
+fn axis_title(axis: PoseAxis) -> &'static str {
+    match axis {
+        PoseAxis::X => "X (mm)",
+        PoseAxis::Y => "Y (mm)",
+        PoseAxis::Z => "Z (mm)",
+        PoseAxis::Rx => "Rx (°)",
+        PoseAxis::Ry => "Ry (°)",
+        PoseAxis::Rz => "yaw (°)",
+    }
+}
 
 /// Evaluates every model set on the held-out frames and writes the tables.
 pub fn evaluate(args: &EvalArgs) -> Result<Scores> {
@@ -84,55 +215,43 @@ pub fn evaluate(args: &EvalArgs) -> Result<Scores> {
         } else {
             model.estimate_batch(&frames)?
         };
-        let classes = model.card().model_set.classes();
-        let mut sums: BTreeMap<String, [f64; 8]> = BTreeMap::new();
-        let mut points: [Vec<(f64, f64)>; 3] = Default::default();
+        let set = model.card().model_set;
+        let mut sums: BTreeMap<String, Sums> = BTreeMap::new();
+        let mut points: [Vec<(f64, f64)>; 6] = Default::default();
         for (sample, guess) in table.samples.iter().zip(&guesses) {
-            let shape = Shape::from_label(&sample.label)
-                .with_context(|| format!("label '{}' names no known shape", sample.label))?;
-            let e = guess.estimate;
-            let s = sums.entry(sample.label.clone()).or_default();
-            s[0] += 1.0;
-            if classes[guess.class].shapes.contains(&shape) {
-                s[1] += 1.0;
-            }
-            let has = shape_axes(shape);
-            if let (true, Some(x), Some(t)) = (has[0], e.x_mm, sample.get(PoseAxis::X)) {
-                s[2] += (x - t).abs();
-                s[3] += 1.0;
-                points[0].push((t, x));
-            }
-            if let (true, Some(y), Some(t)) = (has[1], e.y_mm, sample.get(PoseAxis::Y)) {
-                s[4] += (y - t).abs();
-                s[5] += 1.0;
-                points[1].push((t, y));
-            }
-            if let (Some(period), Some(yaw), Some(t)) =
-                (shape.yaw_period_deg(), e.yaw_deg, sample.get(PoseAxis::Rz))
+            let (scored, right) = match set {
+                ModelSet::Single => (score_single(sample, guess), false),
+                _ => score_classified(sample, guess, set.classes())?,
+            };
+            let object = match sample.label.is_empty() {
+                true => ALL_FRAMES.to_string(),
+                false => sample.label.clone(),
+            };
+            let s = sums.entry(object).or_default();
+            s.frames += 1;
+            s.shape_correct += usize::from(right);
+            for (k, (error, point)) in scored
+                .iter()
+                .enumerate()
+                .filter_map(|(k, v)| Some((k, (*v)?)))
             {
-                s[6] += angle_error(yaw, t, period);
-                s[7] += 1.0;
-                // Shown as the true yaw plus the error modulo the shape's symmetry.
-                points[2].push((t, t + wrap(yaw - t, period)));
+                s.errors[k].0 += error;
+                s.errors[k].1 += 1;
+                points[k].push(point);
             }
         }
-        let mut per_object: BTreeMap<String, usize> = BTreeMap::new();
-        for sample in &table.samples {
-            *per_object.entry(sample.label.clone()).or_default() += 1;
-        }
-        let name = format!("{:?}", model.card().model_set);
+        let name = format!("{set:?}");
         if args.predictions {
             let path = args
                 .out
                 .join(format!("predictions_{}.csv", name.to_lowercase()));
             write_csv(&path, &predictions(&table.samples, &guesses))?;
         }
-        let panels: Vec<Panel> = ["X (mm)", "Y (mm)", "yaw (°)"]
-            .iter()
-            .zip(points)
-            .map(|(title, points)| Panel {
-                title: title.to_string(),
-                points,
+        let panels: Vec<Panel> = figure_axes(&model)
+            .into_iter()
+            .map(|axis| Panel {
+                title: axis_title(axis).to_string(),
+                points: std::mem::take(&mut points[axis as usize]),
             })
             .collect();
         let figure = args.out.join(format!("fig10_{}.png", name.to_lowercase()));
@@ -142,20 +261,7 @@ pub fn evaluate(args: &EvalArgs) -> Result<Scores> {
             &panels,
         )?;
         let entry = scores.entry(name).or_default();
-        for (object, frames) in per_object {
-            let s = sums.get(&object).copied().unwrap_or_default();
-            let mean = |sum: f64, n: f64| (n > 0.0).then(|| sum / n);
-            entry.insert(
-                object,
-                ObjectScore {
-                    frames,
-                    shape_correct: s[1] as usize,
-                    x_mae_mm: mean(s[2], s[3]),
-                    y_mae_mm: mean(s[4], s[5]),
-                    yaw_mae_deg: mean(s[6], s[7]),
-                },
-            );
-        }
+        entry.extend(sums.into_iter().map(|(object, s)| (object, s.score())));
     }
     write_tables(&args.out, &scores)?;
     Ok(scores)
@@ -194,6 +300,21 @@ pub struct PredictionRecord {
     /// Estimated yaw, degrees.
     #[serde(serialize_with = "cell::opt::<3, _>")]
     pub yaw_deg: Option<f64>,
+    /// True Rx, degrees.
+    #[serde(default, serialize_with = "cell::opt::<3, _>")]
+    pub true_rx_deg: Option<f64>,
+    /// True Ry, degrees.
+    #[serde(default, serialize_with = "cell::opt::<3, _>")]
+    pub true_ry_deg: Option<f64>,
+    /// Estimated depth Z, mm (one-shape sets).
+    #[serde(default, serialize_with = "cell::opt::<3, _>")]
+    pub z_mm: Option<f64>,
+    /// Estimated Rx, degrees (one-shape sets).
+    #[serde(default, serialize_with = "cell::opt::<3, _>")]
+    pub rx_deg: Option<f64>,
+    /// Estimated Ry, degrees (one-shape sets).
+    #[serde(default, serialize_with = "cell::opt::<3, _>")]
+    pub ry_deg: Option<f64>,
 }
 
 /// One record per frame of `samples`, with its guess.
@@ -213,6 +334,11 @@ fn predictions(samples: &[Sample], guesses: &[PoseGuess]) -> Vec<PredictionRecor
             x_mm: guess.estimate.x_mm,
             y_mm: guess.estimate.y_mm,
             yaw_deg: guess.estimate.yaw_deg,
+            true_rx_deg: sample.get(PoseAxis::Rx),
+            true_ry_deg: sample.get(PoseAxis::Ry),
+            z_mm: guess.estimate.z_mm,
+            rx_deg: guess.estimate.rx_deg,
+            ry_deg: guess.estimate.ry_deg,
         })
         .collect()
 }
@@ -222,21 +348,31 @@ fn predictions(samples: &[Sample], guesses: &[PoseGuess]) -> Vec<PredictionRecor
 /// `table2.md` rounds, not a rounded one again.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Table2Record {
-    /// `M1`, `M2` or `M3`.
+    /// `M1`, `M2`, `M3` or `Single`.
     pub model_set: String,
-    /// `family-size`.
+    /// `family-size` ([`ALL_FRAMES`] for a dataset with no object column).
     pub object: String,
     /// Frames scored.
     pub frames: usize,
-    /// Fraction of frames classified into a class of the right shape.
-    #[serde(serialize_with = "cell::fixed::<4, _>")]
-    pub shape_accuracy: f64,
+    /// Fraction of frames classified into a class of the right shape (empty: a one-shape
+    /// set, which has no classifier).
+    #[serde(serialize_with = "cell::opt::<4, _>")]
+    pub shape_accuracy: Option<f64>,
     /// X MAE, mm.
     #[serde(serialize_with = "cell::shortest")]
     pub x_mae_mm: Option<f64>,
     /// Y MAE, mm.
     #[serde(serialize_with = "cell::shortest")]
     pub y_mae_mm: Option<f64>,
+    /// Depth MAE, mm (a table written before 2026-12-24 has no such column).
+    #[serde(default, serialize_with = "cell::shortest")]
+    pub z_mae_mm: Option<f64>,
+    /// Rx MAE, degrees.
+    #[serde(default, serialize_with = "cell::shortest")]
+    pub rx_mae_deg: Option<f64>,
+    /// Ry MAE, degrees.
+    #[serde(default, serialize_with = "cell::shortest")]
+    pub ry_mae_deg: Option<f64>,
     /// Yaw MAE, degrees.
     #[serde(serialize_with = "cell::shortest")]
     pub yaw_mae_deg: Option<f64>,
@@ -266,15 +402,27 @@ impl std::fmt::Display for EvalSummary {
         let mm = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.2}"));
         for (set, objects) in &self.scores {
             for (object, s) in objects {
-                writeln!(
+                let shape = match set.as_str() {
+                    "Single" => format!("{} frames", s.frames),
+                    _ => format!("shape {:>3}/{:<3}", s.shape_correct, s.frames),
+                };
+                write!(
                     f,
-                    "  {set} {object:<22} shape {:>3}/{:<3}  X {} mm  Y {} mm  yaw {}°",
-                    s.shape_correct,
-                    s.frames,
+                    "  {set} {object:<22} {shape}  X {} mm  Y {} mm  yaw {}°",
                     mm(s.x_mae_mm),
                     mm(s.y_mae_mm),
                     mm(s.yaw_mae_deg)
                 )?;
+                for (name, unit, mae) in [
+                    ("Z", " mm", s.z_mae_mm),
+                    ("Rx", "°", s.rx_mae_deg),
+                    ("Ry", "°", s.ry_mae_deg),
+                ] {
+                    if let Some(v) = mae {
+                        write!(f, "  {name} {v:.2}{unit}")?;
+                    }
+                }
+                writeln!(f)?;
             }
         }
         write!(f, "wrote {}", self.table.display())
@@ -291,14 +439,18 @@ fn shape_axes(shape: Shape) -> [bool; 2] {
 }
 
 fn write_tables(out: &Path, scores: &Scores) -> Result<()> {
-    let fmt = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.2}"));
+    let axes = table_axes(scores);
     let mut records = Vec::new();
     let mut md = String::from(
-        "MAE on the held-out frames; in brackets the paper's Table 2 (real palm) where it has the object.\n\n| model set | object | frames | shape acc. | X MAE (mm) | Y MAE (mm) | yaw MAE (°) |\n| --- | --- | --- | --- | --- | --- | --- |\n",
+        "MAE on the held-out frames; in brackets the paper's Table 2 (real palm) where it has the object.\n\n| model set | object | frames | shape acc. |",
     );
+    for &axis in &axes {
+        md.push_str(&format!(" {} |", mae_heading(axis)));
+    }
+    md.push_str(&format!("\n|{}\n", " --- |".repeat(4 + axes.len())));
     for (set, objects) in scores {
         for (object, s) in objects {
-            let acc = s.shape_correct as f64 / s.frames.max(1) as f64;
+            let acc = (set != "Single").then(|| s.shape_correct as f64 / s.frames.max(1) as f64);
             records.push(Table2Record {
                 model_set: set.clone(),
                 object: object.clone(),
@@ -306,24 +458,134 @@ fn write_tables(out: &Path, scores: &Scores) -> Result<()> {
                 shape_accuracy: acc,
                 x_mae_mm: s.x_mae_mm,
                 y_mae_mm: s.y_mae_mm,
+                z_mae_mm: s.z_mae_mm,
+                rx_mae_deg: s.rx_mae_deg,
+                ry_mae_deg: s.ry_mae_deg,
                 yaw_mae_deg: s.yaw_mae_deg,
             });
             let paper = crate::paper::table2(object, set);
-            let cell = |ours: Option<f64>, theirs: Option<f64>| match theirs {
-                Some(p) => format!("{} ({p:.2})", fmt(ours)),
-                None => fmt(ours),
+            let theirs = |axis: PoseAxis| match axis {
+                PoseAxis::X => paper.and_then(|p| p.x_mm),
+                PoseAxis::Y => paper.and_then(|p| p.y_mm),
+                PoseAxis::Rz => paper.and_then(|p| p.yaw_deg),
+                _ => None,
             };
-            md.push_str(&format!(
-                "| {set} | {object} | {} | {:.0} % | {} | {} | {} |\n",
-                s.frames,
-                100.0 * acc,
-                cell(s.x_mae_mm, paper.and_then(|p| p.x_mm)),
-                cell(s.y_mae_mm, paper.and_then(|p| p.y_mm)),
-                cell(s.yaw_mae_deg, paper.and_then(|p| p.yaw_deg))
-            ));
+            let acc = acc.map_or("—".to_string(), |a| format!("{:.0} %", 100.0 * a));
+            md.push_str(&format!("| {set} | {object} | {} | {acc} |", s.frames));
+            for &axis in &axes {
+                let ours = s.mae(axis).map_or("—".to_string(), |v| format!("{v:.2}"));
+                match theirs(axis) {
+                    Some(p) => md.push_str(&format!(" {ours} ({p:.2}) |")),
+                    None => md.push_str(&format!(" {ours} |")),
+                }
+            }
+            md.push('\n');
         }
     }
     write_csv(&out.join("table2.csv"), &records)?;
     write_atomic(&out.join("table2.md"), md.as_bytes())?;
     Ok(())
+}
+
+/// The MAE columns of `table2.md`: X, Y and yaw where a set of classes was evaluated, and
+/// every other axis some set scored, in column order (X, Y, Z, Rx, Ry, yaw).
+fn table_axes(scores: &Scores) -> Vec<PoseAxis> {
+    let classified = scores.keys().any(|set| set != "Single");
+    let order = [
+        PoseAxis::X,
+        PoseAxis::Y,
+        PoseAxis::Z,
+        PoseAxis::Rx,
+        PoseAxis::Ry,
+        PoseAxis::Rz,
+    ];
+    order
+        .into_iter()
+        .filter(|&axis| {
+            let paper_axis = matches!(axis, PoseAxis::X | PoseAxis::Y | PoseAxis::Rz);
+            let scored = scores
+                .values()
+                .flat_map(|o| o.values())
+                .any(|s| s.mae(axis).is_some());
+            (classified && paper_axis) || scored
+        })
+        .collect()
+}
+
+/// An MAE column's heading, with its unit.
+fn mae_heading(axis: PoseAxis) -> String {
+    let title = axis_title(axis);
+    let (name, unit) = title.split_once(' ').unwrap_or((title, ""));
+    format!("{name} MAE {unit}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::output::read_csv;
+
+    /// The scores a committed `table2.csv` records (shape counts from the accuracy).
+    fn scores_of(path: &Path) -> Scores {
+        let rows: Vec<Table2Record> = read_csv(path).unwrap();
+        let mut scores = Scores::new();
+        for r in rows {
+            let score = ObjectScore {
+                frames: r.frames,
+                shape_correct: (r.shape_accuracy.unwrap_or(0.0) * r.frames as f64).round() as usize,
+                x_mae_mm: r.x_mae_mm,
+                y_mae_mm: r.y_mae_mm,
+                yaw_mae_deg: r.yaw_mae_deg,
+                z_mae_mm: r.z_mae_mm,
+                rx_mae_deg: r.rx_mae_deg,
+                ry_mae_deg: r.ry_mae_deg,
+            };
+            scores
+                .entry(r.model_set)
+                .or_default()
+                .insert(r.object, score);
+        }
+        scores
+    }
+
+    #[test]
+    fn the_committed_tables_are_what_their_scores_write() {
+        for dir in ["results/table2", "results/table2-mirrored"] {
+            let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join(dir);
+            let out = tempfile::tempdir().unwrap();
+            write_tables(out.path(), &scores_of(&dir.join("table2.csv"))).unwrap();
+            for file in ["table2.csv", "table2.md"] {
+                let ours = std::fs::read_to_string(out.path().join(file)).unwrap();
+                let committed = std::fs::read_to_string(dir.join(file)).unwrap();
+                assert_eq!(ours, committed, "{}", dir.join(file).display());
+            }
+        }
+    }
+
+    #[test]
+    fn a_single_set_gets_a_column_per_learned_axis_and_no_shape_accuracy() {
+        let score = ObjectScore {
+            frames: 10,
+            y_mae_mm: Some(0.25),
+            z_mae_mm: Some(0.125),
+            yaw_mae_deg: Some(3.5),
+            ..ObjectScore::default()
+        };
+        let mut scores = Scores::new();
+        scores
+            .entry("Single".into())
+            .or_default()
+            .insert(ALL_FRAMES.into(), score);
+        let out = tempfile::tempdir().unwrap();
+        write_tables(out.path(), &scores).unwrap();
+        let md = std::fs::read_to_string(out.path().join("table2.md")).unwrap();
+        assert!(
+            md.contains("| shape acc. | Y MAE (mm) | Z MAE (mm) | yaw MAE (°) |\n| --- | --- | --- | --- | --- | --- | --- |\n| Single | all frames | 10 | — | 0.25 | 0.12 | 3.50 |"),
+            "{md}"
+        );
+        let csv = std::fs::read_to_string(out.path().join("table2.csv")).unwrap();
+        assert!(
+            csv.ends_with("\nSingle,all frames,10,,,0.25,0.125,,,3.5\n"),
+            "{csv}"
+        );
+    }
 }

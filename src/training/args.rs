@@ -15,6 +15,16 @@ pub enum ModelSetName {
     M2,
     /// 7 classes.
     M3,
+    /// No classifier: one network for a dataset of one shape.
+    Single,
+}
+
+impl TrainArgs {
+    /// The model set's name, `single` when left out (`train` refuses that for a dataset
+    /// with objects before any work).
+    pub fn set_name(&self) -> ModelSetName {
+        self.model_set.unwrap_or(ModelSetName::Single)
+    }
 }
 
 impl ModelSetName {
@@ -24,6 +34,7 @@ impl ModelSetName {
             ModelSetName::M1 => ModelSet::M1,
             ModelSetName::M2 => ModelSet::M2,
             ModelSetName::M3 => ModelSet::M3,
+            ModelSetName::Single => ModelSet::Single,
         }
     }
 }
@@ -31,15 +42,20 @@ impl ModelSetName {
 /// Options of `train`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct TrainArgs {
-    /// Which model set.
+    /// Which model set: m1, m2 or m3 (the paper's: a shape classifier and a regressor per
+    /// class; the dataset names each frame's object), or single (one network, no classifier:
+    /// a dataset of one shape, such as a real TacTip's published edge or surface set). Left
+    /// out: single for a dataset with no object column; a dataset with objects must choose.
     #[arg(long, value_enum)]
-    pub model_set: ModelSetName,
+    pub model_set: Option<ModelSetName>,
     /// Dataset folder (Bristol layout), e.g. from `tacpalm collect`.
     #[arg(long, default_value = "data/synthetic")]
     pub data: PathBuf,
-    /// Pose columns to learn, comma-separated (x, y, Rz; or pose_x …, pose_1 …). Each must be
-    /// one the model set's classes learn (M1–M3: x, y, Rz), a column of the dataset, and not
-    /// the same in every row; training refuses any other, naming it.
+    /// Pose columns to learn, comma-separated (x, y, z, Rx, Ry, Rz; or pose_x …, pose_1 …).
+    /// Each must be one the model set's classes learn (M1–M3: x, y, Rz; single: any), a
+    /// column of the dataset, and not the same in every row; training refuses any other,
+    /// naming it. A single set scales each over its training range to [−1, 1] and learns a
+    /// rotation spanning 180° or more as its sin and cos.
     #[arg(long, value_delimiter = ',', default_value = "x,y,Rz")]
     pub targets: Vec<String>,
     /// Network input side, pixels (a multiple of 32).

@@ -16,7 +16,6 @@ use super::frames::LazyInputs;
 use super::network::{fit, mirror_names, weights_file};
 use super::plan::{Plan, shared_name, wanted};
 use super::{refuse_training, shared, within_margin};
-use crate::output::write_atomic;
 
 /// A regressor's network: activation, input side (px), convolution widths and epoch limit.
 type Kind = (Activation, usize, [usize; 5], Option<usize>);
@@ -63,8 +62,7 @@ impl Plan<'_> {
             options: self.options,
             command,
         };
-        let text = ron::ser::to_string_pretty(&card, ron::ser::PrettyConfig::default())?;
-        write_atomic(&self.dir.join("model_card.ron"), text.as_bytes())?;
+        super::write_card(&self.dir, &card)?;
         Ok(card)
     }
 

@@ -1,7 +1,8 @@
 //! Training a model set (`tacpalm train --model-set m1|m2|m3`, §IV.C) on a Bristol-layout
-//! dataset — a shape classifier plus one regressor per class — and writes each network as
-//! safetensors with a model card (`model_card.ron`: architecture, dataset fingerprint, split,
-//! options, validation losses).
+//! dataset — a shape classifier plus one regressor per class, or for a dataset of one shape a
+//! single network (`--model-set single`, [`single`]) — and writes each network as safetensors
+//! with a model card (`model_card.ron`: architecture, dataset fingerprint, split, options,
+//! validation losses).
 //!
 //! Only the dataset's training table is used (`train/`, or the single table); it is split 80/20
 //! into training and validation samples. A held-out `test/` table is left for evaluation.
@@ -11,7 +12,7 @@ use std::path::Path;
 use anyhow::{Context, Result, bail};
 use tacpalm_perception::card::ModelCard;
 use tacpalm_perception::dataset::{PoseAxis, Sample};
-use tacpalm_perception::model_sets::{Class, Shape};
+use tacpalm_perception::model_sets::{Class, ModelSet, Shape};
 
 mod args;
 mod borrow;
@@ -20,6 +21,7 @@ mod frames;
 mod network;
 mod plan;
 mod shared;
+mod single;
 pub use args::{ModelSetName, TrainArgs};
 pub use frames::{load_frames, load_inputs};
 use plan::{Plan, validate};
@@ -56,10 +58,42 @@ impl std::fmt::Display for TrainSummary<'_> {
 /// Trains the model set and writes its weights and card; returns the card. `command` is the
 /// command line recorded in the card.
 pub fn train_model_set(args: &TrainArgs, command: String) -> Result<ModelCard> {
+    if model_set_of(args)? == ModelSet::Single {
+        let axes = plan::parse_axes(&args.targets)?;
+        return single::train_single(args, &axes, command);
+    }
     let checked = validate(args)?;
     let plan = Plan::new(args, checked)?;
     let networks = plan.fit()?;
     plan.write_card(networks, command)
+}
+
+/// The model set `--model-set` names; left out, a one-shape set for a dataset with no object
+/// column, and a refusal for one with objects (which set of classes is the user's choice).
+fn model_set_of(args: &TrainArgs) -> Result<ModelSet> {
+    if let Some(name) = args.model_set {
+        return Ok(name.set());
+    }
+    let table = plan::training_table(args)?;
+    if let Some(labelled) = table.samples.iter().find(|s| !s.label.is_empty()) {
+        bail!(
+            "{} names objects (e.g. '{}' for {}): choose --model-set m1, m2 or m3 for a shape \
+             classifier and a regressor per class, or --model-set single for one network over \
+             every frame",
+            table.source.display(),
+            labelled.label,
+            labelled.image.display()
+        );
+    }
+    Ok(ModelSet::Single)
+}
+
+/// Writes `card` as `model_card.ron` into its set's folder `dir` (atomically).
+fn write_card(dir: &Path, card: &ModelCard) -> Result<()> {
+    let text = ron::ser::to_string_pretty(card, ron::ser::PrettyConfig::default())?;
+    let path = dir.join(tacpalm_perception::card::CARD_FILE);
+    crate::output::write_atomic(&path, text.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 /// Whether `--networks` asks for some regressor (none named: every network).

@@ -65,6 +65,7 @@ pub(super) fn fit(
         mirrors: mirror_names(views, options),
         sign_margin_deg: None,
         head_offset: None,
+        targets: Vec::new(),
     })
 }
 

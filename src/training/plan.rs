@@ -27,12 +27,8 @@ pub(super) struct Checked {
 
 /// Step 1: the options that contradict each other are refused, with what to change.
 pub(super) fn validate(args: &TrainArgs) -> Result<Checked> {
-    let axes: Vec<PoseAxis> = args
-        .targets
-        .iter()
-        .map(|t| PoseAxis::parse(t))
-        .collect::<Result<_, _>>()?;
-    refuse_unlearned_axes(args.model_set.set(), &axes)?;
+    let axes = parse_axes(&args.targets)?;
+    refuse_unlearned_axes(args.set_name().set(), &axes)?;
     if args.mirror_augment
         && let Some(axis) = axes
             .iter()
@@ -43,13 +39,13 @@ pub(super) fn validate(args: &TrainArgs) -> Result<Checked> {
             axis.column()
         );
     }
-    if args.yaw_encoding != YawEncoding::SinCos && args.model_set == ModelSetName::M3 {
+    if args.yaw_encoding != YawEncoding::SinCos && args.set_name() == ModelSetName::M3 {
         bail!(
             "--yaw-encoding applies to M1 and M2: M3's regressors learn |yaw|, its sign from \
              the class; drop it (or see --magnitude-encoding)"
         );
     }
-    if args.magnitude_encoding != MagnitudeEncoding::Number && args.model_set != ModelSetName::M3 {
+    if args.magnitude_encoding != MagnitudeEncoding::Number && args.set_name() != ModelSetName::M3 {
         bail!(
             "--magnitude-encoding applies to M3, whose classes learn |yaw|: M1's and M2's learn \
              a signed yaw (see --yaw-encoding); drop it"
@@ -82,6 +78,19 @@ pub(super) fn validate(args: &TrainArgs) -> Result<Checked> {
     })
 }
 
+/// The axes `--targets` names, each once.
+pub(super) fn parse_axes(targets: &[String]) -> Result<Vec<PoseAxis>> {
+    let mut axes: Vec<PoseAxis> = Vec::new();
+    for t in targets {
+        let axis = PoseAxis::parse(t)?;
+        if axes.contains(&axis) {
+            bail!("--targets names {} twice; name it once", axis.column());
+        }
+        axes.push(axis);
+    }
+    Ok(axes)
+}
+
 /// Every axis of `--targets` must be one some class of `set` learns: none is dropped in
 /// silence.
 fn refuse_unlearned_axes(set: ModelSet, axes: &[PoseAxis]) -> Result<()> {
@@ -108,7 +117,7 @@ fn refuse_unlearned_axes(set: ModelSet, axes: &[PoseAxis]) -> Result<()> {
 
 /// Every axis of `--targets` must be a column of the table, and vary over it: a target the
 /// data lacks, or that has one value in every row, teaches nothing.
-fn refuse_missing_or_constant_axes(table: &Table, axes: &[PoseAxis]) -> Result<()> {
+pub(super) fn refuse_missing_or_constant_axes(table: &Table, axes: &[PoseAxis]) -> Result<()> {
     let file = table.source.display();
     for &axis in axes {
         if !table.axes.contains(&axis) {
@@ -200,7 +209,7 @@ impl<'a> Plan<'a> {
     /// Plans the training `args` ask for.
     pub fn new(args: &'a TrainArgs, checked: Checked) -> Result<Self> {
         let table = training_table(args)?;
-        let set = args.model_set.set();
+        let set = args.set_name().set();
         let fingerprint = fingerprint(&table.source)?;
         let classifier_px = args.classifier_input.unwrap_or(args.input);
         let edge_px = args.edge_input.unwrap_or(args.input);
@@ -246,7 +255,7 @@ impl<'a> Plan<'a> {
         let channels = five_channels(&args.channels, "--channels")?;
         let dir = args
             .out
-            .join(format!("{:?}", args.model_set).to_lowercase());
+            .join(format!("{:?}", args.set_name()).to_lowercase());
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
         let targets_learned: Vec<String> = checked
             .axes
@@ -378,7 +387,7 @@ impl<'a> Plan<'a> {
         if let Some(unknown) = args.networks.iter().find(|n| !trains.contains(&n.as_str())) {
             bail!(
                 "--networks names '{unknown}', which is none of the networks {:?} trains here: {}",
-                args.model_set,
+                args.set_name(),
                 trains.join(", ")
             );
         }
@@ -392,7 +401,7 @@ pub(super) fn shared_name(edge: bool) -> &'static str {
 }
 
 /// The dataset's training table, at most `--per-object` samples of each object.
-fn training_table(args: &TrainArgs) -> Result<Table> {
+pub(super) fn training_table(args: &TrainArgs) -> Result<Table> {
     let mut table = match Dataset::open(&args.data)? {
         Dataset::Single(t) => t,
         Dataset::Split { train, .. } => train,
@@ -417,8 +426,19 @@ fn labels(table: &Table, set: ModelSet) -> Result<(Vec<Shape>, Vec<usize>)> {
         .samples
         .iter()
         .map(|s| {
-            Shape::from_label(&s.label).with_context(|| {
-                format!("{}: label '{}' names no known shape (hemisphere, ellipsoid, lateral-cylinder, curved-edge, cuboid)", table.source.display(), s.label)
+            Shape::from_label(&s.label).with_context(|| match s.label.is_empty() {
+                true => format!(
+                    "{}: {} names no object: {set:?} needs each frame's shape; for a dataset of \
+                     one shape leave out --model-set (or give --model-set single)",
+                    table.source.display(),
+                    s.image.display()
+                ),
+                false => format!(
+                    "{}: label '{}' names no known shape (hemisphere, ellipsoid, \
+                     lateral-cylinder, curved-edge, cuboid)",
+                    table.source.display(),
+                    s.label
+                ),
             })
         })
         .collect::<Result<_>>()?;

@@ -9,7 +9,7 @@ use tacpalm_perception::train::LrSchedule;
 /// `train`'s options for a quick M2 on `data` into `out`: one epoch, the default widths.
 pub fn train_args(data: &std::path::Path, out: &std::path::Path) -> TrainArgs {
     TrainArgs {
-        model_set: ModelSetName::M2,
+        model_set: Some(ModelSetName::M2),
         data: data.to_path_buf(),
         targets: vec!["x".into(), "y".into(), "Rz".into()],
         input: 64,

@@ -65,7 +65,7 @@ impl Default for DepthLimit {
 pub struct PoseEstimate {
     /// The predicted class (`sphere`, `ellipsoid+`, `edge-`, …); empty before the first estimate.
     pub class: String,
-    /// The model set that made it (`M1`, `M2`, `M3`).
+    /// The model set that made it (`M1`, `M2`, `M3`, `Single`).
     pub model_set: String,
     /// Relative X of the contact feature, palm frame, mm (`None` where the class has none).
     pub x_mm: Option<f64>,
@@ -73,6 +73,15 @@ pub struct PoseEstimate {
     pub y_mm: Option<f64>,
     /// Relative yaw, degrees.
     pub yaw_deg: Option<f64>,
+    /// Depth, mm (a one-shape model set that learned it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub z_mm: Option<f64>,
+    /// Rotation about the palm's x axis, degrees (a one-shape model set that learned it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rx_deg: Option<f64>,
+    /// Rotation about the palm's y axis, degrees (a one-shape model set that learned it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ry_deg: Option<f64>,
     /// An edge class that placed the edge outside the perceptual field: a flat top.
     pub flat_top: bool,
     /// The frame it was estimated from.

@@ -63,6 +63,10 @@ pub struct NetworkCard {
     /// the network is the class's own.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub head_offset: Option<usize>,
+    /// The targets of a one-shape set's network ([`ModelSet::Single`]), each with its
+    /// training range, in output order (its `outputs` name them). Empty: its class's.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub targets: Vec<Target>,
 }
 
 /// The model card of a trained model set.
@@ -166,6 +170,9 @@ impl ModelCard {
     /// regressor's its class's targets, within its network's outputs (`head_offset`
     /// included). The message names the network and what was expected.
     pub fn validate(&self) -> Result<(), String> {
+        if self.model_set == ModelSet::Single {
+            return check_single(&self.networks);
+        }
         let classes = self.model_set.classes();
         let mut seen: Vec<&str> = Vec::new();
         for n in &self.networks {
@@ -177,6 +184,12 @@ impl ModelCard {
                 .validate()
                 .map_err(|e| format!("network {:?}: {e}", n.name))?;
             check_training_record(n)?;
+            if !n.targets.is_empty() {
+                return Err(format!(
+                    "network {:?} lists targets, which only a Single set's network has",
+                    n.name
+                ));
+            }
             if n.name == "classifier" {
                 check_classifier(n, self.model_set)?;
                 continue;
@@ -220,6 +233,59 @@ fn check_training_record(n: &NetworkCard) -> Result<(), String> {
     {
         return Err(format!(
             "{name}'s sign_margin_deg is {margin}; it must lie in [0, 180] degrees"
+        ));
+    }
+    Ok(())
+}
+
+/// Checks a one-shape set: one network, `pose`, a regressor whose `targets` are named by its
+/// outputs in order and fill them, each linear target over a range `low < high`.
+fn check_single(networks: &[NetworkCard]) -> Result<(), String> {
+    let [n] = networks else {
+        return Err(format!(
+            "a Single set has one network, `pose`; this card has {}",
+            networks.len()
+        ));
+    };
+    if n.name != "pose" {
+        return Err(format!(
+            "a Single set's network is `pose`, not {:?}",
+            n.name
+        ));
+    }
+    n.config.validate().map_err(|e| format!("pose: {e}"))?;
+    check_training_record(n)?;
+    if n.objective != Objective::Regression {
+        return Err("pose's objective must be Regression".into());
+    }
+    if n.targets.is_empty() {
+        return Err("pose lists no targets".into());
+    }
+    for t in &n.targets {
+        let ok = match *t {
+            Target::Linear { low, high, .. } => low.is_finite() && high.is_finite() && low < high,
+            Target::Turn { axis } => axis.is_rotation(),
+            _ => false,
+        };
+        if !ok {
+            return Err(format!(
+                "pose's target {t:?} is not a one-shape target (Linear with low < high, or \
+                 Turn of a rotation)"
+            ));
+        }
+    }
+    let names: Vec<String> = n.targets.iter().map(|t| format!("{t:?}")).collect();
+    if n.outputs != names {
+        return Err(format!(
+            "pose's outputs {:?} must name its targets {names:?}",
+            n.outputs
+        ));
+    }
+    let width: usize = n.targets.iter().map(|t| t.width()).sum();
+    if width != n.config.outputs || n.head_offset.is_some() {
+        return Err(format!(
+            "pose's targets take {width} outputs; its network has {}",
+            n.config.outputs
         ));
     }
     Ok(())

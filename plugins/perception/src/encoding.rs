@@ -2,13 +2,15 @@
 //! scaled to [−1, 1]; periodic yaw as (sin, cos) of its phase, as the paper's degrees
 //! (`train --yaw-encoding degrees`, M1 and M2) or, for M3's signed classes, as |yaw| — a
 //! number scaled to [−1, 1] or (sin, cos) of its phase (`train --magnitude-encoding`) — with
-//! the sign from the class.
+//! the sign from the class. A one-shape set's targets ([`Target::Linear`], [`Target::Turn`])
+//! carry their own training range: any of the six coordinates, scaled to [−1, 1] over it, or a
+//! rotation spanning half a turn or more as (sin, cos).
 
 use crate::dataset::{PoseAxis, Sample};
 use crate::model_sets::{Class, FIELD_MM, Shape};
 
 /// One regression target of a class.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Target {
     /// X, mm, in [−12, 12]; one output.
     X,
@@ -37,13 +39,29 @@ pub enum Target {
         /// 180 for curved tops, 360 for edges.
         period_deg: f64,
     },
+    /// A one-shape set's coordinate (mm or degrees) scaled from its training range
+    /// [`low`, `high`] to [−1, 1]; one output ([`Target::for_range`]).
+    Linear {
+        /// The coordinate.
+        axis: PoseAxis,
+        /// Least value in training, mm or degrees.
+        low: f64,
+        /// Greatest value in training, mm or degrees (above `low`).
+        high: f64,
+    },
+    /// A one-shape set's rotation whose training range spans half a turn or more, as (sin,
+    /// cos) of the angle (period 360°); two outputs, scored modulo 360°.
+    Turn {
+        /// The rotation: Rx, Ry or Rz.
+        axis: PoseAxis,
+    },
 }
 
 impl Target {
     /// Network outputs this target takes.
     pub fn width(self) -> usize {
         match self {
-            Target::Yaw { .. } | Target::YawMagnitudeSinCos { .. } => 2,
+            Target::Yaw { .. } | Target::YawMagnitudeSinCos { .. } | Target::Turn { .. } => 2,
             _ => 1,
         }
     }
@@ -69,10 +87,26 @@ impl Target {
         }
     }
 
-    /// The period of its yaw, degrees; `None` for X and Y.
+    /// A one-shape set's target for `axis` whose training values run from `low` to `high`:
+    /// a rotation spanning 180° or more turns ([`Target::Turn`]), any other coordinate is
+    /// scaled ([`Target::Linear`]). `None` unless `low < high`, both finite: a constant
+    /// coordinate teaches nothing.
+    pub fn for_range(axis: PoseAxis, low: f64, high: f64) -> Option<Target> {
+        if !(low.is_finite() && high.is_finite() && low < high) {
+            return None;
+        }
+        Some(match axis.is_rotation() && high - low >= 180.0 {
+            true => Target::Turn { axis },
+            false => Target::Linear { axis, low, high },
+        })
+    }
+
+    /// The period of its yaw, degrees; `None` for X, Y and a one-shape set's targets but a
+    /// turn of Rz (360).
     pub fn yaw_period_deg(self) -> Option<f64> {
         match self {
-            Target::X | Target::Y => None,
+            Target::X | Target::Y | Target::Linear { .. } => None,
+            Target::Turn { axis } => (axis == PoseAxis::Rz).then_some(360.0),
             Target::Yaw { period_deg }
             | Target::YawMagnitude { period_deg }
             | Target::YawMagnitudeSinCos { period_deg }
@@ -85,6 +119,7 @@ impl Target {
         match self {
             Target::X => PoseAxis::X,
             Target::Y => PoseAxis::Y,
+            Target::Linear { axis, .. } | Target::Turn { axis } => axis,
             // every other target is a form of yaw
             _ => PoseAxis::Rz,
         }
@@ -207,6 +242,15 @@ pub fn encode_for_sign(
                 let yaw = wrap(sample.get(PoseAxis::Rz)?, period_deg);
                 out.push((yaw / (period_deg / 2.0)) as f32);
             }
+            Target::Linear { axis, low, high } => {
+                let v = sample.get(axis)?;
+                out.push((2.0 * (v - low) / (high - low) - 1.0) as f32);
+            }
+            Target::Turn { axis } => {
+                let (sin, cos) = sample.get(axis)?.to_radians().sin_cos();
+                out.push(sin as f32);
+                out.push(cos as f32);
+            }
         }
     }
     Some(out)
@@ -265,6 +309,37 @@ pub struct Estimate {
     pub y_mm: Option<f64>,
     /// Yaw, degrees, wrapped into the class's period.
     pub yaw_deg: Option<f64>,
+    /// Depth Z, mm (one-shape sets only).
+    pub z_mm: Option<f64>,
+    /// Rotation about x, degrees (one-shape sets only).
+    pub rx_deg: Option<f64>,
+    /// Rotation about y, degrees (one-shape sets only).
+    pub ry_deg: Option<f64>,
+}
+
+impl Estimate {
+    /// The estimate of `axis` (mm or degrees), if made.
+    pub fn get(&self, axis: PoseAxis) -> Option<f64> {
+        match axis {
+            PoseAxis::X => self.x_mm,
+            PoseAxis::Y => self.y_mm,
+            PoseAxis::Z => self.z_mm,
+            PoseAxis::Rx => self.rx_deg,
+            PoseAxis::Ry => self.ry_deg,
+            PoseAxis::Rz => self.yaw_deg,
+        }
+    }
+
+    fn slot(&mut self, axis: PoseAxis) -> &mut Option<f64> {
+        match axis {
+            PoseAxis::X => &mut self.x_mm,
+            PoseAxis::Y => &mut self.y_mm,
+            PoseAxis::Z => &mut self.z_mm,
+            PoseAxis::Rx => &mut self.rx_deg,
+            PoseAxis::Ry => &mut self.ry_deg,
+            PoseAxis::Rz => &mut self.yaw_deg,
+        }
+    }
 }
 
 /// Turns a regressor's outputs for `class` back into a pose estimate.
@@ -305,6 +380,12 @@ pub fn decode_targets(targets: &[Target], yaw_sign: Option<i8>, outputs: &[f32])
                 let half = period_deg / 2.0;
                 e.yaw_deg = Some(wrap(at(i).clamp(-1.0, 1.0) * half, period_deg));
             }
+            Target::Linear { axis, low, high } => {
+                *e.slot(axis) = Some(low + (at(i) + 1.0) / 2.0 * (high - low));
+            }
+            Target::Turn { axis } => {
+                *e.slot(axis) = Some(wrap(at(i).atan2(at(i + 1)).to_degrees(), 360.0));
+            }
         }
         i += t.width();
     }
@@ -343,6 +424,52 @@ mod tests {
                 "{period} {yaw} → {back}"
             );
         }
+    }
+
+    #[test]
+    fn a_one_shape_target_decodes_to_what_it_encoded_in_physical_units() {
+        let sample = Sample {
+            image: "x.png".into(),
+            label: String::new(),
+            pose: [None, Some(-4.5), Some(3.25), Some(7.0), None, Some(-170.0)],
+        };
+        let targets: Vec<Target> = [
+            (PoseAxis::Y, -6.0, 6.0),
+            (PoseAxis::Z, 3.0, 5.0),
+            (PoseAxis::Rx, -15.0, 15.0),
+            (PoseAxis::Rz, -179.5, 179.9),
+        ]
+        .iter()
+        .map(|&(axis, low, high)| Target::for_range(axis, low, high).unwrap())
+        .collect();
+        assert_eq!(targets[3], Target::Turn { axis: PoseAxis::Rz });
+        assert!(matches!(
+            targets[1],
+            Target::Linear {
+                axis: PoseAxis::Z,
+                ..
+            }
+        ));
+        let out = encode_targets(&targets, &sample).unwrap();
+        assert_eq!(out.len(), 5);
+        assert!(out.iter().all(|v| (-1.0..=1.0).contains(v)), "{out:?}");
+        let e = decode_targets(&targets, None, &out);
+        for (got, want) in [
+            (e.y_mm, -4.5),
+            (e.z_mm, 3.25),
+            (e.rx_deg, 7.0),
+            (e.yaw_deg, -170.0),
+        ] {
+            assert!((got.unwrap() - want).abs() < 1e-4, "{e:?}");
+        }
+        assert_eq!((e.x_mm, e.ry_deg), (None, None));
+        // A tilt of ±45° stays linear; a position never turns; nothing constant is a target.
+        let narrow = Target::for_range(PoseAxis::Rz, -45.0, 45.0).unwrap();
+        assert!(matches!(narrow, Target::Linear { .. }) && narrow.width() == 1);
+        let wide_x = Target::for_range(PoseAxis::X, -200.0, 200.0).unwrap();
+        assert!(matches!(wide_x, Target::Linear { .. }));
+        assert_eq!(Target::for_range(PoseAxis::Z, 3.0, 3.0), None);
+        assert_eq!(Target::for_range(PoseAxis::Z, f64::NAN, 3.0), None);
     }
 
     #[test]

@@ -72,16 +72,21 @@ impl Mirror {
 
     /// The estimate made on the mirrored frame, mapped back to the frame as it is (the
     /// mirrors are their own inverses). A curved top's centre (x, y, mm) mirrors with the
-    /// frame; an edge's signed distance from the palm centre does not change.
+    /// frame; an edge's signed distance from the palm centre does not change; depth is kept;
+    /// tilts (Rx, Ry) are not mapped and are dropped for any mirror but [`Mirror::None`].
     pub fn unmirror(self, estimate: Estimate, edge: bool, period_deg: f64) -> Estimate {
         let flip = |v: Option<f64>, negate: bool| v.map(|v| if negate { -v } else { v });
         let (negate_x, negate_y) = self.negates();
+        let tilt = |v: Option<f64>| v.filter(|_| self == Mirror::None);
         Estimate {
             x_mm: flip(estimate.x_mm, negate_x && !edge),
             y_mm: flip(estimate.y_mm, negate_y && !edge),
             yaw_deg: estimate
                 .yaw_deg
                 .map(|yaw| wrap(self.yaw_deg(yaw), period_deg)),
+            z_mm: estimate.z_mm,
+            rx_deg: tilt(estimate.rx_deg),
+            ry_deg: tilt(estimate.ry_deg),
         }
     }
 }
@@ -107,8 +112,8 @@ pub fn mirrored_sample(mirror: Mirror, sample: &Sample, edge: bool) -> Sample {
     m
 }
 
-/// The mean of estimates of one frame: x and y arithmetically, yaw on the circle of its
-/// period. A coordinate missing from any estimate is missing from the mean.
+/// The mean of estimates of one frame: x, y, depth and tilts arithmetically, yaw on the circle
+/// of its period. A coordinate missing from any estimate is missing from the mean.
 pub fn mean(estimates: &[Estimate], period_deg: f64) -> Estimate {
     let n = estimates.len() as f64;
     let all = |f: fn(&Estimate) -> Option<f64>| -> Option<Vec<f64>> {
@@ -127,6 +132,9 @@ pub fn mean(estimates: &[Estimate], period_deg: f64) -> Estimate {
         x_mm: all(|e| e.x_mm).map(arithmetic),
         y_mm: all(|e| e.y_mm).map(arithmetic),
         yaw_deg: all(|e| e.yaw_deg).map(circular),
+        z_mm: all(|e| e.z_mm).map(arithmetic),
+        rx_deg: all(|e| e.rx_deg).map(arithmetic),
+        ry_deg: all(|e| e.ry_deg).map(arithmetic),
     }
 }
 
@@ -139,6 +147,7 @@ mod tests {
             x_mm: Some(x),
             y_mm: Some(y),
             yaw_deg: Some(yaw),
+            ..Estimate::default()
         }
     }
 
@@ -209,6 +218,7 @@ mod tests {
                         x_mm: get(PoseAxis::X),
                         y_mm: get(PoseAxis::Y),
                         yaw_deg: get(PoseAxis::Rz),
+                        ..Estimate::default()
                     },
                     edge,
                     period,

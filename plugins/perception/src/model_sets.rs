@@ -7,6 +7,9 @@
 //!   (X, yaw).
 //! - **M3**, 7 classes: sphere, and each yawed class split by the sign of yaw; the regressor
 //!   learns |yaw| and the class gives the sign, against tactile aliasing at the range's ends.
+//! - **Single**, no classifier: one network for a dataset of one shape (a real TacTip's
+//!   published edge or surface set), learning the coordinates `train --targets` names, each
+//!   with its training range (its card's `targets`).
 //!
 //! How targets are encoded for a network: [`crate::encoding`] (re-exported here).
 
@@ -185,7 +188,16 @@ const M3: &[Class] = &[
     },
 ];
 
-/// A model set of the paper.
+/// The one class of [`ModelSet::Single`]: no shape to tell apart, its targets in its
+/// network's card.
+const SINGLE: &[Class] = &[Class {
+    name: "pose",
+    shapes: &[],
+    yaw_sign: None,
+    targets: &[],
+}];
+
+/// A model set of the paper, or one network for a dataset of one shape.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 pub enum ModelSet {
     /// 2 classes: curved, edge.
@@ -194,6 +206,9 @@ pub enum ModelSet {
     M2,
     /// 7 classes: M2's with the yawed ones split by yaw sign.
     M3,
+    /// One class, `pose`, and no classifier: a dataset of one shape. Its network's targets
+    /// (any of the six coordinates, with their training ranges) are in its card.
+    Single,
 }
 
 impl ModelSet {
@@ -203,7 +218,13 @@ impl ModelSet {
             ModelSet::M1 => M1,
             ModelSet::M2 => M2,
             ModelSet::M3 => M3,
+            ModelSet::Single => SINGLE,
         }
+    }
+
+    /// Whether a classifier picks the class (every set but [`ModelSet::Single`]).
+    pub fn has_classifier(self) -> bool {
+        self != ModelSet::Single
     }
 
     /// The class index of a frame of `shape` at yaw `yaw_deg` (palm frame).

@@ -79,6 +79,9 @@ fn estimate_pose_at_contact(
                 x_mm: guess.estimate.x_mm,
                 y_mm: guess.estimate.y_mm,
                 yaw_deg: guess.estimate.yaw_deg,
+                z_mm: guess.estimate.z_mm,
+                rx_deg: guess.estimate.rx_deg,
+                ry_deg: guess.estimate.ry_deg,
                 flat_top: guess.flat_top,
                 sequence: frame.sequence,
             };

@@ -35,7 +35,8 @@ pub struct PoseGuess {
 #[derive(Clone)]
 pub struct PoseModel {
     card: ModelCard,
-    classifier: Network,
+    /// `None` in a one-shape set: every frame is its one class's.
+    classifier: Option<Network>,
     regressors: Vec<Option<Regressor>>,
     /// A resize to each input size the networks take, pixels.
     to_input: Vec<(usize, Preprocessor)>,
@@ -81,36 +82,19 @@ impl PoseModel {
                 px: n.config.input_px,
             })
         };
-        let Some(first) = card.networks.first().filter(|n| n.name == "classifier") else {
-            return Err(invalid("the first network must be the classifier".into()));
-        };
         let classes = card.model_set.classes();
-        if first.merged_into.is_empty() && first.config.outputs != classes.len() {
-            return Err(invalid(format!(
-                "the classifier has {} outputs; {:?} has {} classes",
-                first.config.outputs,
-                card.model_set,
-                classes.len()
-            )));
-        }
-        if !first.merged_into.is_empty()
-            && (first.merged_into.len() != first.config.outputs
-                || first.merged_into.iter().any(|&c| c >= classes.len()))
-        {
-            return Err(invalid(format!(
-                "the classifier's merged_into ({:?}) must name one of {:?}'s {} classes for \
-                 each of its {} outputs",
-                first.merged_into,
-                card.model_set,
-                classes.len(),
-                first.config.outputs
-            )));
-        }
-        let classifier = load(first)?;
+        // A one-shape set has no classifier: every network is a regressor.
+        let (classifier, regressor_cards) = match card.model_set.has_classifier() {
+            true => {
+                let first = checked_classifier(&card).map_err(invalid)?;
+                (Some(load(first)?), &card.networks[1..])
+            }
+            false => (None, &card.networks[..]),
+        };
         let mut regressors: Vec<Option<Regressor>> = classes.iter().map(|_| None).collect();
         // Each weights file read once: the heads of a shared network (`head_offset`) share it.
         let mut loaded: Vec<(&NetworkCard, Network)> = Vec::new();
-        for n in &card.networks[1..] {
+        for n in regressor_cards {
             let Some(ci) = classes.iter().position(|c| c.name == n.name) else {
                 return Err(invalid(format!(
                     "{} is not a class of {:?}",
@@ -119,12 +103,16 @@ impl PoseModel {
             };
             // The class's targets its card names, each as it was encoded (`--yaw-encoding`,
             // `--magnitude-encoding`).
+            // A one-shape set's network lists its own (with their training ranges).
             let named = |t: Target| n.outputs.contains(&format!("{t:?}")).then_some(t);
-            let targets: Vec<Target> = classes[ci]
-                .targets
-                .iter()
-                .filter_map(|&t| t.written_forms().into_iter().find_map(named))
-                .collect();
+            let targets: Vec<Target> = match n.targets.is_empty() {
+                true => classes[ci]
+                    .targets
+                    .iter()
+                    .filter_map(|&t| t.written_forms().into_iter().find_map(named))
+                    .collect(),
+                false => n.targets.clone(),
+            };
             let offset = n.head_offset.unwrap_or(0);
             let width: usize = targets.iter().map(|t| t.width()).sum();
             // Checked by the card's validation too; never trusted to index with.
@@ -212,9 +200,9 @@ impl PoseModel {
         self.to_input.iter().map(|(px, _)| *px).collect()
     }
 
-    /// Input side of the classifier, pixels.
-    pub fn classifier_input_px(&self) -> usize {
-        self.classifier.px
+    /// Input side of the classifier, pixels (`None`: a one-shape set has none).
+    pub fn classifier_input_px(&self) -> Option<usize> {
+        self.classifier.as_ref().map(|c| c.px)
     }
 
     /// Input side of class `class`'s regressor, pixels (`None`: no regressor).
@@ -230,15 +218,17 @@ impl PoseModel {
 
     /// The classifier's class for each frame of a batch.
     fn classify(&self, frames: &Inputs) -> candle_core::Result<Vec<usize>> {
-        let frames = frames.at(self.classifier.px)?;
+        let Some(classifier) = &self.classifier else {
+            return Ok(vec![0; frames.len()]);
+        };
+        let frames = frames.at(classifier.px)?;
         let n = frames.dim(0)?;
         let mut classes = Vec::with_capacity(n);
         let set = self.card.model_set.classes();
         let merged_into = &self.card.networks[0].merged_into;
         for start in (0..n).step_by(256) {
             let len = 256.min(n - start);
-            let out = self
-                .classifier
+            let out = classifier
                 .net
                 .forward_t(&frames.narrow(0, start, len)?, false)?;
             if merged_into.is_empty() {
@@ -350,8 +340,15 @@ impl PoseModel {
     /// split by the sign of yaw (M3) each mirror image is classified too and regressed by its
     /// own class (a reflection turns `ellipsoid+` into `ellipsoid-`), and left out if that is
     /// of another shape; in the others a mirror image's class is the frame's. Only for a skin
-    /// symmetric about both palm axes.
+    /// symmetric about both palm axes; a one-shape set (learned from a real skin, not
+    /// symmetric) refuses it.
     pub fn estimate_batch_mirrored(&self, frames: &Inputs) -> candle_core::Result<Vec<PoseGuess>> {
+        if !self.card.model_set.has_classifier() {
+            candle_core::bail!(
+                "a Single model set estimates from the frame alone: its skin is not known to be \
+                 symmetric; drop the mirror option (`perception: (mirror: false)`, no `--mirror`)"
+            );
+        }
         let set = self.card.model_set.classes();
         let signed = set.iter().any(|c| c.yaw_sign.is_some());
         let mut guesses = Vec::with_capacity(frames.len());
@@ -411,6 +408,37 @@ impl PoseModel {
         }
         Inputs::new(sizes)
     }
+}
+
+/// The card's classifier, checked against its model set: first, and with an output per
+/// class (or, taken from a finer set, a class for each output: `merged_into`).
+fn checked_classifier(card: &ModelCard) -> Result<&NetworkCard, String> {
+    let Some(first) = card.networks.first().filter(|n| n.name == "classifier") else {
+        return Err("the first network must be the classifier".into());
+    };
+    let classes = card.model_set.classes();
+    if first.merged_into.is_empty() && first.config.outputs != classes.len() {
+        return Err(format!(
+            "the classifier has {} outputs; {:?} has {} classes",
+            first.config.outputs,
+            card.model_set,
+            classes.len()
+        ));
+    }
+    if !first.merged_into.is_empty()
+        && (first.merged_into.len() != first.config.outputs
+            || first.merged_into.iter().any(|&c| c >= classes.len()))
+    {
+        return Err(format!(
+            "the classifier's merged_into ({:?}) must name one of {:?}'s {} classes for each of \
+             its {} outputs",
+            first.merged_into,
+            card.model_set,
+            classes.len(),
+            first.config.outputs
+        ));
+    }
+    Ok(first)
 }
 
 /// Each file of a folder by name, with its size (bytes) and modification time.

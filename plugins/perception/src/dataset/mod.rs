@@ -37,7 +37,7 @@ pub const TARGETS_FILE: &str = "targets.csv";
 pub const IMAGES_DIR: &str = "images";
 
 /// A pose coordinate of the Bristol layout.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 pub enum PoseAxis {
     /// Position x, mm.
     X,
@@ -86,6 +86,11 @@ impl PoseAxis {
             PoseAxis::Ry => "pose_5",
             PoseAxis::Rz => "pose_6",
         }
+    }
+
+    /// Whether it is a rotation (degrees), not a position (mm).
+    pub fn is_rotation(self) -> bool {
+        matches!(self, PoseAxis::Rx | PoseAxis::Ry | PoseAxis::Rz)
     }
 
     /// Parses a target name as given on the command line: `x`, `pose_x`, `Rz`, `pose_6`, …
