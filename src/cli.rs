@@ -13,6 +13,7 @@ use tacpalm::experiments::calibrate::{
     calibrate_loss_of_contact,
 };
 
+use tacpalm::commands::camera::{CameraArgs, camera};
 use tacpalm::commands::fake_mg400::{FakeMg400Args, fake_mg400};
 use tacpalm::commands::replay::{ReplayArgs, replay};
 use tacpalm::commands::report::{ReportArgs, report};
@@ -63,6 +64,9 @@ pub enum Command {
     Ssim(SsimArgs),
     /// Render one synthetic palm frame to a PNG.
     Render(RenderArgs),
+    /// Set up the palm camera: find the skin's disc and pins in raw frames from the scene's
+    /// frame source, propose the crop and threshold, write them into a copy of the scene.
+    Camera(CameraArgs),
     /// Serve a fake Dobot MG400 controller (real protocol, kinematic robot, injectable faults).
     FakeMg400(FakeMg400Args),
     /// Check what a robot run needs (the MG400's ports, the camera) and say what is wrong.
@@ -143,6 +147,7 @@ pub fn execute(command: Command) -> Result<()> {
         }
         Command::Eval(args) => println!("{}", EvalSummary::new(evaluate(&args)?, &args.out)),
         Command::Ssim(args) => println!("{:.6}", ssim_of_files(&args)?),
+        Command::Camera(args) => println!("{}", camera(&args)?),
         Command::FakeMg400(args) => fake_mg400(&args)?,
         Command::Doctor(args) => {
             let checks = doctor(&args)?;

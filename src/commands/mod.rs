@@ -4,6 +4,7 @@
 pub mod bench;
 pub mod bench_frame;
 pub mod bench_grasp;
+pub mod camera;
 pub mod collect;
 pub mod doctor;
 pub mod fake_mg400;

@@ -52,6 +52,14 @@ pub struct CameraModel {
     pub drift_amplitude: f64,
     /// Period of the lighting drift, s; in (0, 1 000 000].
     pub drift_period_s: f64,
+    /// Where the lens axis meets the frame, from the frame's centre, pixels (column, row):
+    /// a real camera is never mounted exactly on centre; each within a quarter of its side.
+    pub centre_offset_px: [f64; 2],
+    /// Width of a bright ring just outside the skin's disc (the lit edge of the skin's
+    /// mount, as a real TacTip frame shows), pixels; 0: none. In [0, 1000].
+    pub rim_width_px: f64,
+    /// Grey level of that ring; in [0, 255].
+    pub rim: f64,
 }
 
 impl Default for CameraModel {
@@ -68,6 +76,9 @@ impl Default for CameraModel {
             noise_sigma: 1.0,
             drift_amplitude: 0.03,
             drift_period_s: 20.0,
+            centre_offset_px: [0.0, 0.0],
+            rim_width_px: 0.0,
+            rim: 147.0,
         }
     }
 }
@@ -101,6 +112,23 @@ impl CameraModel {
             check::closed(field, level, 0.0, 255.0, "grey levels")?;
         }
         check::closed("vignetting", self.vignetting, 0.0, 1.0, "")?;
+        check::closed("rim", self.rim, 0.0, 255.0, "grey levels")?;
+        check::closed("rim_width_px", self.rim_width_px, 0.0, 1000.0, "pixels")?;
+        let [dx, dy] = self.centre_offset_px;
+        check::closed(
+            "centre_offset_px[0]",
+            dx,
+            -f64::from(self.width) / 4.0,
+            f64::from(self.width) / 4.0,
+            "pixels (a quarter of the width)",
+        )?;
+        check::closed(
+            "centre_offset_px[1]",
+            dy,
+            -f64::from(self.height) / 4.0,
+            f64::from(self.height) / 4.0,
+            "pixels (a quarter of the height)",
+        )?;
         check::closed("drift_amplitude", self.drift_amplitude, 0.0, 1.0, "")?;
         check::above("drift_period_s", self.drift_period_s, 0.0, 1e6, "s")
     }
@@ -265,9 +293,16 @@ impl Renderer {
         1.0 - self.camera.vignetting * (theta / theta_rim).powi(2).min(1.5)
     }
 
+    /// Where the lens axis meets the frame, pixels (column, row).
+    fn centre(&self) -> (f64, f64) {
+        let c = &self.camera;
+        let [dx, dy] = c.centre_offset_px;
+        (c.width as f64 / 2.0 + dx, c.height as f64 / 2.0 + dy)
+    }
+
     fn background(&self) -> Vec<f32> {
         let c = &self.camera;
-        let (cx, cy) = (c.width as f64 / 2.0, c.height as f64 / 2.0);
+        let (cx, cy) = self.centre();
         let theta_rim = self.disc_radius_px / c.focal_px_per_rad;
         let mut base = Vec::with_capacity((c.width * c.height) as usize);
         for row in 0..c.height {
@@ -278,7 +313,12 @@ impl Renderer {
                 // A 3-pixel soft rim between the dark disc and the bright surround.
                 let t = ((r - self.disc_radius_px) / 3.0 + 0.5).clamp(0.0, 1.0);
                 let t = t * t * (3.0 - 2.0 * t);
-                base.push((inside * (1.0 - t) + c.surround * t) as f32);
+                let outside = match c.rim_width_px > 0.0 && r - self.disc_radius_px < c.rim_width_px
+                {
+                    true => c.rim,
+                    false => c.surround,
+                };
+                base.push((inside * (1.0 - t) + outside * t) as f32);
             }
         }
         base
@@ -297,8 +337,8 @@ impl Renderer {
         } else {
             (0.0, 0.0)
         };
-        let px = c.width as f64 / 2.0 + r_img * ux;
-        let py = c.height as f64 / 2.0 + r_img * uy;
+        let (cx, cy) = self.centre();
+        let (px, py) = (cx + r_img * ux, cy + r_img * uy);
         let depth = c.camera_height_mm - rise - self.skin.pin_depth_mm;
         let dist = rho.hypot(depth);
         let size_px = c.focal_px_per_rad * self.skin.pin_diameter_mm / dist;
@@ -368,7 +408,7 @@ impl Renderer {
 }
 
 /// A background and what it was computed for ([`background_key`]).
-type KeyedBackground = ([u64; 7], Arc<[f32]>);
+type KeyedBackground = ([u64; 11], Arc<[f32]>);
 
 /// The backgrounds computed so far; a few, most recent last.
 static BACKGROUNDS: Mutex<Vec<KeyedBackground>> = Mutex::new(Vec::new());
@@ -378,9 +418,9 @@ static BACKGROUNDS: Mutex<Vec<KeyedBackground>> = Mutex::new(Vec::new());
 /// dropped and computed again while it is still in use.
 const KEPT_BACKGROUNDS: usize = 8;
 
-/// Everything a background depends on: frame size, focal length, grey levels, vignetting and
-/// the disc's radius in the image (pixels), as bits.
-fn background_key(camera: &CameraModel, disc_radius_px: f64) -> [u64; 7] {
+/// Everything a background depends on: frame size, focal length, grey levels, vignetting,
+/// the lens axis's offset, the rim and the disc's radius in the image (pixels), as bits.
+fn background_key(camera: &CameraModel, disc_radius_px: f64) -> [u64; 11] {
     [
         u64::from(camera.width),
         u64::from(camera.height),
@@ -389,6 +429,10 @@ fn background_key(camera: &CameraModel, disc_radius_px: f64) -> [u64; 7] {
         camera.surround.to_bits(),
         camera.vignetting.to_bits(),
         disc_radius_px.to_bits(),
+        camera.centre_offset_px[0].to_bits(),
+        camera.centre_offset_px[1].to_bits(),
+        camera.rim_width_px.to_bits(),
+        camera.rim.to_bits(),
     ]
 }
 
