@@ -4,6 +4,7 @@
 //! [`FakeRobot`], with faults to inject ([`Faults`]). For tests and `tacpalm fake-mg400`;
 //! it binds where it is told (127.0.0.1 and the real ports by default).
 
+pub mod kinematics;
 mod robot;
 
 use std::io::{ErrorKind, Read, Write};
