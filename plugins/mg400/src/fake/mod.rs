@@ -3,8 +3,58 @@
 //! in `;` and echoing the command, 1440-byte feedback every 8 ms — over a kinematic
 //! [`FakeRobot`], with faults to inject ([`Faults`]). For tests and `tacpalm fake-mg400`;
 //! it binds where it is told (127.0.0.1 and the real ports by default).
+//!
+//! It answers what Dobot's own Python client (`Dobot-Arm/TCP-IP-4Axis-Python`,
+//! `dobot_api.py`) sends, as Dobot's TCP/IP documents (`Dobot-Arm/TCP-IP-Protocol-4AXis`)
+//! give the replies: `ErrorID,{values},Command();`, −10000 for a command that does not
+//! exist, −20000 for a wrong parameter count, −3000N / −4000N for the type / range of
+//! parameter N, −1 for one that cannot be carried out. Parameters are split at top-level
+//! commas (`{…}` and `(…)` groups stay whole) and `Key=value` settings are read; both ports
+//! answer every command (the real controller splits them by port).
+//!
+//! - **Modelled.** `EnableRobot` (0, 1 or 4 parameters: load ≤ 0.5 kg, centre ±500 mm),
+//!   `DisableRobot`, `ClearError`, `ResetRobot`, `EmergencyStop`, `RobotMode` (4, 5, 7, 9;
+//!   6 drag, 10 paused, 11 jogging), `SpeedFactor` (1–100), `GetPose` (`{x,y,z,r}`),
+//!   `GetAngle` (`{J1,J2,J3,J4}` from [`kinematics`], an approximation of the arm),
+//!   `GetErrorID`, `PositiveSolution` / `InverseSolution` (same kinematics, joint ranges
+//!   checked), `DO` / `DOExecute` / `ToolDO` / `ToolDOExecute` / `DOGroup` (outputs in the
+//!   feedback; queued and immediate forms both act at once), `DI` / `ToolDI` (read 0),
+//!   `pause()` / `continue()`, `StartDrag` / `StopDrag` (mode 6, nobody drags), `wait(ms)`
+//!   (holds the queue), Modbus (`ModbusCreate`, `ModbusClose`, `GetInBits`, `GetInRegs`,
+//!   `GetCoils`, `SetCoils`, `GetHoldRegs`, `SetHoldRegs`: an in-memory slave per master,
+//!   index 0 always open; writes read back, inputs read 0; no socket is opened); on the
+//!   motion side `MovJ`, `MovL`, `JointMovJ`, `RelMovJ`, `RelMovL`, `RelMovJUser`,
+//!   `RelMovLUser`, `RelJointMovJ`, `MovLIO` / `MovJIO` (outputs set when the tool passes
+//!   the trigger), `Arc` (two straight segments through the middle point), `Circle` (both
+//!   the document's `Circle(count,{P1},{P2})` and the client's `Circle(P1,P2,count)`; laps of
+//!   start → P1 → P2 → start), `MoveJog` (J1–J4, x, y, z, r; stops at the workspace's edge),
+//!   `Sync`, `SyncAll`. Every move runs in straight lines at the max speed × `SpeedFactor` ×
+//!   its `SpeedJ` / `SpeedL` (its own setting, else the global one); accelerations are not
+//!   modelled.
+//! - **Accepted with range checks, stored, no effect.** `SpeedJ` / `SpeedL` (these do set
+//!   the speed), `AccJ`, `AccL` (1–100), `CP` (0–100), `User`, `Tool`, `Arch` (0–9),
+//!   `LimZ` (the workspace's z range), `PayLoad` / `SetPayLoad`, `SetCollisionLevel` (0–5),
+//!   `SetArmOrientation` (0/1; M1 Pro only in Dobot's document); `User=` / `Tool=` /
+//!   `AccJ=` / `AccL=` / `CP=` settings of moves and `GetPose`: every user and tool frame is
+//!   the base / flange frame. `StopScript`, `PauseScript`, `ContinueScript`: no project runs.
+//! - **Refused (−1).** `RunScript` (no projects are stored), `MovJExt` (no rail fitted).
+//! - **Unknown (−10000).** What Dobot documents for its CR arms only and the MG400 document
+//!   does not list: `PowerOn`, `BrakeControl`, `LoadSwitch`, `ServoJ`, `ServoP`,
+//!   `StartTrace`, `StartPath`, `StartFCTrace`, `RelMovJTool`, `RelMovLTool`, `AO`, `AI`,
+//!   `SetSafeSkin`, …; `Jump` (the client only prints it); and the MG400's 1.6 frame and
+//!   pallet commands (`SetUser`, `CalcUser`, `SetTool`, `CalcTool`, `PalletCreate`,
+//!   `GetPalletPose`), which Dobot's client does not send. What a real MG400 answers to
+//!   these is not documented.
+//!
+//! The feedback packet reports `RobotType` 1 (the MG400 in Dobot's table) and the joint
+//! angles at the `QActual` bytes.
 
+mod dashboard;
 pub mod kinematics;
+mod motion;
+#[cfg(test)]
+mod official_client;
+mod request;
 mod robot;
 
 use std::io::{ErrorKind, Read, Write};
@@ -14,7 +64,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-pub use robot::{FakeRobot, Faults, FeedbackFault};
+pub use robot::{FakeRobot, Faults, FeedbackFault, ROBOT_TYPE_MG400};
 
 pub use crate::workspace::Workspace;
 
@@ -229,7 +279,7 @@ fn accept(listener: TcpListener, shared: Arc<Shared>, serve: fn(TcpStream, Arc<S
     }
 }
 
-/// One command connection: requests end at their `)`; each gets one write (or, as the faults
+/// One command connection: requests end at the `)` that closes them; each gets one write (or, as the faults
 /// say, a late one or an endless stream).
 fn serve_commands(mut stream: TcpStream, shared: Arc<Shared>) {
     if stream.set_read_timeout(Some(POLL)).is_err() || stream.set_nonblocking(false).is_err() {
@@ -245,7 +295,7 @@ fn serve_commands(mut stream: TcpStream, shared: Arc<Shared>) {
             Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => continue,
             Err(_) => return,
         }
-        while let Some(end) = buf.iter().position(|&b| b == b')') {
+        while let Some(end) = request::request_end(&buf) {
             let request: Vec<u8> = buf.drain(..=end).collect();
             let text = String::from_utf8_lossy(&request).trim().to_string();
             // Whether this is the first command of the stream fault's and the late fault's name.
@@ -265,7 +315,7 @@ fn serve_commands(mut stream: TcpStream, shared: Arc<Shared>) {
                 stream_forever(&mut stream, &shared);
                 return;
             }
-            if text.to_ascii_lowercase().starts_with("sync(") {
+            if named(&text, "Sync") || named(&text, "SyncAll") {
                 while shared.robot().busy() && !shared.stopping() {
                     std::thread::sleep(shared.period);
                 }

@@ -3,9 +3,11 @@
 
 use std::collections::VecDeque;
 
+use super::kinematics;
+use super::request;
 use crate::command::ToolPose;
 use crate::feedback::{Feedback, RobotMode};
-use crate::workspace::{OutOfReach, Workspace};
+use crate::workspace::Workspace;
 
 /// Faults the fake controller injects, as asked: the ways a real controller, a network or a
 /// hostile peer can misbehave, for testing the clients against them.
@@ -52,13 +54,14 @@ pub enum FeedbackFault {
 }
 
 /// The alarm code the fake raises on `EmergencyStop()`.
-const EMERGENCY_STOP_ALARM: i32 = 17;
+pub(super) const EMERGENCY_STOP_ALARM: i32 = 17;
 
-/// Largest |r| a target may have, degrees.
-const R_MAX_DEG: f64 = 360.0;
+/// The feedback's `RobotType` for the MG400 (Dobot's protocol documents: 1 = MG400,
+/// 2 = M1 Pro).
+pub const ROBOT_TYPE_MG400: u8 = 1;
 
 /// Dobot's ErrorIDs the fake controller answers with.
-mod error_id {
+pub(super) mod error_id {
     pub const NOT_EXECUTED: i32 = -1;
     pub const ALARM: i32 = -2;
     pub const UNKNOWN: i32 = -10000;
@@ -67,21 +70,110 @@ mod error_id {
     pub const PARAM_RANGE: i32 = -40000;
 }
 
+/// What the dashboard's setting commands set (each for this session, as on the MG400).
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct Settings {
+    /// `SpeedJ`, `SpeedL`, `AccJ`, `AccL`: percent (1–100).
+    pub speed_j: f64,
+    pub speed_l: f64,
+    pub acc_j: f64,
+    pub acc_l: f64,
+    /// `CP`: percent (0–100).
+    pub cp: f64,
+    /// `User`, `Tool`: frame indices (0–9); every frame is the base / flange frame here.
+    pub user: i64,
+    pub tool: i64,
+    /// `Arch` index (0–9), `LimZ` height (mm), `SetCollisionLevel` (0–5),
+    /// `SetArmOrientation` (0/1).
+    pub arch: i64,
+    pub lim_z: Option<f64>,
+    pub collision_level: i64,
+    pub arm_orientation: i64,
+    /// Payload from `EnableRobot(load,…)`, `PayLoad` / `SetPayLoad`: kg, kg·m², mm.
+    pub load_kg: f64,
+    pub inertia: f64,
+    pub center_mm: [f64; 3],
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Self {
+            speed_j: 100.0,
+            speed_l: 100.0,
+            acc_j: 100.0,
+            acc_l: 100.0,
+            cp: 0.0,
+            user: 0,
+            tool: 0,
+            arch: 0,
+            lim_z: None,
+            collision_level: 0,
+            arm_orientation: 0,
+            load_kg: 0.0,
+            inertia: 0.0,
+            center_mm: [0.0; 3],
+        }
+    }
+}
+
+/// A digital output a move sets on its way (`MovLIO`, `MovJIO`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct IoTrigger {
+    /// 0: `distance` is a percentage of the path; 1: mm from the start (≥ 0) or from the
+    /// target (< 0).
+    pub mode: u8,
+    pub distance: f64,
+    /// Output bit (DO index − 1) and state.
+    pub bit: u32,
+    pub on: bool,
+}
+
+/// One entry of the motion queue.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) enum Queued {
+    /// Move in a straight line to `target` at `ratio` percent of the speed the speed factor
+    /// allows; `io` outputs are set on the way (`start`: where the move began, once begun).
+    Move {
+        target: ToolPose,
+        ratio: f64,
+        io: Vec<IoTrigger>,
+        start: Option<ToolPose>,
+    },
+    /// `wait(ms)`: hold the queue.
+    Wait { left_ms: f64 },
+}
+
+/// A running `MoveJog`: the axis (0–3: x, y, z, r or J1–J4) and direction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Jog {
+    pub joint: bool,
+    pub axis: usize,
+    pub sign: f64,
+}
+
+/// Jog speeds at 100 % speed factor: Cartesian, mm/s (r: °/s), and joint, °/s. Dobot does
+/// not document its jog speeds; these are the fake's.
+pub(super) const JOG_MM_S: f64 = 50.0;
+pub(super) const JOG_DEG_S: f64 = 20.0;
+
 /// The robot's state.
 #[derive(Debug, Clone)]
 pub struct FakeRobot {
-    mode: RobotMode,
-    pose: ToolPose,
-    queue: VecDeque<ToolPose>,
-    speed_factor: u8,
-    outputs: u64,
-    workspace: Workspace,
-    max_speed_mm_s: f64,
-    faults: Faults,
-    moving_ms: f64,
-    error_code: Option<i32>,
-    lowest_z: f64,
-    home: ToolPose,
+    pub(super) mode: RobotMode,
+    pub(super) pose: ToolPose,
+    pub(super) queue: VecDeque<Queued>,
+    pub(super) speed_factor: u8,
+    pub(super) outputs: u64,
+    pub(super) workspace: Workspace,
+    pub(super) max_speed_mm_s: f64,
+    pub(super) faults: Faults,
+    pub(super) moving_ms: f64,
+    pub(super) error_code: Option<i32>,
+    pub(super) lowest_z: f64,
+    pub(super) home: ToolPose,
+    pub(super) settings: Settings,
+    pub(super) jog: Option<Jog>,
+    pub(super) modbus: super::dashboard::Modbus,
 }
 
 impl FakeRobot {
@@ -101,6 +193,9 @@ impl FakeRobot {
             error_code: None,
             lowest_z: home.z,
             home,
+            settings: Settings::default(),
+            jog: None,
+            modbus: Default::default(),
         }
     }
 
@@ -120,170 +215,76 @@ impl FakeRobot {
         self.pose
     }
 
+    /// The joint angles now, degrees (J1–J4), as `GetAngle()` reports them.
+    pub fn joints_deg(&self) -> [f64; 4] {
+        kinematics::angles(self.pose)
+    }
+
     /// The faults it injects.
     pub fn faults(&self) -> Faults {
         self.faults
     }
 
-    /// True while motions are queued or running.
+    /// True while motions are queued or running (a jog included).
     pub fn busy(&self) -> bool {
-        !self.queue.is_empty()
+        !self.queue.is_empty() || self.jog.is_some()
     }
 
     /// The reply to one request `Name(params)` (any letter case), `ErrorID,{values},echo;`.
     pub fn handle(&mut self, request: &str) -> String {
         let echo = request.trim();
-        let (id, values) = match split_request(echo) {
-            Some((name, params)) => self.execute(&name.to_ascii_lowercase(), &params),
-            None => (error_id::UNKNOWN, String::new()),
+        let answer = match request::parse(echo) {
+            Some((name, call)) => {
+                let name = name.to_ascii_lowercase();
+                self.dashboard(&name, &call)
+                    .or_else(|| self.motion(&name, &call))
+                    .unwrap_or(Err(error_id::UNKNOWN))
+            }
+            None => Err(error_id::UNKNOWN),
+        };
+        let (id, values) = match answer {
+            Ok(values) => (0, values),
+            Err(id) => (id, String::new()),
         };
         format!("{id},{{{values}}},{echo};")
     }
 
-    fn execute(&mut self, name: &str, params: &[&str]) -> (i32, String) {
-        let want = |n: usize| -> Result<Vec<f64>, i32> {
-            if params.len() != n {
-                return Err(error_id::PARAM_COUNT);
-            }
-            params
-                .iter()
-                .enumerate()
-                .map(|(k, p)| {
-                    p.trim()
-                        .parse::<f64>()
-                        .ok()
-                        .filter(|v| v.is_finite())
-                        .ok_or(error_id::PARAM_TYPE - (k as i32 + 1))
-                })
-                .collect()
-        };
-        let done = |r: Result<(), i32>| (r.err().unwrap_or(0), String::new());
-        match name {
-            "enablerobot" => done(want(0).map(|_| {
-                if self.mode != RobotMode::Error {
-                    self.mode = RobotMode::EnabledIdle;
-                }
-            })),
-            "disablerobot" if self.faults.refuse_disable => (error_id::NOT_EXECUTED, String::new()),
-            "disablerobot" => done(want(0).map(|_| {
-                self.queue.clear();
-                self.mode = RobotMode::Disabled;
-            })),
-            "emergencystop" => done(want(0).map(|_| {
-                self.queue.clear();
-                self.mode = RobotMode::Error;
-                self.error_code = Some(EMERGENCY_STOP_ALARM);
-            })),
-            "clearerror" => done(want(0).map(|_| {
-                self.error_code = None;
-                if self.mode == RobotMode::Error {
-                    self.mode = RobotMode::EnabledIdle;
-                }
-            })),
-            "resetrobot" => done(want(0).map(|_| {
-                if !self.faults.ignore_reset {
-                    self.queue.clear();
-                }
-            })),
-            "speedfactor" => done(want(1).and_then(|v| {
-                let n = v[0];
-                if n.fract() != 0.0 {
-                    return Err(error_id::PARAM_TYPE - 1);
-                }
-                if !(1.0..=100.0).contains(&n) {
-                    return Err(error_id::PARAM_RANGE - 1);
-                }
-                self.speed_factor = n as u8;
-                Ok(())
-            })),
-            "do" | "tooldo" => done(want(2).and_then(|v| {
-                let (index, state) = (v[0], v[1]);
-                let max = if name == "do" { 24.0 } else { 2.0 };
-                if !(index.fract() == 0.0 && (1.0..=max).contains(&index)) {
-                    return Err(error_id::PARAM_RANGE - 1);
-                }
-                if state != 0.0 && state != 1.0 {
-                    return Err(error_id::PARAM_RANGE - 2);
-                }
-                // Tool outputs are kept above the controller's 24.
-                let bit = index as u32 - 1 + if name == "do" { 0 } else { 24 };
-                if state == 1.0 {
-                    self.outputs |= 1 << bit;
-                } else {
-                    self.outputs &= !(1 << bit);
-                }
-                Ok(())
-            })),
-            "robotmode" => match want(0) {
-                Ok(_) => (0, self.mode.number().to_string()),
-                Err(e) => (e, String::new()),
-            },
-            "getpose" => match want(0) {
-                Ok(_) => {
-                    let p = self.pose;
-                    (
-                        0,
-                        format!(
-                            "{:.6},{:.6},{:.6},{:.6},0.000000,0.000000",
-                            p.x, p.y, p.z, p.r
-                        ),
-                    )
-                }
-                Err(e) => (e, String::new()),
-            },
-            "geterrorid" => match want(0) {
-                Ok(_) => (
-                    0,
-                    match self.error_code {
-                        Some(code) => format!("[[{code}],[],[],[],[],[],[]]"),
-                        None => "[[],[],[],[],[],[],[]]".to_string(),
-                    },
-                ),
-                Err(e) => (e, String::new()),
-            },
-            "movj" | "movl" => done(want(4).and_then(|v| self.queue_move(&v))),
-            "sync" => done(want(0).map(|_| ())),
-            _ => (error_id::UNKNOWN, String::new()),
-        }
+    /// The end of the queue: where the next queued move starts from.
+    pub(super) fn queue_end(&self) -> ToolPose {
+        self.queue
+            .iter()
+            .rev()
+            .find_map(|q| match q {
+                Queued::Move { target, .. } => Some(*target),
+                Queued::Wait { .. } => None,
+            })
+            .unwrap_or(self.pose)
     }
 
-    fn queue_move(&mut self, v: &[f64]) -> Result<(), i32> {
-        match self.mode {
-            RobotMode::Error => return Err(error_id::ALARM),
-            RobotMode::Disabled => return Err(error_id::NOT_EXECUTED),
-            _ => {}
-        }
-        let target = ToolPose {
-            x: v[0],
-            y: v[1],
-            z: v[2],
-            r: v[3],
-        };
-        // Dobot flags the parameter that is out of range: x for the reach, z for the height.
-        match self.workspace.check(target.x, target.y, target.z) {
-            Err(OutOfReach::Height { .. }) => return Err(error_id::PARAM_RANGE - 3),
-            Err(_) => return Err(error_id::PARAM_RANGE - 1),
-            Ok(()) => {}
-        }
-        if target.r.abs() > R_MAX_DEG {
-            return Err(error_id::PARAM_RANGE - 4);
-        }
-        self.queue.push_back(target);
-        Ok(())
-    }
-
-    /// Moves `dt_ms` milliseconds along the queue.
+    /// Moves `dt_ms` milliseconds along the queue (or the jog).
     pub fn step(&mut self, dt_ms: f64) {
-        let Some(&target) = self.queue.front() else {
+        if self.jog.is_some() {
+            self.step_jog(dt_ms);
+            self.lowest_z = self.lowest_z.min(self.pose.z);
+            return;
+        }
+        if self.queue.is_empty() {
             if self.mode == RobotMode::Running {
                 self.mode = RobotMode::EnabledIdle;
             }
             return;
-        };
+        }
         if !matches!(self.mode, RobotMode::EnabledIdle | RobotMode::Running) {
             return;
         }
         self.mode = RobotMode::Running;
+        if let Some(Queued::Wait { left_ms }) = self.queue.front_mut() {
+            *left_ms -= dt_ms;
+            if *left_ms <= 0.0 {
+                self.queue.pop_front();
+            }
+            return;
+        }
         self.moving_ms += dt_ms;
         if let Some(after) = self.faults.error_after_motion_ms
             && self.moving_ms >= after as f64
@@ -293,17 +294,31 @@ impl FakeRobot {
             self.queue.clear();
             return;
         }
-        let speed = self.max_speed_mm_s * f64::from(self.speed_factor) / 100.0;
-        let step = speed * dt_ms / 1000.0;
+        self.step_move(dt_ms);
+        self.lowest_z = self.lowest_z.min(self.pose.z);
+    }
+
+    fn step_move(&mut self, dt_ms: f64) {
         let p = self.pose;
+        let speed_factor = f64::from(self.speed_factor);
+        let Some(Queued::Move {
+            target,
+            ratio,
+            io,
+            start,
+        }) = self.queue.front_mut()
+        else {
+            return;
+        };
+        let target = *target;
+        let from = *start.get_or_insert(p);
+        let speed = self.max_speed_mm_s * speed_factor / 100.0 * *ratio / 100.0;
+        let step = speed * dt_ms / 1000.0;
         let (dx, dy, dz) = (target.x - p.x, target.y - p.y, target.z - p.z);
         let dist = (dx * dx + dy * dy + dz * dz).sqrt();
-        if dist <= step {
+        let arrived = dist <= step;
+        if arrived {
             self.pose = target;
-            self.queue.pop_front();
-            if self.queue.is_empty() {
-                self.mode = RobotMode::EnabledIdle;
-            }
         } else {
             let k = step / dist;
             let r_step = (target.r - p.r).clamp(-180.0 * dt_ms / 1000.0, 180.0 * dt_ms / 1000.0);
@@ -314,43 +329,70 @@ impl FakeRobot {
                 r: p.r + r_step,
             };
         }
-        self.lowest_z = self.lowest_z.min(self.pose.z);
+        // Outputs whose trigger point the tool has passed.
+        let total = distance(from, target);
+        let done = distance(from, self.pose);
+        let mut fired = Vec::new();
+        io.retain(|t| {
+            let at = match t.mode {
+                0 => total * t.distance / 100.0,
+                _ if t.distance >= 0.0 => t.distance,
+                _ => total + t.distance,
+            };
+            let pass = arrived || done >= at;
+            if pass {
+                fired.push(*t);
+            }
+            !pass
+        });
+        for t in fired {
+            self.set_output(t.bit, t.on);
+        }
+        if arrived {
+            self.queue.pop_front();
+            if self.queue.is_empty() {
+                self.mode = RobotMode::EnabledIdle;
+            }
+        }
+    }
+
+    /// Sets or clears one output bit.
+    pub(super) fn set_output(&mut self, bit: u32, on: bool) {
+        if on {
+            self.outputs |= 1 << bit;
+        } else {
+            self.outputs &= !(1 << bit);
+        }
     }
 
     /// The feedback packet for now (`now_ms`: Unix ms), true to the robot's state.
     pub fn feedback(&self, now_ms: i64) -> Feedback {
         let p = self.pose;
-        let target = self.queue.front().copied().unwrap_or(p);
+        let target = match self.queue.front() {
+            Some(Queued::Move { target, .. }) => *target,
+            _ => p,
+        };
+        let [j1, j2, j3, j4] = self.joints_deg();
         Feedback {
             digital_inputs: 0,
             digital_outputs: self.outputs,
             mode: self.mode,
             timestamp_ms: now_ms,
             speed_scaling: f64::from(self.speed_factor),
-            joints_deg: [0.0; 6],
+            joints_deg: [j1, j2, j3, j4, 0.0, 0.0],
             tool_actual: [p.x, p.y, p.z, p.r, 0.0, 0.0],
             tool_target: [target.x, target.y, target.z, target.r, 0.0, 0.0],
             queue_running: self.busy(),
             enabled: !matches!(self.mode, RobotMode::Disabled),
             error: self.mode == RobotMode::Error,
-            robot_type: 0,
+            robot_type: ROBOT_TYPE_MG400,
         }
     }
 }
 
-/// `Name(p1,p2)` → (name, [p1, p2]); `None` if it is not of that shape.
-fn split_request(text: &str) -> Option<(&str, Vec<&str>)> {
-    let (name, rest) = text.split_once('(')?;
-    let params = rest.strip_suffix(')')?;
-    if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric()) {
-        return None;
-    }
-    let params = if params.trim().is_empty() {
-        Vec::new()
-    } else {
-        params.split(',').collect()
-    };
-    Some((name, params))
+/// Straight-line distance between two poses' positions, mm.
+pub(super) fn distance(a: ToolPose, b: ToolPose) -> f64 {
+    ((a.x - b.x).powi(2) + (a.y - b.y).powi(2) + (a.z - b.z).powi(2)).sqrt()
 }
 
 #[cfg(test)]
