@@ -13,6 +13,8 @@
 //!   `ssim`, `render`, `fake-mg400`, `bench`.
 //! - [`paper`]: the paper's published numbers, for side-by-side tables.
 //! - [`frame_path`]: the per-frame path as plain calls (benchmarked, allocation-tested).
+//! - [`fixtures`]: where each object stands for collecting on the robot; [`taps`]: a tap
+//!   sequence through the app (the robot's collection).
 //! - [`trials`], [`plot`], [`progress`], [`output`] (files, CSV, JSON): shared helpers.
 
 #![warn(missing_docs)]
@@ -21,6 +23,7 @@ pub mod assemble;
 pub mod calibration;
 pub mod commands;
 pub mod experiments;
+pub mod fixtures;
 pub mod frame_path;
 pub mod interrupt;
 pub mod output;
@@ -29,5 +32,6 @@ pub mod plot;
 pub mod progress;
 pub mod runner;
 pub mod scene;
+pub mod taps;
 pub mod training;
 pub mod trials;

@@ -92,6 +92,11 @@ pub struct RobotWorld {
     pub robot: Mg400Config,
     /// The palm frames' source.
     pub frames: FrameSource,
+    /// Where each object stands, for `collect` and `calibrate` on the robot (a fixture file,
+    /// RON; relative to the scene file). With `frames: Sim(…)` the synthetic world puts each
+    /// object on its fixture.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fixtures: Option<PathBuf>,
 }
 
 /// Where a robot scene's palm frames come from.
@@ -368,6 +373,13 @@ impl Scene {
             && r.folder.is_relative()
         {
             r.folder = dir.join(&r.folder);
+        }
+        if let WorldConfig::Mg400(RobotWorld {
+            fixtures: Some(f), ..
+        }) = &mut self.world
+            && f.is_relative()
+        {
+            *f = dir.join(&*f);
         }
         Ok(self)
     }

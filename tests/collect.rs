@@ -17,6 +17,7 @@ fn args(out: &Path, objects: &Path) -> CollectArgs {
         seed: 3,
         raw: false,
         out: out.to_path_buf(),
+        object: None,
     }
 }
 

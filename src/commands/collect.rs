@@ -1,4 +1,5 @@
-//! `tacpalm collect`: the paper's data-collection protocol (§IV.C) on the synthetic world. For
+//! `tacpalm collect`: the paper's data-collection protocol (§IV.C) on the synthetic world (on
+//! a robot scene: [`super::collect_robot`]). For
 //! every object, random relative poses from Table 1 at a depth of 3 ± 1 mm; each frame goes
 //! through the scene's preprocessing and is written in the Bristol layout, training objects to
 //! `OUT/train/`, test objects to `OUT/test/`, the parameters to `OUT/collection.ron`.
@@ -58,6 +59,10 @@ pub struct CollectArgs {
     /// Output folder (resumed if it holds an interrupted run).
     #[arg(long, default_value = "data/synthetic")]
     pub out: PathBuf,
+    /// On a robot scene with a camera: collect only this object of the fixture file (its
+    /// `family-size` name), already on its stand, with no question asked.
+    #[arg(long)]
+    pub object: Option<String>,
 }
 
 /// File name of the collection parameters, beside `train/` and `test/`.
@@ -122,6 +127,19 @@ pub fn collect(args: &CollectArgs, command: String) -> Result<CollectSummary> {
             args.depth_spread
         );
     }
+    let scene = crate::scene::Scene::load(&args.scene)?;
+    if matches!(scene.world, crate::scene::WorldConfig::Mg400(_)) {
+        if args.objects.is_some() {
+            bail!(
+                "--objects applies to the synthetic world; on a robot scene the objects are \
+                 those of its fixture file"
+            );
+        }
+        return super::collect_robot::collect_on_robot(args, &scene, command);
+    }
+    if args.object.is_some() {
+        bail!("--object applies to robot scenes, whose objects come from a fixture file");
+    }
     let (scene, sim) = load_sim_scene(&args.scene)?;
     let set = load_objects(args.objects.as_deref())?;
     let count = |n: usize| ((n as f64 * args.scale).round() as usize).max(1);
@@ -179,6 +197,13 @@ pub fn collect(args: &CollectArgs, command: String) -> Result<CollectSummary> {
         bar.set_position(done as u64);
         let (mut raw, mut processed) = (GrayImage::new(1, 1), GrayImage::new(1, 1));
         for row in done..total {
+            if crate::interrupt::requested() {
+                bar.finish_and_clear();
+                bail!(
+                    "interrupted after {} frames of {folder}; rerun the same command to go on",
+                    row
+                );
+            }
             let (spec, k) = (objects[row / n], row % n);
             let pose = sample_frame(
                 &mut world,
@@ -238,7 +263,7 @@ fn check_counts(
 /// records, when it already holds frames: the rows written would mix two datasets. The
 /// message names the option, the recorded value and the one given, and how to start afresh.
 /// No record, or no frame written yet, is no refusal.
-fn check_resume(out: &Path, wanted: &CollectionRecord) -> Result<()> {
+pub(super) fn check_resume(out: &Path, wanted: &CollectionRecord) -> Result<()> {
     let path = out.join(RECORD_FILE);
     let has_frames = ["train", "test"].iter().any(|split| {
         std::fs::read_to_string(
@@ -323,16 +348,7 @@ fn sample_frame(
     k: usize,
     raw: &mut GrayImage,
 ) -> Result<[f64; 4]> {
-    let split_tag = match split {
-        Split::Train => 1u64,
-        Split::Test => 2,
-    };
-    let mut rng = SimRng::new(
-        args.seed
-            ^ split_tag.wrapping_mul(0x9E37_79B9_7F4A_7C15)
-            ^ ((object as u64) << 40)
-            ^ k as u64,
-    );
+    let mut rng = SimRng::new(sample_seed(args.seed, split, object, k));
     let feature = random_feature(&spec, &mut rng);
     let depth = args.depth + rng.uniform(-args.depth_spread, args.depth_spread);
     let palm = *palm_start;
@@ -346,6 +362,15 @@ fn sample_frame(
     let truth = world.render(&tacpalm_core::Pose { z, ..palm }, t, raw);
     let rel = truth.relative_pose.unwrap_or(feature);
     Ok([rel.x, rel.y, truth.indentation_mm, rel.yaw_deg])
+}
+
+/// The seed of sample `k` of object number `object` of `split`, from the run's `seed`.
+pub(super) fn sample_seed(seed: u64, split: Split, object: usize, k: usize) -> u64 {
+    let split_tag = match split {
+        Split::Train => 1u64,
+        Split::Test => 2,
+    };
+    seed ^ split_tag.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ ((object as u64) << 40) ^ k as u64
 }
 
 /// The folder a dataset of this command lives in, for messages.

@@ -6,6 +6,7 @@ pub mod bench_frame;
 pub mod bench_grasp;
 pub mod camera;
 pub mod collect;
+pub mod collect_robot;
 pub mod doctor;
 pub mod fake_mg400;
 pub mod host;

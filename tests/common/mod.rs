@@ -34,6 +34,7 @@ pub fn collect_dataset(
             seed,
             raw: false,
             out: data.clone(),
+            object: None,
         },
         "test".into(),
     )

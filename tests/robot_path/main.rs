@@ -3,6 +3,7 @@
 //! the `tacpalm run` process (`signals`). Nothing but 127.0.0.1 is touched; these run in real
 //! time (a few seconds each).
 
+mod collect;
 mod hostile;
 mod scenes;
 mod signals;

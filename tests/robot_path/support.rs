@@ -28,6 +28,7 @@ pub fn robot_scene(path: &str, fake: &FakeServer) -> Scene {
             ..Mg400Config::default()
         },
         frames: FrameSource::Sim(Box::new(frames)),
+        fixtures: None,
     });
     scene
 }

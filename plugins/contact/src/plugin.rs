@@ -7,9 +7,9 @@ use bevy_app::{App, Plugin, Update};
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
 use tacpalm_core::{
-    Arm, ArmIntent, ArmPose, Clock, ContactDetected, ContactLost, ContactRegained, ContactSettled,
-    ContactState, ContactStatus, DepthLimit, Fault, MotionDone, Palm, Pose, ProcessedFrame,
-    ReferenceFrame, Similarity, TacPalmSet, TouchRequested,
+    Arm, ArmIntent, ArmPose, Clock, ContactDetected, ContactLost, ContactRegained, ContactReset,
+    ContactSettled, ContactState, ContactStatus, DepthLimit, Fault, MotionDone, Palm, Pose,
+    ProcessedFrame, ReferenceFrame, Similarity, TacPalmSet, TouchRequested,
 };
 
 use crate::descent::{DescentFailure, DescentInput, descent_step};
@@ -164,6 +164,7 @@ impl Plugin for ContactPlugin {
                 (
                     capture_reference,
                     start_retouch,
+                    forget_contact,
                     watch_first_touch,
                     detect_contact,
                     detect_loss_of_contact,
@@ -214,6 +215,21 @@ fn start_retouch(
     watch.first = FirstTouch::default();
     *descent = Descent::Descending;
     tracing::debug!("re-touch: descending again");
+}
+
+/// A reset: forgets the last contact and first touch, leaving the descent as it is (a tap
+/// sequence lowers the palm itself; the limit then counts from its next contact).
+fn forget_contact(
+    mut requests: MessageReader<ContactReset>,
+    mut watch: ResMut<TouchWatch>,
+    mut state: Single<&mut ContactState, With<Palm>>,
+) {
+    if requests.read().count() == 0 {
+        return;
+    }
+    **state = ContactState::default();
+    watch.first = FirstTouch::default();
+    tracing::debug!("contact reset");
 }
 
 /// Follows each new frame's SSIM against the free skin's noise floor, for the guard: the

@@ -34,8 +34,8 @@ pub use gripper::{
     DEFAULT_CLOSING_AXIS_DEG, FingerLayout, FingerState, GripCommand, Gripper, PumpCommand,
 };
 pub use messages::{
-    ContactDetected, ContactLost, ContactRegained, ContactSettled, Fault, FrameCaptured,
-    MotionDone, PoseEstimated, TouchRequested,
+    ContactDetected, ContactLost, ContactRegained, ContactReset, ContactSettled, Fault,
+    FrameCaptured, MotionDone, PoseEstimated, TouchRequested,
 };
 pub use safety::SafeStop;
 pub use sensor::{Palm, ProcessedFrame, ReferenceFrame, SensorFrame};
@@ -57,6 +57,7 @@ impl Plugin for CorePlugin {
             .add_message::<ContactLost>()
             .add_message::<ContactSettled>()
             .add_message::<TouchRequested>()
+            .add_message::<ContactReset>()
             .add_message::<MotionDone>()
             .add_message::<Fault>()
             .add_message::<PoseEstimated>()

@@ -37,6 +37,12 @@ pub struct ContactSettled {
 #[derive(Message, Debug, Clone, Copy, PartialEq, Default)]
 pub struct TouchRequested;
 
+/// A request to the contact plugin: forget the last contact and first touch, and lower
+/// nothing — the next contact is a new one, and the indentation limit counts from it (a tap
+/// sequence lowers the palm itself, one tap at a time, from above each pose).
+#[derive(Message, Debug, Clone, Copy, PartialEq, Default)]
+pub struct ContactReset;
+
 /// SSIM rose above the loss-of-contact threshold while touching.
 #[derive(Message, Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ContactLost {

@@ -127,6 +127,10 @@ struct SimState {
     /// What the arm refused while acting on the last frame's command, reported with the next
     /// frame's input (as a controller's error comes back in its feedback).
     refusals: Vec<String>,
+    /// Whether the arm's pose is known: always for the world's own arm; for another's (a
+    /// robot's), from the first pose it reports — no frame is rendered at a start pose the
+    /// robot may not be at.
+    pose_known: bool,
 }
 
 /// Why the synthetic world cannot start.
@@ -202,6 +206,7 @@ impl Plugin for SimPlugin {
             fault_rng: SimRng::new(self.config.seed ^ 0x2545_f491_4f6c_dd1d),
             arm_failed: false,
             refusals: Vec::new(),
+            pose_known: self.drives_arm,
         })
         .insert_resource(SimTruth {
             max_indentation_mm: f64::NEG_INFINITY,
@@ -244,12 +249,17 @@ fn render_palm_frame(
     mut state: ResMut<SimState>,
     mut truth: ResMut<SimTruth>,
     clock: Res<Clock>,
-    arm: Single<&ArmPose, With<Arm>>,
+    arm: Single<Ref<ArmPose>, With<Arm>>,
     mut frame: Single<&mut SensorFrame, With<Palm>>,
     mut captured: MessageWriter<FrameCaptured>,
 ) {
-    let palm = arm.0;
     let state = &mut *state;
+    // Another's arm: its pose is known once it has set it (after being spawned).
+    state.pose_known |= arm.is_changed() && !arm.is_added();
+    if !state.pose_known {
+        return;
+    }
+    let palm = arm.0;
     let fate = faults::frame_fate(&state.faults, clock.now_s, &mut state.fault_rng);
     let contact = match fate {
         FrameFate::Fresh { gain, noise_sigma } => {
