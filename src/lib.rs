@@ -23,6 +23,7 @@ pub mod assemble;
 pub mod calibration;
 pub mod commands;
 pub mod experiments;
+pub mod fixture_taps;
 pub mod fixtures;
 pub mod frame_path;
 pub mod interrupt;

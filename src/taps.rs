@@ -46,6 +46,10 @@ pub struct TapTaken {
     pub raw: GrayImage,
     /// Its SSIM to the free reference.
     pub ssim: Option<f64>,
+    /// The SSIM of the newest frame when the palm had come to rest above the pose (free).
+    pub free_ssim: Option<f64>,
+    /// Each new frame's (arm z mm, SSIM) on the way down, in order.
+    pub descent: Vec<(f64, f64)>,
 }
 
 /// Speeds and waits of a tap sequence.
@@ -77,6 +81,11 @@ pub struct TapQueue {
     entered: bool,
     /// Whether the palm is back at the travel height after the last tap.
     left: bool,
+    /// The tap under way's free SSIM and descent ([`TapTaken`]).
+    free_ssim: Option<f64>,
+    descent: Vec<(f64, f64)>,
+    /// The last frame the descent noted.
+    noted: Option<u64>,
 }
 
 impl TapQueue {
@@ -124,6 +133,9 @@ impl Plugin for TapPlugin {
             settings: self.settings,
             entered: false,
             left: self.taps.is_empty(),
+            free_ssim: None,
+            descent: Vec::new(),
+            noted: None,
         })
         .add_systems(Update, step_taps.in_set(TacPalmSet::Decide));
     }
@@ -180,6 +192,13 @@ fn step_taps(
     }) else {
         return;
     };
+    if phase == Phase::Down
+        && queue.noted != Some(similarity.sequence)
+        && let Some(ssim) = similarity.ssim
+    {
+        queue.noted = Some(similarity.sequence);
+        queue.descent.push((pose.z, ssim));
+    }
     let next = match phase {
         Phase::Enter if at(&pose, &travel(tap.above)) => {
             queue.entered = true;
@@ -187,6 +206,8 @@ fn step_taps(
             Some(Phase::ToAbove)
         }
         Phase::ToAbove if at(&pose, &tap.above) => {
+            queue.free_ssim = similarity.ssim;
+            queue.descent.clear();
             intents.write(ArmIntent::strategy(ArmCommand::move_to(
                 tap.target,
                 s.descent_speed_mm_s,
@@ -207,6 +228,7 @@ fn step_taps(
                     last: processed.sequence,
                 })
             } else {
+                let queue = &mut *queue;
                 queue.taken.push(TapTaken {
                     tap,
                     commanded: command.target.unwrap_or(pose),
@@ -214,6 +236,8 @@ fn step_taps(
                     processed: processed.image.clone(),
                     raw: raw.image.clone(),
                     ssim: similarity.ssim,
+                    free_ssim: queue.free_ssim,
+                    descent: std::mem::take(&mut queue.descent),
                 });
                 intents.write(ArmIntent::strategy(ArmCommand::move_to(
                     tap.above,

@@ -2,7 +2,8 @@
 //!
 //! - `tacpalm calibrate contact` (§IV.B): on every *training* object, 50 contacts at a random
 //!   Table 1 pose, each 3 mm deep; the SSIM of each contact frame to a free-palm reference
-//!   frame, both preprocessed as in the scene, is averaged into the threshold.
+//!   frame, both preprocessed as in the scene, is averaged into the threshold. On a robot
+//!   scene: [`super::calibrate_robot`], by taps on the fixture file's objects.
 //! - `tacpalm calibrate loss-of-contact` (§IV.D): on every training object, 100 trials of the
 //!   scene's strategy from a random Table 1 pose to the grasp pose; the SSIM of the frame
 //!   there (after pose adjustment, at the touch depth) is averaged into the threshold.
@@ -53,7 +54,7 @@ const TOUCH_STEP_MM: f64 = 0.1;
 const TOUCH_STEPS: usize = 20;
 
 /// Mean, population standard deviation, minimum and maximum.
-fn stats(v: &[f64]) -> (f64, f64, f64, f64) {
+pub(super) fn stats(v: &[f64]) -> (f64, f64, f64, f64) {
     let n = v.len().max(1) as f64;
     let mean = v.iter().sum::<f64>() / n;
     let std = (v.iter().map(|s| (s - mean).powi(2)).sum::<f64>() / n).sqrt();
@@ -72,6 +73,10 @@ pub fn calibrate_contact(args: &ContactCalibrationArgs, command: String) -> Resu
             "--depth must lie in (0, 4] mm (the palm's indentation limit), got {}",
             args.depth
         );
+    }
+    let loaded = crate::scene::Scene::load(&args.scene)?;
+    if matches!(loaded.world, crate::scene::WorldConfig::Mg400(_)) {
+        return super::calibrate_robot::calibrate_contact_on_robot(args, &loaded, command);
     }
     let (scene, sim) = load_sim_scene(&args.scene)?;
     let objects = load_objects(args.objects.as_deref())?.split(Split::Train);

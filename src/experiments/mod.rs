@@ -15,6 +15,7 @@
 //! - [`trial_args`], [`objects`], [`stats`]: the options, objects and statistics they share.
 
 pub mod calibrate;
+pub mod calibrate_robot;
 pub mod grasp_stability;
 pub mod light_contact;
 pub mod model_cost;

@@ -1,13 +1,16 @@
-//! `tacpalm collect` on a robot scene: the paper's data collection through the MG400 plugin
-//! against the fake controller, frames rendered at the poses it reports, labels from the
-//! commanded poses and the fixture file. A run stopped by a dropped connection and started
-//! again loses nothing and repeats nothing.
+//! `tacpalm collect` and `calibrate contact` on a robot scene: the paper's data collection
+//! and contact calibration through the MG400 plugin against the fake controller, frames
+//! rendered at the poses it reports, labels from the commanded poses and the fixture file. A
+//! collection stopped by a dropped connection and started again loses nothing and repeats
+//! nothing.
 
 use std::path::{Path, PathBuf};
 
 use mg400::fake::Faults;
 use tacpalm::commands::collect::{CollectArgs, collect};
 use tacpalm::commands::collect_robot::collect_on_robot;
+use tacpalm::experiments::calibrate::ContactCalibrationArgs;
+use tacpalm::experiments::calibrate_robot::calibrate_contact_on_robot;
 use tacpalm::scene::{Scene, WorldConfig};
 use tacpalm_core::Pose;
 use tacpalm_perception::dataset::{Dataset, PoseAxis, Table};
@@ -179,4 +182,34 @@ fn a_robot_scene_without_fixtures_is_refused_saying_what_to_add() {
     std::fs::write(&a.scene, text).unwrap();
     let e = collect(&a, "test".into()).unwrap_err();
     assert!(format!("{e:#}").contains("names no fixture file"), "{e:#}");
+}
+
+#[test]
+fn calibrate_contact_taps_the_training_fixtures_through_the_robot() {
+    let _machine = exclusive();
+    let dir = tempfile::tempdir().unwrap();
+    let fake = fake_at(home(), Faults::default());
+    let args = ContactCalibrationArgs {
+        scene: "scenes/robot_fake.ron".into(),
+        objects: None,
+        contacts: 3,
+        depth: 3.0,
+        seed: 3,
+        output: dir.path().join("contact.ron"),
+    };
+    let cal = calibrate_contact_on_robot(&args, &scene(&fake, dir.path()), "test".into()).unwrap();
+    assert_eq!(cal.objects, ["hemisphere-50"], "training fixtures only");
+    assert_eq!(cal.samples, 3);
+    let free = cal.free_ssim_mean.unwrap();
+    assert!(
+        cal.threshold > 0.0 && cal.threshold < free - 0.05,
+        "{cal:?}"
+    );
+    let touch = cal.touch_depth_mm.unwrap();
+    assert!(
+        touch > 0.0 && touch < 3.0,
+        "first touch {touch} mm past the top"
+    );
+    assert!(fake.lowest_z() > -75.0 - 4.5, "no deeper than the limit");
+    assert!(args.output.is_file());
 }
