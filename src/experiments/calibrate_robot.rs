@@ -33,7 +33,10 @@ impl Contact {
     fn free_ssims(&self) -> impl Iterator<Item = f64> + '_ {
         let descent = self.taken.descent.iter();
         let high = descent.filter(|(z, _)| *z >= self.top_z_mm + FREE_ABOVE_MM);
-        self.taken.free_ssim.into_iter().chain(high.map(|(_, s)| *s))
+        self.taken
+            .free_ssim
+            .into_iter()
+            .chain(high.map(|(_, s)| *s))
     }
 
     /// Depth past the top of the first frame on the way down whose SSIM fell below `level`,

@@ -8,3 +8,4 @@ mod hostile;
 mod scenes;
 mod signals;
 mod support;
+mod workflow;
