@@ -18,6 +18,7 @@ use tacpalm::commands::fake_mg400::{FakeMg400Args, fake_mg400};
 use tacpalm::commands::replay::{ReplayArgs, replay};
 use tacpalm::commands::report::{ReportArgs, report};
 use tacpalm::commands::run::{RunArgs, run_scene};
+use tacpalm::commands::stand_in::{StandIn, stand_in};
 use tacpalm::commands::tools::{RenderArgs, SsimArgs, render_frame, ssim_of_files};
 use tacpalm::experiments::grasp_stability::{GraspStabilityArgs, grasp_stability};
 use tacpalm::experiments::light_contact::{LightContactArgs, light_contact};
@@ -77,6 +78,10 @@ pub enum Command {
     /// Measure speed (JSON out); see BENCHMARKS.md.
     #[command(subcommand)]
     Bench(Bench),
+    /// Developer tool: render a stand-in for a published real TacTip dataset on the synthetic
+    /// world, in the lab's own layout (for work on real data when it is not at hand).
+    #[command(subcommand)]
+    StandIn(StandIn),
 }
 
 #[derive(Debug, Subcommand)]
@@ -141,6 +146,7 @@ pub fn execute(command: Command) -> Result<()> {
         }
         Command::Experiment(experiment) => run_experiment(experiment)?,
         Command::Collect(args) => println!("{}", collect(&args, command_line())?),
+        Command::StandIn(args) => println!("{}", stand_in(&args)?),
         Command::Train(args) => {
             let card = train_model_set(&args, command_line())?;
             println!("{}", TrainSummary::new(&card, &args.out));

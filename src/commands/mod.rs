@@ -13,4 +13,5 @@ pub mod host;
 pub mod replay;
 pub mod report;
 pub mod run;
+pub mod stand_in;
 pub mod tools;
