@@ -171,6 +171,21 @@ pub fn train_views(
     options: &TrainOptions,
     mut on_epoch: impl FnMut(&EpochReport),
 ) -> Result<Trained> {
+    train_views_inspect(config, objective, inputs, views, options, |e, _| {
+        on_epoch(e)
+    })
+}
+
+/// [`train_views`], `on_epoch` also seeing the network as the epoch left it (to score it on
+/// frames of one's own after every epoch, as a reference trainer prints).
+pub fn train_views_inspect(
+    config: &NetConfig,
+    objective: Objective,
+    inputs: &Tensor,
+    views: &[View],
+    options: &TrainOptions,
+    mut on_epoch: impl FnMut(&EpochReport, &TactileNet),
+) -> Result<Trained> {
     let n = check_views(objective, inputs, views)?;
     let first = &views[0];
     let mut rng = SplitMix(options.seed ^ 0xA5A5_A5A5);
@@ -219,7 +234,7 @@ pub fn train_views(
             train_loss,
             val_loss: f64::from(val_loss.to_scalar::<f32>()?),
         };
-        on_epoch(&report);
+        on_epoch(&report, &net);
         history.push(report);
         if best.after(&report, &vars, options, &mut opt)? == Progress::Stop {
             break;
