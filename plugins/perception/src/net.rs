@@ -182,8 +182,18 @@ fn first_non_finite(t: &Tensor) -> Result<Option<usize>> {
     Ok(values.iter().position(|v| !v.is_finite()))
 }
 
-/// Re-initialises every trainable weight of `vars` from `seed` (He-normal weights, small uniform
-/// biases, unit batch-norm scales), since candle's CPU generator cannot be seeded.
+/// Re-initialises every trainable weight of `vars` from `seed`, since candle's CPU generator
+/// cannot be seeded: PyTorch's defaults for `Conv2d` and `Linear` (weights and biases uniform in
+/// ±1/√fan-in, fan-in the layer's inputs per output), batch norm at unit scale, zero shift and
+/// fresh running statistics.
+///
+/// Until 2026-12 the weights were He-normal (σ = √(2/fan-in), 2.45× PyTorch's) and the biases
+/// uniform in ±0.01: the dense layer and the head then start with outputs several times the
+/// [−1, 1] targets (a first loss of ~6 where PyTorch's is ~0.5), and under batch norm Adam's
+/// fixed-size steps move the larger convolution weights relatively less. On the stand-in of the
+/// real 331-pin edge set (`tacpalm stand-in edge`) that learned the full-circle edge angle to 9°
+/// after 8 epochs at 1e-3 and 25° at 1e-4, where these weights reach 4° (issue 36;
+/// `tests/yaw_learning.rs`).
 pub fn seed_weights(vars: &VarMap, seed: u64) -> Result<()> {
     let data = vars
         .data()
@@ -196,20 +206,28 @@ pub fn seed_weights(vars: &VarMap, seed: u64) -> Result<()> {
         let var = &data[name];
         let dims = var.dims().to_vec();
         let n: usize = dims.iter().product();
-        let values: Vec<f32> = if name.ends_with("running_mean")
-            || (name.starts_with("bn") && name.ends_with("bias"))
-        {
-            vec![0.0; n]
-        } else if name.ends_with("running_var")
-            || name.starts_with("bn") && name.ends_with("weight")
-        {
-            vec![1.0; n]
-        } else if dims.len() >= 2 {
-            let fan_in: usize = dims[1..].iter().product();
-            let std = (2.0 / fan_in as f64).sqrt();
-            (0..n).map(|_| (rng.normal() * std) as f32).collect()
-        } else {
-            (0..n).map(|_| (rng.unit() * 0.02 - 0.01) as f32).collect()
+        let (layer, part) = name.rsplit_once('.').unwrap_or(("", name.as_str()));
+        // A batch norm is the layer with running statistics.
+        let batch_norm = data.contains_key(&format!("{layer}.running_mean"));
+        let values: Vec<f32> = match part {
+            "running_mean" => vec![0.0; n],
+            "running_var" => vec![1.0; n],
+            "weight" if batch_norm => vec![1.0; n],
+            "bias" if batch_norm => vec![0.0; n],
+            _ => {
+                // A weight's fan-in is all but its first dimension; a bias takes its weight's.
+                let weight_dims = match part {
+                    "bias" => data
+                        .get(&format!("{layer}.weight"))
+                        .map_or_else(|| dims.clone(), |w| w.dims().to_vec()),
+                    _ => dims.clone(),
+                };
+                let fan_in: usize = weight_dims.iter().skip(1).product();
+                let bound = 1.0 / (fan_in.max(1) as f64).sqrt();
+                (0..n)
+                    .map(|_| ((rng.unit() * 2.0 - 1.0) * bound) as f32)
+                    .collect()
+            }
         };
         var.set(&Tensor::from_vec(values, dims.as_slice(), var.device())?.to_dtype(var.dtype())?)?;
     }
@@ -240,11 +258,6 @@ impl SplitMix {
 
     pub(crate) fn unit(&mut self) -> f64 {
         (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    fn normal(&mut self) -> f64 {
-        let u1 = self.unit().max(f64::MIN_POSITIVE);
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * self.unit()).cos()
     }
 }
 
