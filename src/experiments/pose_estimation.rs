@@ -491,15 +491,7 @@ fn write_tables(out: &Path, scores: &Scores) -> Result<()> {
 /// every other axis some set scored, in column order (X, Y, Z, Rx, Ry, yaw).
 fn table_axes(scores: &Scores) -> Vec<PoseAxis> {
     let classified = scores.keys().any(|set| set != "Single");
-    let order = [
-        PoseAxis::X,
-        PoseAxis::Y,
-        PoseAxis::Z,
-        PoseAxis::Rx,
-        PoseAxis::Ry,
-        PoseAxis::Rz,
-    ];
-    order
+    PoseAxis::ALL
         .into_iter()
         .filter(|&axis| {
             let paper_axis = matches!(axis, PoseAxis::X | PoseAxis::Y | PoseAxis::Rz);

@@ -20,6 +20,22 @@ pub enum ModelSetName {
 }
 
 impl TrainArgs {
+    /// The training options of its networks (an 80/20 split of the training table).
+    pub fn train_options(&self) -> tacpalm_perception::train::TrainOptions {
+        tacpalm_perception::train::TrainOptions {
+            epochs: self.epochs,
+            patience: self.patience,
+            batch: self.batch,
+            learning_rate: self.learning_rate,
+            val_fraction: 0.2,
+            seed: self.seed,
+            lr_decay: self.lr_decay,
+            lr_patience: self.lr_patience,
+            lr_schedule: self.lr_schedule,
+            mirror_augment: self.mirror_augment,
+        }
+    }
+
     /// The model set's name, `single` when left out (`train` refuses that for a dataset
     /// with objects before any work).
     pub fn set_name(&self) -> ModelSetName {

@@ -235,18 +235,7 @@ impl<'a> Plan<'a> {
         sizes.dedup();
         let (shapes, classes) = labels(&table, set)?;
         refuse_missing_or_constant_axes(&table, &checked.axes)?;
-        let options = TrainOptions {
-            epochs: args.epochs,
-            patience: args.patience,
-            batch: args.batch,
-            learning_rate: args.learning_rate,
-            val_fraction: 0.2,
-            seed: args.seed,
-            lr_decay: args.lr_decay,
-            lr_patience: args.lr_patience,
-            lr_schedule: args.lr_schedule,
-            mirror_augment: args.mirror_augment,
-        };
+        let options = args.train_options();
         let mirrors: &'static [Mirror] = if args.mirror_augment {
             &Mirror::ALL
         } else {

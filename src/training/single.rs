@@ -10,7 +10,7 @@ use tacpalm_perception::dataset::{PoseAxis, Table};
 use tacpalm_perception::mirror::Mirror;
 use tacpalm_perception::model_sets::{ModelSet, Target, YawEncoding, encode_targets};
 use tacpalm_perception::net::{Activation, NetConfig};
-use tacpalm_perception::train::{Objective, TrainOptions, View};
+use tacpalm_perception::train::{Objective, View};
 
 use super::frames::LazyInputs;
 use super::network::fit;
@@ -53,18 +53,7 @@ pub(super) fn train_single(
         channels: five_channels(&args.channels, "--channels")?,
         ..NetConfig::paper(args.input, Activation::Elu, width)
     };
-    let options = TrainOptions {
-        epochs: args.epochs,
-        patience: args.patience,
-        batch: args.batch,
-        learning_rate: args.learning_rate,
-        val_fraction: 0.2,
-        seed: args.seed,
-        lr_decay: args.lr_decay,
-        lr_patience: args.lr_patience,
-        lr_schedule: args.lr_schedule,
-        mirror_augment: false,
-    };
+    let options = args.train_options();
     let dir = args.out.join("single");
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let scene_pre = crate::scene::Scene::load(&args.scene)?.sensor.preprocessing;
