@@ -142,8 +142,7 @@ pub fn collect(args: &CollectArgs, command: String) -> Result<CollectSummary> {
     }
     let (scene, sim) = load_sim_scene(&args.scene)?;
     let set = load_objects(args.objects.as_deref())?;
-    let count = |n: usize| ((n as f64 * args.scale).round() as usize).max(1);
-    let per_object = (count(args.train_per_object), count(args.test_per_object));
+    let per_object = per_object(args);
     check_counts(&set, per_object, args.objects.as_deref())?;
     let preprocessing = (!args.raw).then(|| scene.sensor.preprocessing.clone());
     let mut preprocessor = match &preprocessing {
@@ -162,11 +161,7 @@ pub fn collect(args: &CollectArgs, command: String) -> Result<CollectSummary> {
         scene: args.scene.display().to_string(),
         command,
     };
-    check_resume(&args.out, &record)?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
-    let text = ron::ser::to_string_pretty(&record, ron::ser::PrettyConfig::default())?;
-    write_atomic(&args.out.join(RECORD_FILE), text.as_bytes())?;
+    begin(&args.out, &record)?;
 
     let mut world = World::new(sim.table_z_mm, None, sim.skin, sim.camera, args.seed)?;
     let mut summary = CollectSummary {
@@ -231,6 +226,23 @@ pub fn collect(args: &CollectArgs, command: String) -> Result<CollectSummary> {
     Ok(summary)
 }
 
+/// Frames per object (training, test) that `args` ask for: each count times `--scale`,
+/// rounded, at least 1.
+pub(super) fn per_object(args: &CollectArgs) -> (usize, usize) {
+    let count = |n: usize| ((n as f64 * args.scale).round() as usize).max(1);
+    (count(args.train_per_object), count(args.test_per_object))
+}
+
+/// Starts (or resumes) a collection into `out`: refuses other options than the ones its
+/// record holds ([`check_resume`]), then writes `record` as `collection.ron`.
+pub(super) fn begin(out: &Path, record: &CollectionRecord) -> Result<()> {
+    check_resume(out, record)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let text = ron::ser::to_string_pretty(record, ron::ser::PrettyConfig::default())?;
+    write_atomic(&out.join(RECORD_FILE), text.as_bytes())?;
+    Ok(())
+}
+
 /// Most frames one split (`train/` or `test/`) may hold: 100 million.
 const MAX_FRAMES: usize = 100_000_000;
 
@@ -263,7 +275,7 @@ fn check_counts(
 /// records, when it already holds frames: the rows written would mix two datasets. The
 /// message names the option, the recorded value and the one given, and how to start afresh.
 /// No record, or no frame written yet, is no refusal.
-pub(super) fn check_resume(out: &Path, wanted: &CollectionRecord) -> Result<()> {
+fn check_resume(out: &Path, wanted: &CollectionRecord) -> Result<()> {
     let path = out.join(RECORD_FILE);
     let has_frames = ["train", "test"].iter().any(|split| {
         std::fs::read_to_string(

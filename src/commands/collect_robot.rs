@@ -11,19 +11,20 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
+use mg400::Workspace;
 use tacpalm_core::Pose;
 use tacpalm_perception::dataset::DatasetWriter;
 use tacpalm_sim::objects::{Pose2, Split};
 use tacpalm_sim::rng::SimRng;
 
 use super::collect::{
-    AXES, CollectArgs, CollectSummary, CollectionRecord, RECORD_FILE, check_resume, sample_seed,
+    AXES, CollectArgs, CollectSummary, CollectionRecord, begin, per_object, sample_seed,
 };
 use crate::fixture_taps::{FixtureRun, ask_for, robot_fixtures, tap_at, travel_z_mm};
 use crate::fixtures::Fixture;
 use crate::output::write_atomic;
-use crate::scene::{FrameSource, RobotWorld, Scene, WorldConfig};
+use crate::scene::{FrameSource, RobotWorld, Scene};
 use crate::taps::Tap;
 use crate::trials::random_feature;
 
@@ -34,8 +35,7 @@ pub fn collect_on_robot(
     command: String,
 ) -> Result<CollectSummary> {
     let (robot, fixtures) = robot_fixtures(scene, &args.scene)?;
-    let count = |n: usize| ((n as f64 * args.scale).round() as usize).max(1);
-    let per_object = (count(args.train_per_object), count(args.test_per_object));
+    let per_object = per_object(args);
     let record = CollectionRecord {
         seed: args.seed,
         per_object,
@@ -46,11 +46,9 @@ pub fn collect_on_robot(
         scene: args.scene.display().to_string(),
         command,
     };
-    check_resume(&args.out, &record)?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
-    let text = ron::ser::to_string_pretty(&record, ron::ser::PrettyConfig::default())?;
-    write_atomic(&args.out.join(RECORD_FILE), text.as_bytes())?;
+    begin(&args.out, &record)?;
+    let travel = travel_z_mm(&fixtures, robot)?;
+    let workspace = &robot.robot.workspace;
     let mut summary = CollectSummary {
         written: 0,
         resumed: 0,
@@ -80,22 +78,14 @@ pub fn collect_on_robot(
             if args.object.as_ref().is_some_and(|o| *o != fixture.name()) {
                 continue;
             }
-            let taps = plan_taps(
-                args,
-                scene,
-                split,
-                k,
-                fixture,
-                rows.start,
-                writer.next_index(),
-                n,
-            )?;
+            let rows = writer.next_index().max(rows.start)..rows.end;
+            let taps = plan_taps(args, workspace, split, (k, fixture), rows, n)?;
             ask_for(fixture, robot, args.object.as_deref())?;
             let run = FixtureRun {
                 scene,
                 origin: &args.scene,
                 fixture,
-                travel_z_mm: travel_z_mm(&fixtures, robot)?,
+                travel_z_mm: travel,
             };
             let label = format!("collecting {folder}: {}", fixture.name());
             summary.written += run.tap(taps, &label, |t| {
@@ -108,31 +98,25 @@ pub fn collect_on_robot(
     Ok(summary)
 }
 
-/// The taps of object `object` (its fixture `fixture`) of `split` from row `from` on (row
-/// `first` is its first): each row's pose and depth from its own seed, as on the synthetic
-/// world; every pose checked against the robot's workspace before anything moves.
-#[allow(clippy::too_many_arguments)]
+/// The taps of rows `rows` of object number `object` (its fixture) of `split`, which has `n`
+/// rows per object: each row's pose and depth from its own seed, as on the synthetic world;
+/// every pose checked against the robot's `workspace` before anything moves.
 fn plan_taps(
     args: &CollectArgs,
-    scene: &Scene,
+    workspace: &Workspace,
     split: Split,
-    object: usize,
-    fixture: &Fixture,
-    first: usize,
-    from: usize,
+    (object, fixture): (usize, &Fixture),
+    rows: std::ops::Range<usize>,
     n: usize,
 ) -> Result<Vec<Tap>> {
-    let WorldConfig::Mg400(robot) = &scene.world else {
-        bail!("not a robot scene");
-    };
-    (from.max(first)..first + n)
-        .map(|row| {
-            let mut rng = SimRng::new(sample_seed(args.seed, split, object, row - first));
-            let feature = random_feature(&fixture.spec(), &mut rng);
-            let depth = args.depth + rng.uniform(-args.depth_spread, args.depth_spread);
-            tap_at(fixture, feature, depth, &robot.robot.workspace, row)
-        })
-        .collect()
+    let first = object * n;
+    rows.map(|row| {
+        let mut rng = SimRng::new(sample_seed(args.seed, split, object, row - first));
+        let feature = random_feature(&fixture.spec(), &mut rng);
+        let depth = args.depth + rng.uniform(-args.depth_spread, args.depth_spread);
+        tap_at(fixture, feature, depth, workspace, row)
+    })
+    .collect()
 }
 
 /// A row's labels: the object's feature seen from the commanded pose (x, y, yaw; palm frame)

@@ -4,6 +4,8 @@
 //! time (a few seconds each).
 
 mod collect;
+#[path = "../common/mod.rs"]
+mod common;
 mod hostile;
 mod scenes;
 mod signals;

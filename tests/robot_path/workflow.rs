@@ -10,10 +10,8 @@ use tacpalm::commands::collect_robot::collect_on_robot;
 use tacpalm::experiments::calibrate::ContactCalibrationArgs;
 use tacpalm::experiments::calibrate_robot::calibrate_contact_on_robot;
 use tacpalm::scene::{FrameSource, PerceptionScene, Scene, ThresholdSource, WorldConfig};
-use tacpalm::training::{ModelSetName, TrainArgs, train_model_set};
+use tacpalm::training::{TrainArgs, train_model_set};
 use tacpalm_core::Pose;
-use tacpalm_perception::model_sets::{MagnitudeEncoding, YawEncoding};
-use tacpalm_perception::train::LrSchedule;
 
 use crate::support::{exclusive, fake_at, robot_of, run_robot};
 
@@ -45,40 +43,16 @@ fn robot_scene(fake: &mg400::fake::FakeServer, dir: &Path) -> Scene {
     scene
 }
 
+/// The shared quick training options, with smaller networks a few epochs long.
 fn train_args(data: &Path, out: &Path) -> TrainArgs {
     TrainArgs {
-        model_set: Some(ModelSetName::M2),
-        data: data.to_path_buf(),
-        targets: vec!["x".into(), "y".into(), "Rz".into()],
         input: 32,
-        edge_input: None,
-        classifier_input: None,
         epochs: 3,
-        classifier_epochs: None,
-        edge_epochs: None,
-        patience: 10,
         batch: 8,
-        learning_rate: 1e-3,
-        lr_decay: 1.0,
-        lr_patience: 3,
-        lr_schedule: LrSchedule::Plateau,
         channels: vec![8, 8, 16, 16, 16],
-        edge_channels: None,
-        classifier_channels: None,
-        classifier_from: None,
-        regressors_from: Vec::new(),
-        networks: Vec::new(),
-        assemble: false,
-        mirror_augment: false,
-        sign_margin: 0.0,
-        edge_sign_margin: None,
-        shared_trunk: false,
-        yaw_encoding: YawEncoding::SinCos,
-        magnitude_encoding: MagnitudeEncoding::Number,
-        per_object: None,
         seed: 1,
         scene: "scenes/robot_fake.ron".into(),
-        out: out.to_path_buf(),
+        ..crate::common::training::train_args(data, out)
     }
 }
 
