@@ -5,6 +5,16 @@ use std::path::Path;
 
 use anyhow::Context;
 
+/// Writes `image` to `path` as a PNG, atomically ([`write_atomic`]).
+pub fn write_png(image: &image::GrayImage, path: &Path) -> anyhow::Result<()> {
+    use anyhow::Context;
+    let mut png = Vec::new();
+    image
+        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .with_context(|| format!("encoding {}", path.display()))?;
+    write_atomic(path, &png).with_context(|| format!("writing {}", path.display()))
+}
+
 /// Writes `bytes` to `path` through a temporary file in the same folder and a rename, so a
 /// crash never leaves a half-written file. Creates the folder if needed.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {

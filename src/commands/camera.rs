@@ -14,7 +14,7 @@ use tacpalm_sensor::preprocess::{Preprocessing, Preprocessor, Resize};
 use tacpalm_sensor::setup::{Proposal, propose};
 
 use crate::assemble::build_app;
-use crate::output::write_atomic;
+use crate::output::{write_atomic, write_png};
 use crate::scene::{Scene, parse_ron};
 
 /// Options of `camera`.
@@ -119,8 +119,8 @@ pub fn camera(args: &CameraArgs) -> Result<CameraSummary> {
         .with_context(|| format!("creating {}", args.out.display()))?;
     let mut processed = GrayImage::new(1, 1);
     Preprocessor::new(proposal.preprocessing.clone())?.process(&frames[0], &mut processed)?;
-    save_png(&frames[0], &args.out.join("raw.png"))?;
-    save_png(&processed, &args.out.join("processed.png"))?;
+    write_png(&frames[0], &args.out.join("raw.png"))?;
+    write_png(&processed, &args.out.join("processed.png"))?;
     let scene_out = args
         .write_scene
         .clone()
@@ -191,15 +191,4 @@ fn write_scene_copy(from: &Path, to: &Path, preprocessing: &Preprocessing) -> Re
     let body = ron::ser::to_string_pretty(&scene, pretty)?;
     write_atomic(to, format!("{header}{body}\n").as_bytes())
         .with_context(|| format!("writing {}", to.display()))
-}
-
-fn save_png(image: &GrayImage, path: &Path) -> Result<()> {
-    let mut bytes = Vec::new();
-    image
-        .write_to(
-            &mut std::io::Cursor::new(&mut bytes),
-            image::ImageFormat::Png,
-        )
-        .with_context(|| format!("encoding {}", path.display()))?;
-    write_atomic(path, &bytes).with_context(|| format!("writing {}", path.display()))
 }

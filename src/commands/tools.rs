@@ -10,7 +10,7 @@ use tacpalm_sim::objects::{Family, ObjectSpec, Pose2};
 use tacpalm_sim::{SimConfig, World};
 
 use crate::experiments::load_sim_scene;
-use crate::output::write_atomic;
+use crate::output::write_png;
 use crate::trials::trial_world;
 
 /// Options of `ssim`.
@@ -139,11 +139,7 @@ pub fn render_frame(args: &RenderArgs) -> Result<()> {
         Preprocessor::new(preprocessing)?.process(&frame, &mut out)?;
         frame = out;
     }
-    let mut png = Vec::new();
-    frame
-        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-        .context("encoding PNG")?;
-    write_atomic(&args.output, &png).with_context(|| format!("writing {}", args.output.display()))
+    write_png(&frame, &args.output)
 }
 
 /// Bristol preprocessing with a square crop around the skin's disc of `sim`'s camera.
