@@ -11,7 +11,7 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use mg400::Workspace;
 use tacpalm_core::Pose;
 use tacpalm_perception::dataset::DatasetWriter;
@@ -78,7 +78,19 @@ pub fn collect_on_robot(
             if args.object.as_ref().is_some_and(|o| *o != fixture.name()) {
                 continue;
             }
-            let rows = writer.next_index().max(rows.start)..rows.end;
+            // Rows are written in fixture order: an object's rows follow the earlier ones'.
+            if writer.next_index() < rows.start {
+                bail!(
+                    "{} holds {} rows of {folder}/; {} comes after them at row {}: collect the \
+                     objects in the fixture file's order (the next is {})",
+                    args.out.display(),
+                    writer.next_index(),
+                    fixture.name(),
+                    rows.start,
+                    objects[writer.next_index() / n].name()
+                );
+            }
+            let rows = writer.next_index()..rows.end;
             let taps = plan_taps(args, workspace, split, (k, fixture), rows, n)?;
             ask_for(fixture, robot, args.object.as_deref())?;
             let run = FixtureRun {

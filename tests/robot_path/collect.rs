@@ -213,3 +213,26 @@ fn calibrate_contact_taps_the_training_fixtures_through_the_robot() {
     assert!(fake.lowest_z() > -75.0 - 4.5, "no deeper than the limit");
     assert!(args.output.is_file());
 }
+
+#[test]
+fn an_object_named_out_of_the_fixture_order_is_refused_before_anything_moves() {
+    let dir = tempfile::tempdir().unwrap();
+    // No controller: the refusal comes before the app connects.
+    let fake = fake_at(home(), Faults::default());
+    let mut scene = scene(&fake, dir.path());
+    drop(fake);
+    let path = dir.path().join("two.ron");
+    std::fs::write(&path, FIXTURES.replace("split: Test", "split: Train")).unwrap();
+    let WorldConfig::Mg400(world) = &mut scene.world else {
+        panic!("a robot scene")
+    };
+    world.fixtures = Some(path);
+    let mut a = args(dir.path().join("out"));
+    a.object = Some("cuboid-60".into());
+    let e = collect_on_robot(&a, &scene, "test".into()).unwrap_err();
+    let e = format!("{e:#}");
+    assert!(
+        e.contains("fixture file's order") && e.contains("hemisphere-50"),
+        "{e}"
+    );
+}
