@@ -14,11 +14,13 @@
 //! - [`paper`]: the paper's published numbers, for side-by-side tables.
 //! - [`frame_path`]: the per-frame path as plain calls (benchmarked, allocation-tested).
 //! - [`fixtures`]: where each object stands for collecting on the robot; [`taps`]: a tap
-//!   sequence through the app (the robot's collection).
+//!   sequence through the app (the robot's collection); [`approach`]: the palm to a start
+//!   pose by way of the travel height.
 //! - [`trials`], [`plot`], [`progress`], [`output`] (files, CSV, JSON): shared helpers.
 
 #![warn(missing_docs)]
 
+pub mod approach;
 pub mod assemble;
 pub mod calibration;
 pub mod commands;

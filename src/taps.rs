@@ -141,8 +141,8 @@ impl Plugin for TapPlugin {
     }
 }
 
-/// Whether `pose` is at `target`.
-fn at(pose: &Pose, target: &Pose) -> bool {
+/// Whether `pose` is at `target`: within 0.2 mm and 0.5°.
+pub(crate) fn at(pose: &Pose, target: &Pose) -> bool {
     let d = (pose.x - target.x)
         .hypot(pose.y - target.y)
         .hypot(pose.z - target.z);

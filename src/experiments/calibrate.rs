@@ -6,7 +6,8 @@
 //!   scene: [`super::calibrate_robot`], by taps on the fixture file's objects.
 //! - `tacpalm calibrate loss-of-contact` (§IV.D): on every training object, 100 trials of the
 //!   scene's strategy from a random Table 1 pose to the grasp pose; the SSIM of the frame
-//!   there (after pose adjustment, at the touch depth) is averaged into the threshold.
+//!   there (after pose adjustment, at the touch depth) is averaged into the threshold. On a
+//!   robot scene: [`super::calibrate_robot`], from starts above the fixture file's objects.
 
 use std::path::{Path, PathBuf};
 
@@ -186,7 +187,9 @@ pub fn calibrate_contact(args: &ContactCalibrationArgs, command: String) -> Resu
 pub struct LossCalibrationArgs {
     /// Scene with `perception` and `strategy` whose adjustment to run (its object and start
     /// pose are replaced per trial; only trials whose servo converges count, so its
-    /// `grasp_at_limit` is turned off).
+    /// `grasp_at_limit` is turned off). A robot scene runs on the arm, on its fixture file's
+    /// training objects, each trial from a random start above the fixture (about 15 s a
+    /// trial on the fake; the paper's 100 per object take hours).
     #[arg(long, default_value = "scenes/adjust_egg.ron")]
     pub scene: PathBuf,
     /// Objects file (RON); its training objects are used. Default: the paper's set.
@@ -214,6 +217,16 @@ pub fn calibrate_loss_of_contact(
 ) -> Result<Calibration> {
     if args.trials == 0 {
         bail!("--trials must be at least 1");
+    }
+    if !(args.gap > 0.0 && args.gap <= 20.0) {
+        bail!(
+            "--gap must lie in (0, 20] mm (the palm starts that far above first touch), got {}",
+            args.gap
+        );
+    }
+    let loaded = crate::scene::Scene::load(&args.scene)?;
+    if matches!(loaded.world, crate::scene::WorldConfig::Mg400(_)) {
+        return super::calibrate_robot::calibrate_loss_of_contact_on_robot(args, loaded, command);
     }
     let mut scene = load_strategy_scene(
         &args.scene,
@@ -247,16 +260,31 @@ pub fn calibrate_loss_of_contact(
             .map(|s| (s, report.final_indentation_mm.unwrap_or(f64::NAN)));
         Ok((start.object, at_grasp))
     })?;
-    let all: Vec<f64> = ssims.iter().filter_map(|&(_, s)| s.map(|s| s.0)).collect();
-    let depths: Vec<f64> = ssims.iter().filter_map(|&(_, s)| s.map(|s| s.1)).collect();
+    let names = objects.iter().map(|o| o.name()).collect();
+    let cal = loss_calibration(&ssims, names, args, &scene, command)?;
+    cal.save(&args.output)?;
+    Ok(cal)
+}
+
+/// The loss-of-contact calibration from each trial's (object index, SSIM and depth at the
+/// grasp pose, if it got there) on the objects `names`, by `args` on `scene`.
+pub(super) fn loss_calibration(
+    trials: &[(usize, Option<(f64, f64)>)],
+    names: Vec<String>,
+    args: &LossCalibrationArgs,
+    scene: &crate::scene::Scene,
+    command: String,
+) -> Result<Calibration> {
+    let all: Vec<f64> = trials.iter().filter_map(|&(_, s)| s.map(|s| s.0)).collect();
+    let depths: Vec<f64> = trials.iter().filter_map(|&(_, s)| s.map(|s| s.1)).collect();
     if all.is_empty() {
         bail!(
             "no trial reached the grasp pose; check the scene's strategy with `tacpalm experiment pose-adjustment`"
         );
     }
-    let per_object_mean = (0..objects.len())
+    let per_object_mean = (0..names.len())
         .map(|i| {
-            let mine: Vec<f64> = ssims
+            let mine: Vec<f64> = trials
                 .iter()
                 .filter(|(j, _)| *j == i)
                 .filter_map(|&(_, s)| s.map(|s| s.0))
@@ -269,17 +297,18 @@ pub fn calibrate_loss_of_contact(
         })
         .collect();
     let (mean, std, lo, hi) = stats(&all);
-    let cal = Calibration {
+    Ok(Calibration {
         kind: CalibrationKind::LossOfContact,
         threshold: mean,
         ssim_std: std,
         ssim_range: (lo, hi),
         samples: all.len(),
         contacts_per_object: args.trials,
-        // The mean true indentation at the grasp pose (synthetic world).
+        // The mean depth at the grasp pose: true (synthetic world) or from the arm's z
+        // against the fixture's top (robot).
         depth_mm: stats(&depths).0,
         seed: args.seed,
-        objects: objects.iter().map(|o| o.name()).collect(),
+        objects: names,
         per_object_mean,
         free_ssim_mean: None,
         free_ssim_std: None,
@@ -288,9 +317,7 @@ pub fn calibrate_loss_of_contact(
         touch_depth_mm: None,
         preprocessing: scene.sensor.preprocessing.clone(),
         command,
-    };
-    cal.save(&args.output)?;
-    Ok(cal)
+    })
 }
 
 /// A calibration and where it was written, as the console shows it.
@@ -329,7 +356,7 @@ impl std::fmt::Display for CalibrationSummary {
             ),
             CalibrationKind::LossOfContact => write!(
                 f,
-                "loss-of-contact threshold {:.4} (SSIM mean at {} adjusted grasp poses of {} trials, mean true depth {:.2} mm; std {:.4}, range {:.3}–{:.3}); wrote {}",
+                "loss-of-contact threshold {:.4} (SSIM mean at {} adjusted grasp poses of {} trials, mean depth {:.2} mm; std {:.4}, range {:.3}–{:.3}); wrote {}",
                 cal.threshold,
                 cal.samples,
                 cal.contacts_per_object * cal.objects.len(),

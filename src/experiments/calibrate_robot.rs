@@ -5,17 +5,21 @@
 //! The free skin's noise floor comes from the frames above each pose and on the way down
 //! until 2 mm above the top, the first-touch depth from the arm's z on the way down against
 //! the fixture's top. Nothing reads a simulator.
+//!
+//! `tacpalm calibrate loss-of-contact` on a robot scene (§IV.D): trials of the scene's
+//! strategy from random starts above each training fixture; the SSIM at the grasp pose.
 
 use anyhow::{Result, bail};
 use tacpalm_sim::objects::Split;
 use tacpalm_sim::rng::SimRng;
 
-use super::calibrate::{ContactCalibrationArgs, stats};
+use super::calibrate::{ContactCalibrationArgs, LossCalibrationArgs, loss_calibration, stats};
 use crate::calibration::{Calibration, CalibrationKind};
 use crate::fixture_taps::{FixtureRun, ask_for, robot_fixtures, tap_at, travel_z_mm};
+use crate::progress::progress_bar;
 use crate::scene::Scene;
 use crate::taps::TapTaken;
-use crate::trials::random_feature;
+use crate::trials::{random_feature, random_starts};
 
 /// What one contact gave: the depth past the top at which SSIM first fell below a level.
 struct Contact {
@@ -142,6 +146,82 @@ pub fn calibrate_contact_on_robot(
         preprocessing: scene.sensor.preprocessing.clone(),
         command,
     };
+    cal.save(&args.output)?;
+    Ok(cal)
+}
+
+/// Runs the loss-of-contact calibration on the robot scene `scene` (§IV.D) and writes the
+/// file: on every training fixture, `args.trials` trials, each from a random Table 1 pose
+/// `args.gap` above the fixture's top. Each trial's app takes its free reference there, and
+/// the scene's strategy touches and adjusts until it converges (no grasp, no grasp at the
+/// adjustment limit); the SSIM of the frame at the grasp pose goes into the mean. The depth
+/// there is the arm's z against the fixture's top. Trials that do not converge are left out
+/// and counted; after each trial the palm rises to the travel height.
+pub fn calibrate_loss_of_contact_on_robot(
+    args: &LossCalibrationArgs,
+    mut scene: Scene,
+    command: String,
+) -> Result<Calibration> {
+    if args.objects.is_some() {
+        bail!(
+            "--objects applies to the synthetic world; on a robot scene the objects are its fixture file's"
+        );
+    }
+    let Some(strategy) = scene
+        .strategy
+        .as_mut()
+        .filter(|_| scene.perception.is_some())
+    else {
+        bail!(
+            "{} has no `strategy` or no `perception` section: the threshold is the SSIM after \
+             pose adjustment (see scenes/robot_fake.ron)",
+            args.scene.display()
+        );
+    };
+    strategy.grasp = None;
+    strategy.servo.grasp_at_limit = false;
+    let (robot, fixtures) = robot_fixtures(&scene, &args.scene)?;
+    let training: Vec<_> = fixtures
+        .objects
+        .iter()
+        .filter(|f| f.split == Split::Train)
+        .collect();
+    if training.is_empty() {
+        bail!("the fixture file has no training objects (split: Train)");
+    }
+    let travel = travel_z_mm(&fixtures, robot)?;
+    let specs: Vec<_> = training.iter().map(|f| f.spec()).collect();
+    let starts = random_starts(&specs, args.trials, args.seed);
+    let mut trials = Vec::with_capacity(starts.len());
+    for (i, fixture) in training.iter().enumerate() {
+        let mine: Vec<_> = starts.iter().filter(|s| s.object == i).collect();
+        let label = format!("calibrating loss of contact: {}", fixture.name());
+        ask_for(fixture, robot, None)?;
+        let run = FixtureRun {
+            scene: &scene,
+            origin: &args.scene,
+            fixture,
+            travel_z_mm: travel,
+        };
+        let bar = progress_bar(mine.len() as u64, &label);
+        for start in mine {
+            let from = tap_at(
+                fixture,
+                start.feature,
+                -args.gap,
+                &robot.robot.workspace,
+                start.run,
+            )?;
+            run.approach(from.target)?;
+            let at_grasp = run.strategy_trial(start.seed)?;
+            let depth = at_grasp.map(|(ssim, z)| (ssim, fixture.top_z_mm - z));
+            trials.push((i, depth));
+            bar.inc(1);
+        }
+        bar.finish_and_clear();
+    }
+    let names = training.iter().map(|f| f.name()).collect();
+    let cal = loss_calibration(&trials, names, args, &scene, command)?;
     cal.save(&args.output)?;
     Ok(cal)
 }

@@ -1,5 +1,5 @@
-//! `tacpalm collect` and `calibrate contact` on a robot scene: the paper's data collection
-//! and contact calibration through the MG400 plugin against the fake controller, frames
+//! `tacpalm collect`, `calibrate contact` and `calibrate loss-of-contact` on a robot scene:
+//! the paper's data collection and threshold calibrations through the MG400 plugin against the fake controller, frames
 //! rendered at the poses it reports, labels from the commanded poses and the fixture file. A
 //! collection stopped by a dropped connection and started again loses nothing and repeats
 //! nothing.
@@ -9,8 +9,10 @@ use std::path::{Path, PathBuf};
 use mg400::fake::Faults;
 use tacpalm::commands::collect::{CollectArgs, collect};
 use tacpalm::commands::collect_robot::collect_on_robot;
-use tacpalm::experiments::calibrate::ContactCalibrationArgs;
-use tacpalm::experiments::calibrate_robot::calibrate_contact_on_robot;
+use tacpalm::experiments::calibrate::{ContactCalibrationArgs, LossCalibrationArgs};
+use tacpalm::experiments::calibrate_robot::{
+    calibrate_contact_on_robot, calibrate_loss_of_contact_on_robot,
+};
 use tacpalm::scene::{Scene, WorldConfig};
 use tacpalm_core::Pose;
 use tacpalm_perception::dataset::{Dataset, PoseAxis, Table};
@@ -211,6 +213,43 @@ fn calibrate_contact_taps_the_training_fixtures_through_the_robot() {
         "first touch {touch} mm past the top"
     );
     assert!(fake.lowest_z() > -75.0 - 4.5, "no deeper than the limit");
+    assert!(args.output.is_file());
+}
+
+#[test]
+fn calibrate_loss_of_contact_runs_the_strategy_from_free_starts_and_rises_after_each() {
+    let _machine = exclusive();
+    let dir = tempfile::tempdir().unwrap();
+    let fake = fake_at(home(), Faults::default());
+    let args = LossCalibrationArgs {
+        scene: "scenes/robot_fake.ron".into(),
+        objects: None,
+        trials: 2,
+        gap: 4.0,
+        seed: 3,
+        output: dir.path().join("loss.ron"),
+    };
+    let started = std::time::Instant::now();
+    let cal =
+        calibrate_loss_of_contact_on_robot(&args, scene(&fake, dir.path()), "test".into()).unwrap();
+    assert_eq!(cal.objects, ["hemisphere-50"], "training fixtures only");
+    assert!((1..=2).contains(&cal.samples), "{cal:?}");
+    assert!(cal.threshold > 0.0 && cal.threshold < 0.95, "{cal:?}");
+    // The depth at the grasp pose, from the arm's z against the fixture's top: the touch's
+    // target depth, 3 mm.
+    assert!((cal.depth_mm - 3.0).abs() < 0.5, "{cal:?}");
+    assert!(fake.lowest_z() > -75.0 - 4.5, "no deeper than the limit");
+    // Each trial's app started free (the skin check would have stopped it otherwise) and the
+    // palm rose to the travel height (40 mm above the tallest top, -60 mm) after the last.
+    let end = fake.pose();
+    assert!((end.z - (-20.0)).abs() < 0.5, "ends at {end:?}");
+    // Three apps per trial (approach, strategy, rise), each enabling the robot once.
+    let enables = fake
+        .received()
+        .iter()
+        .filter(|r| r.text.starts_with("EnableRobot"))
+        .count();
+    assert_eq!(enables, 3 * 2, "took {:?}", started.elapsed());
     assert!(args.output.is_file());
 }
 
