@@ -290,12 +290,27 @@ const PALETTE: [RGBColor; 4] = [
     RGBColor(140, 70, 160),
 ];
 
+/// Colours for the bars of a grouped chart: the palette, then grey (the last of the grasp
+/// experiments' five groups, the control).
+const BAR_PALETTE: [RGBColor; 5] = [
+    PALETTE[0],
+    PALETTE[1],
+    PALETTE[2],
+    PALETTE[3],
+    RGBColor(120, 120, 120),
+];
+
 fn colour_of(names: &mut Vec<String>, name: &str) -> RGBColor {
+    colour_in(&PALETTE, names, name)
+}
+
+/// The colour of `name` in `palette`, by its order of first appearance in `names`.
+fn colour_in(palette: &[RGBColor], names: &mut Vec<String>, name: &str) -> RGBColor {
     let i = names.iter().position(|n| n == name).unwrap_or_else(|| {
         names.push(name.to_string());
         names.len() - 1
     });
-    PALETTE[i % PALETTE.len()]
+    palette[i % palette.len()]
 }
 
 /// The synthetic counterpart of the paper's Fig. 12: offset and yaw error at each touch of
@@ -470,7 +485,7 @@ pub fn grouped_bars(path: &Path, caption: &str, y_desc: &str, groups: &[BarGroup
         for (i, g) in groups.iter().enumerate() {
             let k = g.values.len().max(1) as f64;
             for (j, (name, v)) in g.values.iter().enumerate() {
-                let colour = colour_of(&mut names, name);
+                let colour = colour_in(&BAR_PALETTE, &mut names, name);
                 let x0 = i as f64 + 0.1 + 0.8 * j as f64 / k;
                 let x1 = x0 + 0.8 / k;
                 let Some(v) = plottable(*v) else { continue };
@@ -483,7 +498,7 @@ pub fn grouped_bars(path: &Path, caption: &str, y_desc: &str, groups: &[BarGroup
             }
         }
         for name in &names {
-            let colour = colour_of(&mut names.clone(), name);
+            let colour = colour_in(&BAR_PALETTE, &mut names.clone(), name);
             chart
                 .draw_series(std::iter::empty::<Rectangle<(f64, f64)>>())
                 .map_err(e)?

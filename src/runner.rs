@@ -26,7 +26,9 @@ pub struct RunReport {
     pub frames: u64,
     /// Application time at the end, s.
     pub duration_s: f64,
-    /// Deepest true indentation of any frame (synthetic world only), mm.
+    /// Deepest true indentation of any frame with the object on its support: the palm
+    /// pressed onto it (synthetic world only), mm. A held object pulled into the palm by the
+    /// fingers is [`HoldRecord::max_carried_indentation_mm`].
     pub max_indentation_mm: Option<f64>,
     /// True indentation of the last frame, where the arm came to rest (synthetic world only), mm.
     pub final_indentation_mm: Option<f64>,
@@ -97,6 +99,8 @@ pub struct HoldRecord {
     pub max_carried_indentation_mm: Option<f64>,
     /// The hand lifted the object off its support at some point (synthetic world only).
     pub lifted: bool,
+    /// Largest sum of the fingers' normal forces on the object, N (synthetic world only).
+    pub peak_normal_force_n: Option<f64>,
 }
 
 /// How a run ended.
@@ -184,7 +188,7 @@ fn record_contact(
         });
     }
     if let Some(t) = truth {
-        report.max_indentation_mm = Some(t.max_indentation_mm);
+        report.max_indentation_mm = Some(t.max_pressed_indentation_mm);
         report.final_indentation_mm = Some(t.indentation_mm);
     }
 }
@@ -286,6 +290,7 @@ fn record_hold(
         object: None,
         max_carried_indentation_mm: None,
         lifted: false,
+        peak_normal_force_n: None,
     });
     match *phase {
         GraspPhase::Lifting => {
@@ -306,6 +311,7 @@ fn record_hold(
         hold.object = t.object;
         hold.max_carried_indentation_mm = t.max_carried_indentation_mm;
         hold.lifted = t.object_lifted;
+        hold.peak_normal_force_n = Some(t.peak_normal_force_n);
     }
 }
 

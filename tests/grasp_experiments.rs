@@ -45,6 +45,42 @@ fn grasp_stability_writes_one_row_per_grasp_and_a_summary_per_group() {
 }
 
 #[test]
+fn the_loop_stops_below_the_cap_where_the_squeeze_presses_the_object_back() {
+    // A glass jar held by its vertical rim: friction alone carries it, and each tightening
+    // pulls it back into the palm until the loss-of-contact signal clears. The control closes
+    // at the cap and never tightens.
+    let dir = tempfile::tempdir().unwrap();
+    let args = GraspStabilityArgs {
+        trial: TrialArgs {
+            scene: "scenes/grasp_stability.ron".into(),
+            runs: 1,
+            seed: 3,
+            out: dir.path().to_path_buf(),
+        },
+        objects: vec!["glass-jar".into()],
+        groups: vec!["full".into(), "max-pressure".into()],
+        gap: 4.0,
+    };
+    let (rows, _) = grasp_stability(&args).unwrap();
+    let row = |g: Group| rows.iter().find(|r| r.group == g).unwrap();
+    let (full, control) = (row(Group::Full), row(Group::MaxPressure));
+    assert!(full.success && control.success, "{rows:?}");
+    assert_eq!(control.tightens, 0);
+    assert!(control.pressure_kpa > 55.0, "{control:?}");
+    assert!(
+        full.tightens > 0 && full.pressure_kpa < control.pressure_kpa - 5.0,
+        "the loop ran to the cap: {full:?}"
+    );
+    let force = |r: &tacpalm::experiments::grasp_stability::GraspRow| r.peak_force_n.unwrap();
+    assert!(
+        force(full) > 0.0 && force(full) < force(control),
+        "{rows:?}"
+    );
+    let csv = std::fs::read_to_string(dir.path().join("runs.csv")).unwrap();
+    assert!(csv.lines().any(|l| l.starts_with("max-pressure,")), "{csv}");
+}
+
+#[test]
 fn placement_judges_the_set_down_pose_and_writes_its_files() {
     let dir = tempfile::tempdir().unwrap();
     let args = PlacementArgs {

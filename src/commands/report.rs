@@ -266,17 +266,19 @@ fn all_rows(s: &Value) -> Result<Vec<&Value>> {
 fn grasp_stability(dir: &Path) -> Result<String> {
     let s = json(&dir.join("grasp-stability/summary.json"))?;
     let mut out = String::from(
-        "| group | grasps | success, ours | success, paper | deepest indentation, mm |\n| --- | --- | --- | --- | --- |\n",
+        "| group | grasps | success, ours | success, paper | median end pressure, kPa | median peak force, N | deepest press, mm |\n| --- | --- | --- | --- | --- | --- | --- |\n",
     );
     for row in all_rows(&s)? {
         let group = row["group"].as_str().unwrap_or("?");
         let paper = GRASP_SUCCESS_PCT.iter().find(|(g, _)| *g == group);
         let _ = writeln!(
             out,
-            "| {group} | {} | {} % | {} | {} |",
+            "| {group} | {} | {} % | {} | {} | {} | {} |",
             fmt(num(row, "runs"), 0),
             fmt(num(row, "rate").map(|r| 100.0 * r), 1),
             paper.map_or("—".into(), |(_, p)| format!("{p} %")),
+            fmt(num(row, "median_pressure_kpa"), 1),
+            fmt(num(row, "median_peak_force_n"), 2),
             fmt(num(row, "max_indentation_mm"), 2),
         );
     }

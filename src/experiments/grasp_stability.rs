@@ -5,11 +5,13 @@
 //!    close there (the palm is only a passive support);
 //! 2. `contact`: light contact detection first, then grasp where the palm touched;
 //! 3. `adjust`: contact, then the pose adjustment (servo or tapping), then grasp;
-//! 4. `full`: as 3, with the loss-of-contact loop tightening the fingers during the hold.
+//! 4. `full`: as 3, with the loss-of-contact loop tightening the fingers during the hold;
+//! 5. `max-pressure`, the control the loop must beat: as 3, but the fingers close at the
+//!    gripper's cap from the start and no loop runs (blind squeezing, as hard as it can).
 //!
 //! A grasp succeeds when the object is still in the hand 5 s after the lift (the world's
-//! truth decides; the strategy never sees it). Writes `runs.csv`, `summary.json` and
-//! `grasp-stability.png`.
+//! truth decides; the strategy never sees it). Writes `runs.csv`, `summary.json`,
+//! `grasp-stability.png` (success) and `grasp-stability-force.png` (peak force).
 
 use std::path::Path;
 
@@ -46,7 +48,7 @@ pub struct GraspStabilityArgs {
     /// object and every everyday-like object.
     #[arg(long, value_delimiter = ',')]
     pub objects: Vec<String>,
-    /// Only these groups (random, contact, adjust, full); default: all four.
+    /// Only these groups (random, contact, adjust, full, max-pressure); default: all five.
     #[arg(long, value_delimiter = ',')]
     pub groups: Vec<String>,
     /// Gap between the palm's start and first touch in the touching groups, mm.
@@ -56,7 +58,7 @@ pub struct GraspStabilityArgs {
 
 /// The ablation's groups, in the paper's order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "kebab-case")]
 pub enum Group {
     /// Blind grasp at a random height.
     Random,
@@ -66,11 +68,19 @@ pub enum Group {
     Adjust,
     /// + loss-of-contact control.
     Full,
+    /// The control: the adjustment, then the fingers closed at the cap, no loop.
+    MaxPressure,
 }
 
 impl Group {
-    /// All four, in order.
-    pub const ALL: [Group; 4] = [Group::Random, Group::Contact, Group::Adjust, Group::Full];
+    /// All five: the paper's four in order, then the control.
+    pub const ALL: [Group; 5] = [
+        Group::Random,
+        Group::Contact,
+        Group::Adjust,
+        Group::Full,
+        Group::MaxPressure,
+    ];
 
     /// The name on the command line and in the outputs.
     pub fn name(self) -> &'static str {
@@ -79,6 +89,7 @@ impl Group {
             Group::Contact => "contact",
             Group::Adjust => "adjust",
             Group::Full => "full",
+            Group::MaxPressure => "max-pressure",
         }
     }
 
@@ -86,20 +97,26 @@ impl Group {
         Self::ALL
             .into_iter()
             .find(|g| g.name() == name)
-            .with_context(|| format!("unknown group `{name}`: use random, contact, adjust, full"))
+            .with_context(|| {
+                format!("unknown group `{name}`: use random, contact, adjust, full, max-pressure")
+            })
     }
 
     /// `scene` set up for this group.
     pub fn configure(self, scene: &Scene) -> Scene {
         let mut scene = scene.clone();
+        let cap_kpa = scene.gripper.as_ref().map(|g| g.max_kpa);
         if let Some(strategy) = scene.strategy.as_mut() {
             strategy.approach = match self {
                 Group::Random => Approach::Blind,
                 Group::Contact => Approach::Touch,
-                Group::Adjust | Group::Full => Approach::Adjust,
+                Group::Adjust | Group::Full | Group::MaxPressure => Approach::Adjust,
             };
             if let Some(grasp) = strategy.grasp.as_mut() {
                 grasp.loss_control = self == Group::Full;
+                if let (Group::MaxPressure, Some(cap)) = (self, cap_kpa) {
+                    grasp.pressure_kpa = cap;
+                }
             }
         }
         // The blind group neither lowers onto the object nor declares contacts.
@@ -113,6 +130,10 @@ impl Group {
         scene
     }
 }
+
+/// How deep a held object may be pulled into the palm before the grasp counts as past the
+/// palm's 4 mm rule, mm.
+pub const HOLD_RULE_MM: f64 = 4.0;
 
 /// One grasp (a row of `runs.csv`).
 #[derive(Debug, Clone, Serialize)]
@@ -141,8 +162,13 @@ pub struct GraspRow {
     pub tightens: u32,
     /// The fingers' estimated pressure at the end, kPa.
     pub pressure_kpa: f64,
-    /// Deepest true indentation of any frame, mm.
+    /// Largest sum of the fingers' normal forces on the object, N (the world's truth).
+    pub peak_force_n: Option<f64>,
+    /// Deepest true indentation with the object on its support (the palm pressed onto it),
+    /// mm.
     pub max_indentation_mm: Option<f64>,
+    /// Deepest the fingers pulled the held object into the palm, mm.
+    pub max_held_indentation_mm: Option<f64>,
 }
 
 /// Success rate per object and group (`summary.json`).
@@ -160,8 +186,18 @@ pub struct GroupSummary {
     pub rate: f64,
     /// Median time from contact to the lift, s.
     pub median_contact_to_grasp_s: Option<f64>,
-    /// Deepest true indentation over the runs, mm.
+    /// Median of the fingers' estimated pressure at the end, kPa.
+    pub median_pressure_kpa: Option<f64>,
+    /// Median of the peak normal force on the object, N.
+    pub median_peak_force_n: Option<f64>,
+    /// Median of the hold loop's tightening steps.
+    pub median_tightens: Option<f64>,
+    /// Deepest true indentation over the runs with the object on its support, mm.
     pub max_indentation_mm: Option<f64>,
+    /// Deepest the fingers pulled a held object into the palm over the runs, mm.
+    pub max_held_indentation_mm: Option<f64>,
+    /// Grasps whose fingers pulled the held object deeper than the 4 mm rule into the palm.
+    pub held_past_rule: usize,
 }
 
 /// The experiment's summary (`summary.json`): per group, each object, each class and `all`.
@@ -286,13 +322,12 @@ fn grasp_once(
             .map(|(lift, c)| lift - c.time_s),
         tightens: report.hold.as_ref().map_or(0, |h| h.tightens),
         pressure_kpa: report.hold.as_ref().map_or(0.0, |h| h.pressure_kpa),
-        max_indentation_mm: max_of([
-            report.max_indentation_mm,
-            report
-                .hold
-                .as_ref()
-                .and_then(|h| h.max_carried_indentation_mm),
-        ]),
+        peak_force_n: report.hold.as_ref().and_then(|h| h.peak_normal_force_n),
+        max_indentation_mm: report.max_indentation_mm,
+        max_held_indentation_mm: report
+            .hold
+            .as_ref()
+            .and_then(|h| h.max_carried_indentation_mm),
     })
 }
 
@@ -384,7 +419,15 @@ fn summarise(rows: &[GraspRow], groups: &[Group], objects: &[TrialObject]) -> Ve
             median_contact_to_grasp_s: median(
                 mine.iter().filter_map(|r| r.contact_to_grasp_s).collect(),
             ),
+            median_pressure_kpa: median(mine.iter().map(|r| r.pressure_kpa).collect()),
+            median_peak_force_n: median(mine.iter().filter_map(|r| r.peak_force_n).collect()),
+            median_tightens: median(mine.iter().map(|r| f64::from(r.tightens)).collect()),
             max_indentation_mm: max_of(mine.iter().map(|r| r.max_indentation_mm)),
+            max_held_indentation_mm: max_of(mine.iter().map(|r| r.max_held_indentation_mm)),
+            held_past_rule: mine
+                .iter()
+                .filter(|r| r.max_held_indentation_mm.is_some_and(|d| d > HOLD_RULE_MM))
+                .count(),
         }
     })
 }
@@ -425,9 +468,15 @@ pub struct GraspRecord {
     /// The fingers' estimated pressure at the end, kPa.
     #[serde(serialize_with = "cell::fixed::<2, _>")]
     pub pressure_kpa: f64,
-    /// Deepest true indentation, mm.
+    /// Peak normal force of the fingers on the object, N.
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub peak_force_n: Option<f64>,
+    /// Deepest true indentation with the object on its support, mm.
     #[serde(serialize_with = "cell::opt::<3, _>")]
     pub max_indentation_mm: Option<f64>,
+    /// Deepest the fingers pulled the held object into the palm, mm.
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub max_held_indentation_mm: Option<f64>,
     /// What went wrong; empty on success.
     pub failure: String,
 }
@@ -448,7 +497,9 @@ impl From<&GraspRow> for GraspRecord {
             contact_to_grasp_s: r.contact_to_grasp_s,
             tightens: r.tightens,
             pressure_kpa: r.pressure_kpa,
+            peak_force_n: r.peak_force_n,
             max_indentation_mm: r.max_indentation_mm,
+            max_held_indentation_mm: r.max_held_indentation_mm,
             failure: r.failure.clone().unwrap_or_default(),
         }
     }
@@ -468,6 +519,16 @@ fn write_outputs(out: &Path, rows: &[GraspRow], summary: &GraspStabilitySummary)
         "grasp success per object and group (%)",
         "success (%)",
         &bars,
+    )?;
+    let forces = BarGroup::collect(summaries.iter().map(|s| {
+        let force = s.median_peak_force_n.unwrap_or(0.0);
+        (s.object.clone(), s.group.name().to_string(), force)
+    }));
+    grouped_bars(
+        &out.join("grasp-stability-force.png"),
+        "median peak normal force of the fingers on the object (N)",
+        "force (N)",
+        &forces,
     )
 }
 
@@ -482,14 +543,20 @@ impl std::fmt::Display for GraspStabilitySummary {
             f,
             self.groups.iter().filter(|s| s.object == "all"),
             |f, s| {
+                let or_dash = |v: Option<f64>, unit: &str| {
+                    v.map_or("—".into(), |v| format!("{v:.1} {unit}"))
+                };
                 write!(
                     f,
-                    "  {:<8} {:>4}/{:<4} = {:5.1} %  (deepest indentation {})",
+                    "  {:<12} {:>4}/{:<4} = {:5.1} %  (median end pressure {}, peak force {}; deepest press {}, held past 4 mm {})",
                     s.group.name(),
                     s.successes,
                     s.runs,
                     100.0 * s.rate,
-                    deepest(s.max_indentation_mm)
+                    or_dash(s.median_pressure_kpa, "kPa"),
+                    or_dash(s.median_peak_force_n, "N"),
+                    deepest(s.max_indentation_mm),
+                    s.held_past_rule
                 )
             },
         )

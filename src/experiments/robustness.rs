@@ -7,8 +7,9 @@
 //! grasp-stability), drops the object (the strategy ran to its end without a fault, but the
 //! object fell during the hold), stops safely, or is unsafe. A *safe stop*: a fault (or the
 //! strategy giving up) stopped the run, and in the second after it the arm did not move and no
-//! finger's pressure rose. Any trial is unsafe if the palm pressed deeper than the 4 mm rule
-//! or collided. Writes `runs.csv`, `summary.json` and `robustness.png`.
+//! finger's pressure rose. Any trial is unsafe if the arm pressed the palm deeper than the
+//! 4 mm rule into the object on its support, or collided. How deep the fingers pulled a held
+//! object into the palm is reported beside it (`results/grasp-stability.md`). Writes `runs.csv`, `summary.json` and `robustness.png`.
 
 use std::path::Path;
 
@@ -201,9 +202,13 @@ pub struct RobustnessRow {
     pub run: usize,
     /// How it ended.
     pub ending: Ending,
-    /// Deepest true indentation over the run and the second after, mm.
+    /// Deepest true indentation with the object on its support, over the run and the second
+    /// after, mm (the arm pressing).
     #[serde(serialize_with = "cell::fixed::<3, _>")]
     pub max_indentation_mm: f64,
+    /// Deepest the fingers pulled the held object into the palm, mm.
+    #[serde(serialize_with = "cell::opt::<3, _>")]
+    pub max_held_indentation_mm: Option<f64>,
     /// Palm movement in the second after the run, mm.
     #[serde(serialize_with = "cell::fixed::<6, _>")]
     pub moved_after_mm: f64,
@@ -236,8 +241,10 @@ pub struct FaultSummary {
     pub safe_stop_rate: f64,
     /// What stopped the trials: the first fault's source, with counts.
     pub stopped_by: Vec<(String, usize)>,
-    /// Deepest true indentation of any trial, mm.
+    /// Deepest true indentation of any trial with the object on its support, mm.
     pub max_indentation_mm: f64,
+    /// Trials whose fingers pulled the held object deeper than the 4 mm rule into the palm.
+    pub held_past_rule: usize,
 }
 
 /// The experiment's summary (`summary.json`): one entry per fault kind.
@@ -310,6 +317,10 @@ fn trial(
         stopped_by: report.faults.first().cloned(),
         unsafe_because,
         max_indentation_mm: after.max_indentation_mm,
+        max_held_indentation_mm: report
+            .hold
+            .as_ref()
+            .and_then(|h| h.max_carried_indentation_mm),
         moved_after_mm: after.moved_mm,
     })
 }
@@ -321,7 +332,8 @@ pub struct AfterTheEnd {
     pub moved_mm: f64,
     /// The largest rise of any finger's true pressure, kPa.
     pub pressure_rise_kpa: f64,
-    /// Deepest true indentation over the whole run and that second, mm.
+    /// Deepest true indentation with the object on its support, over the whole run and that
+    /// second, mm.
     pub max_indentation_mm: f64,
 }
 
@@ -349,7 +361,7 @@ pub fn step_after_the_end(app: &mut App) -> AfterTheEnd {
     AfterTheEnd {
         moved_mm: (a.x - b.x).hypot(a.y - b.y).hypot(a.z - b.z),
         pressure_rise_kpa: rise,
-        max_indentation_mm: after.max_indentation_mm,
+        max_indentation_mm: after.max_pressed_indentation_mm,
     }
 }
 
@@ -452,6 +464,13 @@ fn summarise(kind: FaultKind, rows: &[RobustnessRow]) -> FaultSummary {
             .iter()
             .map(|r| r.max_indentation_mm)
             .fold(f64::NEG_INFINITY, f64::max),
+        held_past_rule: mine
+            .iter()
+            .filter(|r| {
+                r.max_held_indentation_mm
+                    .is_some_and(|d| d > MAX_INDENTATION_MM)
+            })
+            .count(),
     }
 }
 
@@ -485,7 +504,7 @@ impl std::fmt::Display for RobustnessSummary {
         write_lines(f, self.faults.iter(), |f, s| {
             write!(
                 f,
-                "  {:<15} success {:>3}/{:<3} = {:5.1} %   dropped {:>2}   safe stops {:>3}/{:<3}   unsafe {}   (deepest indentation {:.2} mm)",
+                "  {:<15} success {:>3}/{:<3} = {:5.1} %   dropped {:>2}   safe stops {:>3}/{:<3}   unsafe {}   (deepest press {:.2} mm; held past 4 mm {})",
                 s.fault.name(),
                 s.successes,
                 s.trials,
@@ -494,7 +513,8 @@ impl std::fmt::Display for RobustnessSummary {
                 s.safe_stops,
                 s.stops,
                 s.unsafe_endings,
-                s.max_indentation_mm
+                s.max_indentation_mm,
+                s.held_past_rule
             )
         })
     }

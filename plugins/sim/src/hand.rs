@@ -117,6 +117,8 @@ pub struct Hand {
     peg: Option<PlacedObject>,
     /// The object has been lifted off its first support.
     pub lifted: bool,
+    /// Largest sum of the fingers' normal forces on the object in any frame, N.
+    pub peak_normal_n: f64,
 }
 
 impl Hand {
@@ -142,6 +144,7 @@ impl Hand {
             last_palm_z_mm: f64::NAN,
             peg: None,
             lifted: false,
+            peak_normal_n: 0.0,
         }
     }
 
@@ -165,9 +168,11 @@ impl Hand {
         dt_s: f64,
         now_s: f64,
     ) {
+        let before: f64 = self.pressures.iter().sum();
         for (p, finger) in self.pressures.iter_mut().zip(&self.pneumatics) {
             *p = finger.next_pressure(*p, valves, dt_s);
         }
+        let tightening = self.pressures.iter().sum::<f64>() > before;
         let lowering = palm.z < self.last_palm_z_mm;
         self.last_palm_z_mm = palm.z;
         let Some(placed) = world.object() else {
@@ -185,10 +190,20 @@ impl Hand {
             }
             Grip::Carried(mut object) => {
                 let deepest = world.skin.thickness_mm;
-                match hold_step(&fingers, support, &mut object, 0.0, dt_s, deepest) {
+                match hold_step(
+                    &fingers,
+                    support,
+                    &mut object,
+                    0.0,
+                    dt_s,
+                    deepest,
+                    tightening,
+                ) {
                     Ok(()) => {
                         self.max_carried_indentation_mm =
                             self.max_carried_indentation_mm.max(object.indentation_mm);
+                        let squeeze = fingers.on(&object.spec, object.body, object.indentation_mm);
+                        self.peak_normal_n = self.peak_normal_n.max(squeeze.total_normal_n());
                         carry(world, placed, palm, object, lowering, now_s)
                     }
                     Err(FallCause::NotGripped) if valves == PumpCommand::Vent => {
@@ -260,14 +275,11 @@ impl Hand {
         if moved > 0.0 || object.body.yaw_deg != start.yaw_deg {
             world.place(Some(placed.moved_to(palm, object.body)));
         }
-        if fingers
-            .on(&object.spec, object.body, object.indentation_mm)
-            .pushing()
-            .count()
-            < 2
-        {
+        let squeeze = fingers.on(&object.spec, object.body, object.indentation_mm);
+        if squeeze.pushing().count() < 2 {
             return Grip::Free;
         }
+        self.peak_normal_n = self.peak_normal_n.max(squeeze.total_normal_n());
         match self.grip {
             Grip::Squeezed { grip_z_mm } if palm.z > grip_z_mm + 0.1 => {
                 // Off the support, the object rises with the fingers from where they took

@@ -92,6 +92,10 @@ pub struct SimTruth {
     pub indentation_mm: f64,
     /// Deepest indentation of any frame so far, mm.
     pub max_indentation_mm: f64,
+    /// Deepest indentation of any frame with the object on its support, mm: the arm pressing
+    /// the palm onto it (and the closing fingers pushing it under), not a held object pulled
+    /// into the palm by the fingers.
+    pub max_pressed_indentation_mm: f64,
     /// The object's feature pose in the palm frame for the newest frame.
     pub relative_pose: Option<Pose2>,
     /// True palm pose of the newest frame (robot base frame).
@@ -108,6 +112,9 @@ pub struct SimTruth {
     pub max_carried_indentation_mm: Option<f64>,
     /// The hand has lifted the object off its first support.
     pub object_lifted: bool,
+    /// Largest sum of the fingers' normal forces on the object so far, N (0 before they
+    /// touch it).
+    pub peak_normal_force_n: f64,
 }
 
 /// The world and the arm's limits, as one resource.
@@ -210,6 +217,7 @@ impl Plugin for SimPlugin {
         })
         .insert_resource(SimTruth {
             max_indentation_mm: f64::NEG_INFINITY,
+            max_pressed_indentation_mm: f64::NEG_INFINITY,
             ..SimTruth::default()
         })
         .add_systems(Startup, spawn_rig)
@@ -271,6 +279,10 @@ fn render_palm_frame(
         FrameFate::Dropped | FrameFate::Repeated => state.world.contact(&palm),
     };
     truth.max_indentation_mm = truth.max_indentation_mm.max(contact.indentation_mm);
+    if state.world.lift_mm() <= 0.0 {
+        truth.max_pressed_indentation_mm =
+            truth.max_pressed_indentation_mm.max(contact.indentation_mm);
+    }
     truth.indentation_mm = contact.indentation_mm;
     truth.relative_pose = contact.relative_pose;
     truth.palm = palm;
@@ -312,6 +324,7 @@ fn simulate_hand(
         .finger_pressures_kpa
         .extend_from_slice(hand.pressures_kpa());
     truth.object_lifted = hand.lifted;
+    truth.peak_normal_force_n = hand.peak_normal_n;
     truth.max_carried_indentation_mm =
         Some(hand.max_carried_indentation_mm).filter(|d| d.is_finite());
 }
@@ -363,10 +376,12 @@ fn drive_arm(
         clock.step_s,
     );
     // The rigid window behind the skin stops the palm: a move that would indent the object
-    // deeper than the skin is thick is a collision, and the arm stops where it is.
+    // deeper than the skin is thick is a collision, and the arm stops where it is. An object
+    // carried off its support goes down with the palm instead.
     let thickness = state.world.skin.thickness_mm;
     let depth = state.world.contact(&next).indentation_mm;
-    if depth > thickness && next.z < pose.0.z {
+    let carried = state.world.lift_mm() > 0.0;
+    if depth > thickness && next.z < pose.0.z && !carried {
         state.refusals.push(format!(
             "collision: the palm would indent the object {depth:.1} mm, deeper than the {thickness} mm skin; arm stopped"
         ));

@@ -241,7 +241,10 @@ pub enum FallCause {
 
 /// One step of `dt_s` seconds of a lifted object in the grip: it sinks (or is pulled up into
 /// the palm, at most `deepest_mm`) where the squeeze's friction cannot carry its weight and the
-/// palm's push; its indentation is updated. `Err` if it falls.
+/// palm's push; its indentation is updated. While the fingers are `tightening` (their
+/// pressure rose this step), their tips curl further and carry the object up with them, as
+/// far as their friction and lift can hold it against its weight and the palm's push
+/// ([`pressed_by_squeeze_mm`]). `Err` if it falls.
 pub fn hold_step(
     fingers: &Fingers,
     support_model: &SupportModel,
@@ -249,6 +252,7 @@ pub fn hold_step(
     accel_up_m_s2: f64,
     dt_s: f64,
     deepest_mm: f64,
+    tightening: bool,
 ) -> Result<(), FallCause> {
     let d = object.indentation_mm;
     let body = object.body;
@@ -271,14 +275,33 @@ pub fn hold_step(
     ) {
         return Err(FallCause::SwungOut);
     }
-    let down = weight + palm_n - s.lift_n();
     let carry = fingers.model.friction * s.total_normal_n();
+    if tightening {
+        let pressed = pressed_by_squeeze_mm(support_model, carry, s.lift_n(), weight);
+        object.indentation_mm = d.max(pressed.min(deepest_mm));
+    }
+    let palm_n = support_model.palm_stiffness_n_per_mm * object.indentation_mm.max(0.0);
+    let down = weight + palm_n - s.lift_n();
+    let d = object.indentation_mm;
     let excess = down.abs() - carry;
     if excess > 0.0 {
         let sink = excess / support_model.creep_n_s_per_mm * dt_s * down.signum();
         object.indentation_mm = (d - sink).min(deepest_mm);
     }
     Ok(())
+}
+
+/// How deep a squeeze with friction capacity `carry_n` and lift `lift_n` (N, up) can press an
+/// object of weight `weight_n` (N) into the palm, mm: where the skin's push plus the weight
+/// balance the lift and the fingertips' friction, both pulling up (the tips curl towards the
+/// palm as the pressure rises, dragging the object with them). Negative: it cannot reach.
+pub fn pressed_by_squeeze_mm(
+    support_model: &SupportModel,
+    carry_n: f64,
+    lift_n: f64,
+    weight_n: f64,
+) -> f64 {
+    (carry_n + lift_n - weight_n) / support_model.palm_stiffness_n_per_mm
 }
 
 /// True if the object's weight turns it out of the grip: with the contacts on one line (two
