@@ -9,7 +9,8 @@
 //!
 //! - [`objects`]: shapes, sizes, Table 1 pose ranges, object-set files.
 //! - [`skin`]: dome geometry, pin layout, indentation field.
-//! - [`render`]: the camera image of the pins (its noise and quantisation in `noise`).
+//! - [`render`]: the camera image of the pins (its noise and quantisation in `noise`;
+//!   a pin's look in [`pin_profile`]).
 //! - [`arm`]: kinematic arm with workspace and speed limits.
 //! - [`check`]: the range checks of the scene's settings, each naming its field.
 //! - [`world`]: all of the above as plain functions; [`SimPlugin`] wraps it.
@@ -24,6 +25,7 @@ pub mod faults;
 pub mod grasp;
 pub mod hand;
 pub mod objects;
+pub mod pin_profile;
 pub mod render;
 pub mod rng;
 pub mod skin;

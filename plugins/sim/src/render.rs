@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::check::{self, BadSetting};
 use crate::noise::quantise;
+use crate::pin_profile::{PinProfile, disc_level, disc_reach_px};
 use crate::rng::SimRng;
 use crate::skin::{IndentationField, SkinModel};
 
@@ -60,6 +61,9 @@ pub struct CameraModel {
     pub rim_width_px: f64,
     /// Grey level of that ring; in [0, 255].
     pub rim: f64,
+    /// The grey-level profile of a pin's image: `Gaussian` (the default) or
+    /// `Disc(edge_px: …)`, a flat disc of the pin's image size with a blurred edge.
+    pub pin_profile: PinProfile,
 }
 
 impl Default for CameraModel {
@@ -79,6 +83,7 @@ impl Default for CameraModel {
             centre_offset_px: [0.0, 0.0],
             rim_width_px: 0.0,
             rim: 147.0,
+            pin_profile: PinProfile::Gaussian,
         }
     }
 }
@@ -129,6 +134,7 @@ impl CameraModel {
             f64::from(self.height) / 4.0,
             "pixels (a quarter of the height)",
         )?;
+        self.pin_profile.validate()?;
         check::closed("drift_amplitude", self.drift_amplitude, 0.0, 1.0, "")?;
         check::above("drift_period_s", self.drift_period_s, 0.0, 1e6, "s")
     }
@@ -341,7 +347,7 @@ impl Renderer {
         let (px, py) = (cx + r_img * ux, cy + r_img * uy);
         let depth = c.camera_height_mm - rise - self.skin.pin_depth_mm;
         let dist = rho.hypot(depth);
-        let size_px = c.focal_px_per_rad * self.skin.pin_diameter_mm / dist;
+        let size_px = c.focal_px_per_rad * self.skin.pin_diameter_at(x.hypot(y)) / dist;
         let sigma = (size_px / 3.0).max(0.4);
         let theta_rim = self.disc_radius_px / c.focal_px_per_rad;
         let tilt = 1.0 / (1.0 + gx * gx + gy * gy).sqrt();
@@ -352,6 +358,10 @@ impl Renderer {
         let far = MAX_STAMP as f64 + f64::from(c.width.max(c.height));
         let placed = |v: f64| v.is_finite() && v.abs() <= far;
         if !(placed(px) && placed(py) && sigma.is_finite() && amp.is_finite()) {
+            return;
+        }
+        if let PinProfile::Disc { edge_px } = c.pin_profile {
+            self.stamp_disc(px, py, size_px / 2.0, edge_px, amp);
             return;
         }
         let reach = (2.5 * sigma).ceil().min(MAX_REACH_PX) as i64;
@@ -403,6 +413,32 @@ impl Renderer {
                     }
                 }
             }
+        }
+    }
+}
+
+impl Renderer {
+    /// Adds a disc pin of radius `radius_px` and edge `edge_px` centred at (`px`, `py`)
+    /// (frame pixels, finite and near the frame) with peak `amp` grey levels to the canvas,
+    /// row span by row span (kept in `drawn`).
+    fn stamp_disc(&mut self, px: f64, py: f64, radius_px: f64, edge_px: f64, amp: f64) {
+        let (w, h) = (i64::from(self.camera.width), i64::from(self.camera.height));
+        let reach = disc_reach_px(radius_px, edge_px).min(MAX_STAMP as f64 / 2.0);
+        let (x0, x1) = ((px - reach).floor() as i64, (px + reach).ceil() as i64);
+        let (y0, y1) = ((py - reach).floor() as i64, (py + reach).ceil() as i64);
+        let (x0, x1) = (x0.max(0), x1.min(w - 1));
+        if x0 > x1 {
+            return;
+        }
+        for row in y0.max(0)..=y1.min(h - 1) {
+            let start = (row * w + x0) as usize;
+            let span = start..start + (x1 - x0 + 1) as usize;
+            let dy = row as f64 + 0.5 - py;
+            for (k, v) in self.canvas[span.clone()].iter_mut().enumerate() {
+                let dx = (x0 + k as i64) as f64 + 0.5 - px;
+                *v += (amp * disc_level(dx.hypot(dy), radius_px, edge_px)) as f32;
+            }
+            self.drawn.push(span);
         }
     }
 }

@@ -42,8 +42,13 @@ pub struct SkinModel {
     pub pin_rings: u32,
     /// Distance between neighbouring pins, mm; in [0.5, 20].
     pub pin_spacing_mm: f64,
-    /// Diameter of a pin tip, mm; in (0, 10].
+    /// Diameter of the centre pin's tip, mm; in (0, 10].
     pub pin_diameter_mm: f64,
+    /// Pin tip diameter at the skin's rim over the centre pin's (dimensionless): a pin's
+    /// diameter grows linearly with its undeformed distance from the palm axis, reaching
+    /// `pin_diameter_mm × pin_rim_growth` at the skin's radius. 1: every pin alike (the
+    /// default); in [0.25, 4].
+    pub pin_rim_growth: f64,
     /// How far inside the outer surface the pin tips sit, mm; in [0, 20].
     pub pin_depth_mm: f64,
     /// Lever from surface tilt to sideways pin-tip motion, mm; in [0, 20].
@@ -67,6 +72,7 @@ impl Default for SkinModel {
             pin_rings: 6,
             pin_spacing_mm: 3.0,
             pin_diameter_mm: 1.5,
+            pin_rim_growth: 1.0,
             pin_depth_mm: 3.0,
             pin_lever_mm: 3.0,
             elastic_spread_mm: 2.5,
@@ -92,6 +98,7 @@ impl SkinModel {
         check::count("pin_rings", self.pin_rings, 0, MAX_PIN_RINGS, "rings")?;
         check::closed("pin_spacing_mm", self.pin_spacing_mm, 0.5, 20.0, "mm")?;
         check::above("pin_diameter_mm", self.pin_diameter_mm, 0.0, 10.0, "mm")?;
+        check::closed("pin_rim_growth", self.pin_rim_growth, 0.25, 4.0, "")?;
         check::closed("pin_depth_mm", self.pin_depth_mm, 0.0, 20.0, "mm")?;
         check::closed("pin_lever_mm", self.pin_lever_mm, 0.0, 20.0, "mm")?;
         check::above("elastic_spread_mm", self.elastic_spread_mm, 0.0, 10.0, "mm")?;
@@ -114,6 +121,13 @@ impl SkinModel {
     pub fn sag(&self, r: f64) -> f64 {
         let rc = self.curvature_radius_mm;
         rc - (rc * rc - r * r).max(0.0).sqrt()
+    }
+
+    /// Diameter of the tip of the pin whose undeformed position is `r` mm from the palm
+    /// axis, mm: `pin_diameter_mm`, graded linearly to `pin_rim_growth` times it at the rim.
+    pub fn pin_diameter_at(&self, r: f64) -> f64 {
+        let rim = r / self.radius_mm().max(1e-9);
+        self.pin_diameter_mm * (1.0 + (self.pin_rim_growth - 1.0) * rim)
     }
 
     /// Undeformed pin positions (x, y) in the palm frame, mm: a centred hexagonal grid, centre
@@ -428,6 +442,20 @@ mod tests {
             (SkinModel { grid_mm: 1e-9, ..d }, "grid_mm"),
             (
                 SkinModel {
+                    pin_rim_growth: 0.0,
+                    ..d
+                },
+                "pin_rim_growth",
+            ),
+            (
+                SkinModel {
+                    pin_rim_growth: f64::NAN,
+                    ..d
+                },
+                "pin_rim_growth",
+            ),
+            (
+                SkinModel {
                     grid_mm: f64::NAN,
                     ..d
                 },
@@ -506,6 +534,21 @@ mod tests {
                 assert!((p[0] - q[0]).hypot(p[1] - q[1]) > 0.99 * skin.pin_spacing_mm);
             }
         }
+    }
+
+    #[test]
+    fn pin_diameter_grows_linearly_to_the_rim_and_is_uniform_by_default() {
+        let uniform = SkinModel::default();
+        for r in [0.0, 7.5, 18.0] {
+            assert_eq!(uniform.pin_diameter_at(r), uniform.pin_diameter_mm);
+        }
+        let graded = SkinModel {
+            pin_rim_growth: 1.4,
+            ..uniform
+        };
+        assert_eq!(graded.pin_diameter_at(0.0), graded.pin_diameter_mm);
+        assert!((graded.pin_diameter_at(10.0) - 1.5 * 1.2).abs() < 1e-12);
+        assert!((graded.pin_diameter_at(20.0) - 1.5 * 1.4).abs() < 1e-12);
     }
 
     #[test]
