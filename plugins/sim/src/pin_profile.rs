@@ -63,6 +63,35 @@ mod tests {
     }
 
     #[test]
+    fn a_disc_pin_is_flat_topped_and_as_wide_as_its_image_size() {
+        use crate::render::{CameraModel, Renderer};
+        use crate::skin::{IndentationField, SkinModel};
+        let mut field = IndentationField::default();
+        let skin = SkinModel::default();
+        field.compute(&skin, f64::NEG_INFINITY, |_, _| None);
+        let camera = CameraModel {
+            noise_sigma: 0.0,
+            drift_amplitude: 0.0,
+            pin_profile: PinProfile::Disc { edge_px: 0.3 },
+            ..CameraModel::default()
+        };
+        let mut frame = image::GrayImage::new(1, 1);
+        Renderer::new(camera, skin, 1)
+            .expect("a valid camera")
+            .render(&field, 0.0, &mut frame);
+        // the centre pin: 140 px/rad × 1.5 mm / 25 mm = 8.4 px wide, centred at (160, 120)
+        let level = |dx: u32| f64::from(frame.get_pixel(160 + dx, 120)[0]);
+        let (peak, bg) = (camera.pin_peak, camera.background);
+        assert!((level(0) - peak).abs() <= 1.0, "{}", level(0));
+        assert!((level(2) - peak).abs() <= 2.0, "flat top: {}", level(2));
+        assert!(
+            (level(5) - bg).abs() <= 2.0,
+            "dark past its edge: {}",
+            level(5)
+        );
+    }
+
+    #[test]
     fn edges_out_of_range_are_refused_by_name() {
         assert_eq!(PinProfile::default(), PinProfile::Gaussian);
         assert!(PinProfile::Disc { edge_px: 0.5 }.validate().is_ok());
