@@ -11,6 +11,7 @@
 use anyhow::{Context, Result};
 use image::GrayImage;
 use tacpalm_core::Pose;
+use tacpalm_sensor::blobs::blobs;
 use tacpalm_sensor::preprocess::{Crop, Preprocessing, Preprocessor, Resize};
 use tacpalm_sim::objects::{Family, ObjectSpec, Pose2};
 use tacpalm_sim::{SimConfig, World};
@@ -54,45 +55,15 @@ impl PinBlob {
 /// The pins of a processed frame: white blobs of 2 pixels up to 1 % of the frame (as
 /// `tacpalm_sensor::health::count_pins` counts them) that do not touch the frame's edge.
 pub fn pin_blobs(processed: &GrayImage) -> Vec<PinBlob> {
-    let (w, h) = (processed.width() as usize, processed.height() as usize);
-    let max_px = (w * h / 100).max(2);
-    let white = |i: usize| processed.as_raw()[i] >= 128;
-    let mut seen = vec![false; w * h];
-    let (mut stack, mut out) = (Vec::new(), Vec::new());
-    for start in 0..w * h {
-        if !white(start) || seen[start] {
-            continue;
-        }
-        seen[start] = true;
-        stack.push(start);
-        let (mut n, mut sx, mut sy, mut edge) = (0usize, 0.0, 0.0, false);
-        while let Some(i) = stack.pop() {
-            let (x, y) = (i % w, i / w);
-            n += 1;
-            sx += x as f64 + 0.5;
-            sy += y as f64 + 0.5;
-            edge |= x == 0 || y == 0 || x + 1 == w || y + 1 == h;
-            let neighbours = [
-                (x > 0).then(|| i - 1),
-                (x + 1 < w).then(|| i + 1),
-                (y > 0).then(|| i - w),
-                (y + 1 < h).then(|| i + w),
-            ];
-            for k in neighbours.into_iter().flatten() {
-                if white(k) && !seen[k] {
-                    seen[k] = true;
-                    stack.push(k);
-                }
-            }
-        }
-        if (2..=max_px).contains(&n) && !edge {
-            out.push(PinBlob {
-                centre_px: (sx / n as f64, sy / n as f64),
-                pixels: n,
-            });
-        }
-    }
-    out
+    let max_px = (processed.width() as usize * processed.height() as usize / 100).max(2);
+    blobs(processed, |v| v >= 128)
+        .into_iter()
+        .filter(|b| (2..=max_px).contains(&b.pixels) && !b.touches_edge)
+        .map(|b| PinBlob {
+            centre_px: b.centroid(),
+            pixels: b.pixels,
+        })
+        .collect()
 }
 
 /// Fraction of a processed frame's pixels that are white (≥ 128), 0–1.

@@ -16,6 +16,7 @@ use tacpalm_sim::rng::SimRng;
 use super::calibrate::{ContactCalibrationArgs, LossCalibrationArgs, loss_calibration, stats};
 use crate::calibration::{Calibration, CalibrationKind};
 use crate::fixture_taps::{FixtureRun, ask_for, robot_fixtures, tap_at, travel_z_mm};
+use crate::fixtures::{Fixture, Fixtures};
 use crate::progress::progress_bar;
 use crate::scene::Scene;
 use crate::taps::TapTaken;
@@ -56,6 +57,19 @@ impl Contact {
     }
 }
 
+/// The training objects of a fixture file, in its order; an error if it has none.
+fn training_fixtures(fixtures: &Fixtures) -> Result<Vec<&Fixture>> {
+    let training: Vec<_> = fixtures
+        .objects
+        .iter()
+        .filter(|f| f.split == Split::Train)
+        .collect();
+    if training.is_empty() {
+        bail!("the fixture file has no training objects (split: Train)");
+    }
+    Ok(training)
+}
+
 /// Runs the contact calibration on the robot scene `scene` and writes the file.
 pub fn calibrate_contact_on_robot(
     args: &ContactCalibrationArgs,
@@ -68,14 +82,7 @@ pub fn calibrate_contact_on_robot(
         );
     }
     let (robot, fixtures) = robot_fixtures(scene, &args.scene)?;
-    let training: Vec<_> = fixtures
-        .objects
-        .iter()
-        .filter(|f| f.split == Split::Train)
-        .collect();
-    if training.is_empty() {
-        bail!("the fixture file has no training objects (split: Train)");
-    }
+    let training = training_fixtures(&fixtures)?;
     let travel = travel_z_mm(&fixtures, robot)?;
     let mut rng = SimRng::new(args.seed);
     let mut contacts: Vec<Contact> = Vec::new();
@@ -181,14 +188,7 @@ pub fn calibrate_loss_of_contact_on_robot(
     strategy.grasp = None;
     strategy.servo.grasp_at_limit = false;
     let (robot, fixtures) = robot_fixtures(&scene, &args.scene)?;
-    let training: Vec<_> = fixtures
-        .objects
-        .iter()
-        .filter(|f| f.split == Split::Train)
-        .collect();
-    if training.is_empty() {
-        bail!("the fixture file has no training objects (split: Train)");
-    }
+    let training = training_fixtures(&fixtures)?;
     let travel = travel_z_mm(&fixtures, robot)?;
     let specs: Vec<_> = training.iter().map(|f| f.spec()).collect();
     let starts = random_starts(&specs, args.trials, args.seed);

@@ -83,41 +83,12 @@ impl Default for HealthLimits {
 /// 2 pixels up to 1 % of the frame; larger white areas (the corners outside the skin's disc)
 /// are not pins.
 pub fn count_pins(processed: &GrayImage) -> u32 {
-    let (w, h) = (processed.width() as usize, processed.height() as usize);
-    let max_px = (w * h / 100).max(2);
-    let pixels = processed.as_raw();
-    let white = |i: usize| pixels[i] >= 128;
-    let mut seen = vec![false; w * h];
-    let mut stack = Vec::new();
-    let mut pins = 0;
-    for start in 0..w * h {
-        if !white(start) || seen[start] {
-            continue;
-        }
-        seen[start] = true;
-        stack.push(start);
-        let mut size = 0;
-        while let Some(i) = stack.pop() {
-            size += 1;
-            let (x, y) = (i % w, i / w);
-            let neighbours = [
-                (x > 0).then(|| i - 1),
-                (x + 1 < w).then(|| i + 1),
-                (y > 0).then(|| i - w),
-                (y + 1 < h).then(|| i + w),
-            ];
-            for n in neighbours.into_iter().flatten() {
-                if white(n) && !seen[n] {
-                    seen[n] = true;
-                    stack.push(n);
-                }
-            }
-        }
-        if (2..=max_px).contains(&size) {
-            pins += 1;
-        }
-    }
-    pins
+    let max_px = (processed.width() as usize * processed.height() as usize / 100).max(2);
+    let pins = crate::blobs::blobs(processed, |v| v >= 128)
+        .into_iter()
+        .filter(|b| (2..=max_px).contains(&b.pixels))
+        .count();
+    u32::try_from(pins).unwrap_or(u32::MAX)
 }
 
 /// The skin check of the first processed frame: `Some(fault)` when fewer pins show than

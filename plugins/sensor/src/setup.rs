@@ -5,6 +5,7 @@
 
 use image::GrayImage;
 
+use crate::blobs::blobs;
 use crate::health::count_pins;
 use crate::preprocess::{AdaptiveThreshold, Crop, Preprocessing, Preprocessor, Resize};
 
@@ -107,67 +108,6 @@ pub fn otsu_level(frame: &GrayImage) -> u8 {
         }
     }
     best.0
-}
-
-/// A 4-connected blob of pixels on one side of a level: its size and bounding box.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Blob {
-    pixels: usize,
-    min: (usize, usize),
-    max: (usize, usize),
-    touches_edge: bool,
-}
-
-impl Blob {
-    fn centre(&self) -> (f64, f64) {
-        (
-            (self.min.0 + self.max.0 + 1) as f64 / 2.0,
-            (self.min.1 + self.max.1 + 1) as f64 / 2.0,
-        )
-    }
-}
-
-/// The 4-connected blobs of the pixels `inside` says belong.
-fn blobs(frame: &GrayImage, inside: impl Fn(u8) -> bool) -> Vec<Blob> {
-    let (w, h) = (frame.width() as usize, frame.height() as usize);
-    let px = frame.as_raw();
-    let mut seen = vec![false; w * h];
-    let mut stack = Vec::new();
-    let mut out = Vec::new();
-    for start in 0..w * h {
-        if seen[start] || !inside(px[start]) {
-            continue;
-        }
-        seen[start] = true;
-        stack.push(start);
-        let mut blob = Blob {
-            pixels: 0,
-            min: (usize::MAX, usize::MAX),
-            max: (0, 0),
-            touches_edge: false,
-        };
-        while let Some(i) = stack.pop() {
-            let (x, y) = (i % w, i / w);
-            blob.pixels += 1;
-            blob.min = (blob.min.0.min(x), blob.min.1.min(y));
-            blob.max = (blob.max.0.max(x), blob.max.1.max(y));
-            blob.touches_edge |= x == 0 || y == 0 || x + 1 == w || y + 1 == h;
-            let next = [
-                (x > 0).then(|| i - 1),
-                (x + 1 < w).then(|| i + 1),
-                (y > 0).then(|| i - w),
-                (y + 1 < h).then(|| i + w),
-            ];
-            for n in next.into_iter().flatten() {
-                if !seen[n] && inside(px[n]) {
-                    seen[n] = true;
-                    stack.push(n);
-                }
-            }
-        }
-        out.push(blob);
-    }
-    out
 }
 
 /// The skin's disc: the largest dark region (below `level`) that does not reach the frame's
