@@ -138,7 +138,7 @@ impl FixtureRun<'_> {
     /// The scene's app for the taps: no perception, strategy or fingers, no descent of its
     /// own, no time limit; synthetic frames with the object on its fixture.
     fn app_scene(&self) -> Scene {
-        let mut scene = self.with_object(self.scene.clone(), None);
+        let mut scene = self.scene_with_object(None);
         scene.perception = None;
         scene.strategy = None;
         scene.gripper = None;
@@ -147,9 +147,10 @@ impl FixtureRun<'_> {
         scene
     }
 
-    /// `scene` with this object on its fixture, if its frames are synthetic (their noise
+    /// The scene with this object on its fixture, if its frames are synthetic (their noise
     /// drawn from `seed`, or the scene's).
-    pub fn with_object(&self, mut scene: Scene, seed: Option<u64>) -> Scene {
+    fn scene_with_object(&self, seed: Option<u64>) -> Scene {
+        let mut scene = self.scene.clone();
         if let WorldConfig::Mg400(r) = &mut scene.world
             && let FrameSource::Sim(sim) = &r.frames
         {
@@ -245,7 +246,7 @@ impl FixtureRun<'_> {
     /// `None` if the strategy gave up or ran out of time. Any other fault, a lost link or
     /// Ctrl-C stops it with the reason; the robot's exit sequence runs and is checked.
     pub fn strategy_trial(&self, seed: u64) -> Result<Option<(f64, f64)>> {
-        let scene = self.with_object(self.scene.clone(), Some(seed));
+        let scene = self.scene_with_object(Some(seed));
         let mut app = build_app(&scene, &self.origin.display().to_string())?;
         let report = run_to_end(&mut app);
         let exit = tacpalm_robot::shut_down_robot(app.world_mut());

@@ -5,20 +5,26 @@ use tacpalm::experiments::grasp_stability::{GraspStabilityArgs, Group, grasp_sta
 use tacpalm::experiments::placement::{PlacementArgs, placement};
 use tacpalm::experiments::trial_args::TrialArgs;
 
-#[test]
-fn grasp_stability_writes_one_row_per_grasp_and_a_summary_per_group() {
-    let dir = tempfile::tempdir().unwrap();
-    let args = GraspStabilityArgs {
+/// One grasp per object and group of the grasp-stability scene, seed 3, into `out`.
+fn one_run_each(out: &std::path::Path, objects: &[&str], groups: &[&str]) -> GraspStabilityArgs {
+    let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect();
+    GraspStabilityArgs {
         trial: TrialArgs {
             scene: "scenes/grasp_stability.ron".into(),
             runs: 1,
             seed: 3,
-            out: dir.path().to_path_buf(),
+            out: out.to_path_buf(),
         },
-        objects: vec!["egg".into(), "hemisphere-55".into()],
-        groups: vec!["random".into(), "full".into()],
+        objects: names(objects),
+        groups: names(groups),
         gap: 4.0,
-    };
+    }
+}
+
+#[test]
+fn grasp_stability_writes_one_row_per_grasp_and_a_summary_per_group() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = one_run_each(dir.path(), &["egg", "hemisphere-55"], &["random", "full"]);
     let (rows, summaries) = grasp_stability(&args).unwrap();
     assert_eq!(rows.len(), 4);
     assert!(
@@ -50,17 +56,7 @@ fn the_loop_stops_below_the_cap_where_the_squeeze_presses_the_object_back() {
     // pulls it back into the palm until the loss-of-contact signal clears. The control closes
     // at the cap and never tightens.
     let dir = tempfile::tempdir().unwrap();
-    let args = GraspStabilityArgs {
-        trial: TrialArgs {
-            scene: "scenes/grasp_stability.ron".into(),
-            runs: 1,
-            seed: 3,
-            out: dir.path().to_path_buf(),
-        },
-        objects: vec!["glass-jar".into()],
-        groups: vec!["full".into(), "max-pressure".into()],
-        gap: 4.0,
-    };
+    let args = one_run_each(dir.path(), &["glass-jar"], &["full", "max-pressure"]);
     let (rows, _) = grasp_stability(&args).unwrap();
     let row = |g: Group| rows.iter().find(|r| r.group == g).unwrap();
     let (full, control) = (row(Group::Full), row(Group::MaxPressure));
