@@ -9,6 +9,8 @@
 //!
 //! - [`objects`]: shapes, sizes, Table 1 pose ranges, object-set files.
 //! - [`skin`]: dome geometry, pin layout, indentation field.
+//! - [`instance`]: one physical sensor out of many (pins off the grid, the lens off the
+//!   axis, uneven lighting, creep over a session), drawn from a seed.
 //! - [`render`]: the camera image of the pins (its noise and quantisation in `noise`;
 //!   a pin's look in [`pin_profile`]).
 //! - [`arm`]: kinematic arm with workspace and speed limits.
@@ -24,6 +26,7 @@ pub mod check;
 pub mod faults;
 pub mod grasp;
 pub mod hand;
+pub mod instance;
 pub mod objects;
 pub mod pin_profile;
 pub mod render;

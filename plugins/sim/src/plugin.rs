@@ -12,6 +12,7 @@ use crate::arm::{ArmLimits, MAX_WORKSPACE_MM, step_towards};
 use crate::check::{self, BadSetting};
 use crate::faults::{self, FrameFate, InjectedFault};
 use crate::hand::{Grip, Hand, HandModel};
+use crate::instance::{SensorInstance, sensor_name};
 use crate::objects::Pose2;
 use crate::render::{CameraModel, RenderError};
 use crate::rng::SimRng;
@@ -37,6 +38,9 @@ pub struct SimConfig {
     pub skin: SkinModel,
     /// The palm camera.
     pub camera: CameraModel,
+    /// The physical sensor drawn from `skin` and `camera`; absent: the nominal one, its
+    /// pins on the exact grid and its camera on the axis (what the shipped models saw).
+    pub instance: Option<SensorInstance>,
     /// The fingers' and the object's mechanics (used when the scene has a gripper).
     pub hand: HandModel,
     /// Faults to inject (none by default); the pipeline is not told.
@@ -60,11 +64,27 @@ impl SimConfig {
         self.camera
             .validate(&self.skin)
             .map_err(|e| e.within("camera"))?;
+        if let Some(instance) = &self.instance {
+            instance.validate().map_err(|e| e.within("instance"))?;
+        }
         self.hand.validate().map_err(|e| e.within("hand"))?;
         for fault in &self.faults {
             fault.validate().map_err(SimError::Fault)?;
         }
         Ok(())
+    }
+}
+
+impl SimConfig {
+    /// The sensor a world of this configuration renders with: skin, camera and the drawn
+    /// instance, as [`World::for_sensor`] takes them.
+    pub fn sensor(&self) -> (SkinModel, CameraModel, Option<&SensorInstance>) {
+        (self.skin, self.camera, self.instance.as_ref())
+    }
+
+    /// The sensor's name for outputs (`nominal sensor`, `drawn sensor 2`).
+    pub fn sensor_name(&self) -> String {
+        sensor_name(self.instance.as_ref())
     }
 }
 
@@ -78,6 +98,7 @@ impl Default for SimConfig {
             arm_limits: ArmLimits::default(),
             skin: SkinModel::default(),
             camera: CameraModel::default(),
+            instance: None,
             hand: HandModel::default(),
             faults: Vec::new(),
         }
@@ -172,11 +193,10 @@ impl SimPlugin {
     /// ([`SimConfig::validate`]).
     pub fn new(config: SimConfig) -> Result<Self, SimError> {
         config.validate()?;
-        let mut world = World::new(
+        let mut world = World::for_sensor(
             config.table_z_mm,
             config.object,
-            config.skin,
-            config.camera,
+            config.sensor(),
             config.seed,
         )?;
         let worn = faults::pins_lost(&config.faults);

@@ -16,6 +16,7 @@ use image::GrayImage;
 use serde::{Deserialize, Serialize};
 
 use crate::check::{self, BadSetting};
+use crate::instance::{DrawnSensor, SensorInstance};
 use crate::noise::quantise;
 use crate::pin_profile::{PinProfile, disc_level, disc_reach_px};
 use crate::rng::SimRng;
@@ -167,13 +168,16 @@ pub enum RenderError {
 pub struct Renderer {
     camera: CameraModel,
     skin: SkinModel,
-    pins: Vec<[f64; 2]>,
+    /// How this physical sensor departs from the nominal one (its lens offset is already in
+    /// `camera.centre_offset_px`).
+    sensor: DrawnSensor,
+    pins: Vec<PinTip>,
     /// The frame without pins (dark disc, soft rim, bright surround), shared by every renderer
     /// of the same camera and disc ([`shared_background`]).
     base: Arc<[f32]>,
     canvas: Vec<f32>,
-    /// The [`IndentationField::version`] whose pins `canvas` holds, if any.
-    canvas_for: Option<u64>,
+    /// The [`IndentationField::version`] and the creep step whose pins `canvas` holds, if any.
+    canvas_for: Option<(u64, i64)>,
     /// The index ranges of `canvas` the pins drew on; everywhere else it equals `base`.
     drawn: Vec<std::ops::Range<usize>>,
     rng: SimRng,
@@ -181,17 +185,60 @@ pub struct Renderer {
     disc_radius_px: f64,
 }
 
+/// One pin tip as this sensor has it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PinTip {
+    /// Undeformed position, palm frame, mm.
+    at: [f64; 2],
+    /// Diameter over the nominal one.
+    scale: f64,
+}
+
 impl Renderer {
-    /// A renderer for this camera and skin; all randomness (noise, drift phase) from `seed`.
+    /// A renderer for the nominal sensor of this camera and skin; all randomness (noise,
+    /// drift phase) from `seed`.
     pub fn new(camera: CameraModel, skin: SkinModel, seed: u64) -> Result<Self, RenderError> {
+        Self::for_sensor(camera, skin, None, seed)
+    }
+
+    /// A renderer for the physical sensor `instance` draws from this camera and skin (the
+    /// nominal one for `None`); the noise and drift phase from `seed`.
+    pub fn for_sensor(
+        mut camera: CameraModel,
+        skin: SkinModel,
+        instance: Option<&SensorInstance>,
+        seed: u64,
+    ) -> Result<Self, RenderError> {
         skin.validate().map_err(|e| e.within("skin"))?;
         camera.validate(&skin).map_err(|e| e.within("camera"))?;
+        let layout = skin.pin_layout();
+        let sensor = match instance {
+            Some(i) => {
+                i.validate().map_err(|e| e.within("instance"))?;
+                i.draw(layout.len())
+            }
+            None => DrawnSensor::nominal(layout.len()),
+        };
+        for (axis, side) in [(0, camera.width), (1, camera.height)] {
+            let quarter = f64::from(side) / 4.0;
+            let moved = camera.centre_offset_px[axis] + sensor.lens_offset_px[axis];
+            camera.centre_offset_px[axis] = moved.clamp(-quarter, quarter);
+        }
+        let pins = layout
+            .iter()
+            .zip(&sensor.pins)
+            .map(|(p, d)| PinTip {
+                at: [p[0] + d.offset_mm[0], p[1] + d.offset_mm[1]],
+                scale: d.scale,
+            })
+            .collect();
         let mut rng = SimRng::new(seed);
         let drift_phase = rng.uniform(0.0, std::f64::consts::TAU);
         let mut r = Self {
             camera,
             skin,
-            pins: skin.pin_layout(),
+            sensor,
+            pins,
             base: Arc::from([]),
             canvas: vec![0.0; (camera.width * camera.height) as usize],
             canvas_for: None,
@@ -202,7 +249,9 @@ impl Renderer {
         };
         r.disc_radius_px =
             r.view_angle(skin.radius_mm(), skin.sag(skin.radius_mm())) * camera.focal_px_per_rad;
-        let base = shared_background(&camera, r.disc_radius_px, || r.background());
+        let base = shared_background(&camera, r.disc_radius_px, r.sensor.gradient, || {
+            r.background()
+        });
         r.base = base;
         Ok(r)
     }
@@ -238,15 +287,20 @@ impl Renderer {
         if out.dimensions() != (w, h) {
             *out = GrayImage::new(w, h);
         }
-        // The pins only move when the field does; noise and drift are new every frame.
-        if self.canvas_for != Some(field.version()) {
+        // The pins only move when the field or the creep does; noise and drift are new
+        // every frame.
+        let drawn_for = (field.version(), self.sensor.creep.step_at(time_s));
+        if self.canvas_for != Some(drawn_for) {
             self.clear_pins();
+            let radius = self.skin.radius_mm();
             for p in 0..self.pins.len() {
-                let [x, y] = self.pins[p];
+                let PinTip { at, scale } = self.pins[p];
+                let [cx, cy] = self.sensor.creep.offset_mm(drawn_for.1, at, radius);
+                let (x, y) = (at[0] + cx, at[1] + cy);
                 let (defl, gx, gy) = field.sample(x, y);
-                self.splat_pin(x, y, defl, gx, gy);
+                self.splat_pin(x, y, scale, defl, gx, gy);
             }
-            self.canvas_for = Some(field.version());
+            self.canvas_for = Some(drawn_for);
         }
         let gain = 1.0
             + self.camera.drift_amplitude
@@ -315,7 +369,11 @@ impl Renderer {
             for col in 0..c.width {
                 let r = (col as f64 + 0.5 - cx).hypot(row as f64 + 0.5 - cy);
                 let theta = r / c.focal_px_per_rad;
-                let inside = c.background * self.vignette(theta, theta_rim);
+                let lit = self.sensor.lighting(
+                    (col as f64 + 0.5 - cx) / self.disc_radius_px.max(1e-9),
+                    (row as f64 + 0.5 - cy) / self.disc_radius_px.max(1e-9),
+                );
+                let inside = c.background * self.vignette(theta, theta_rim) * lit;
                 // A 3-pixel soft rim between the dark disc and the bright surround.
                 let t = ((r - self.disc_radius_px) / 3.0 + 0.5).clamp(0.0, 1.0);
                 let t = t * t * (3.0 - 2.0 * t);
@@ -330,7 +388,10 @@ impl Renderer {
         base
     }
 
-    fn splat_pin(&mut self, x: f64, y: f64, defl: f64, gx: f64, gy: f64) {
+    /// Adds the pin whose undeformed tip is at (`x`, `y`) (palm frame, mm; its diameter
+    /// `scale` times the nominal one) to the canvas, for the skin deflected there by `defl` mm
+    /// with slope (`gx`, `gy`).
+    fn splat_pin(&mut self, x: f64, y: f64, scale: f64, defl: f64, gx: f64, gy: f64) {
         let c = self.camera;
         let lever = self.skin.pin_lever_mm;
         let (tx, ty) = (x - lever * gx, y - lever * gy);
@@ -347,11 +408,13 @@ impl Renderer {
         let (px, py) = (cx + r_img * ux, cy + r_img * uy);
         let depth = c.camera_height_mm - rise - self.skin.pin_depth_mm;
         let dist = rho.hypot(depth);
-        let size_px = c.focal_px_per_rad * self.skin.pin_diameter_at(x.hypot(y)) / dist;
+        let size_px = c.focal_px_per_rad * self.skin.pin_diameter_at(x.hypot(y)) * scale / dist;
         let sigma = (size_px / 3.0).max(0.4);
         let theta_rim = self.disc_radius_px / c.focal_px_per_rad;
         let tilt = 1.0 / (1.0 + gx * gx + gy * gy).sqrt();
-        let amp = (c.pin_peak - c.background) * self.vignette(theta, theta_rim) * tilt;
+        let disc = self.disc_radius_px.max(1e-9);
+        let lit = self.sensor.lighting(r_img * ux / disc, r_img * uy / disc);
+        let amp = (c.pin_peak - c.background) * self.vignette(theta, theta_rim) * tilt * lit;
         // A pin the camera cannot place (a lens of infinite focal length, a NaN level) or one
         // far off the frame draws nothing; the bounds keep the integer arithmetic below in
         // range whatever the settings (a validated camera never comes near them).
@@ -444,7 +507,7 @@ impl Renderer {
 }
 
 /// A background and what it was computed for ([`background_key`]).
-type KeyedBackground = ([u64; 11], Arc<[f32]>);
+type KeyedBackground = ([u64; 13], Arc<[f32]>);
 
 /// The backgrounds computed so far; a few, most recent last.
 static BACKGROUNDS: Mutex<Vec<KeyedBackground>> = Mutex::new(Vec::new());
@@ -455,8 +518,9 @@ static BACKGROUNDS: Mutex<Vec<KeyedBackground>> = Mutex::new(Vec::new());
 const KEPT_BACKGROUNDS: usize = 8;
 
 /// Everything a background depends on: frame size, focal length, grey levels, vignetting,
-/// the lens axis's offset, the rim and the disc's radius in the image (pixels), as bits.
-fn background_key(camera: &CameraModel, disc_radius_px: f64) -> [u64; 11] {
+/// the lens axis's offset, the rim, the disc's radius in the image (pixels) and the lighting
+/// gradient (per disc radius, column and row), as bits.
+fn background_key(camera: &CameraModel, disc_radius_px: f64, gradient: [f64; 2]) -> [u64; 13] {
     [
         u64::from(camera.width),
         u64::from(camera.height),
@@ -469,6 +533,8 @@ fn background_key(camera: &CameraModel, disc_radius_px: f64) -> [u64; 11] {
         camera.centre_offset_px[1].to_bits(),
         camera.rim_width_px.to_bits(),
         camera.rim.to_bits(),
+        gradient[0].to_bits(),
+        gradient[1].to_bits(),
     ]
 }
 
@@ -478,9 +544,10 @@ fn background_key(camera: &CameraModel, disc_radius_px: f64) -> [u64; 11] {
 fn shared_background(
     camera: &CameraModel,
     disc_radius_px: f64,
+    gradient: [f64; 2],
     compute: impl FnOnce() -> Vec<f32>,
 ) -> Arc<[f32]> {
-    let key = background_key(camera, disc_radius_px);
+    let key = background_key(camera, disc_radius_px, gradient);
     // A poisoned lock only means another thread panicked while holding it: the list of
     // finished backgrounds is still whole.
     let cached =
@@ -524,192 +591,4 @@ fn gaussian_taps(d0: f64, a: f64, scale: f64, out: &mut [f32]) {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn free_field() -> IndentationField {
-        let mut f = IndentationField::default();
-        f.compute(&SkinModel::default(), f64::NEG_INFINITY, |_, _| None);
-        f
-    }
-
-    #[test]
-    fn same_seed_same_frame_other_seed_other_noise() {
-        let field = free_field();
-        let cam = CameraModel::with_resolution(128, 128);
-        let mut a = Renderer::new(cam, SkinModel::default(), 3).unwrap();
-        let mut b = Renderer::new(cam, SkinModel::default(), 3).unwrap();
-        let mut c = Renderer::new(cam, SkinModel::default(), 4).unwrap();
-        let (mut fa, mut fb, mut fc) = (
-            GrayImage::new(1, 1),
-            GrayImage::new(1, 1),
-            GrayImage::new(1, 1),
-        );
-        a.render(&field, 0.5, &mut fa);
-        b.render(&field, 0.5, &mut fb);
-        c.render(&field, 0.5, &mut fc);
-        assert_eq!(fa, fb);
-        assert_ne!(fa, fc);
-    }
-
-    #[test]
-    fn redrawn_pins_leave_the_canvas_a_fresh_renderer_draws() {
-        let skin = SkinModel::default();
-        let dome = |cx: f64| {
-            let mut f = IndentationField::default();
-            f.compute(&skin, 2.0, |x, y| {
-                Some(2.0 - ((x - cx).powi(2) + y * y) / 40.0)
-            });
-            f
-        };
-        let (pressed, moved) = (dome(0.0), dome(6.0));
-        let cam = CameraModel::default();
-        let mut frame = GrayImage::new(1, 1);
-        let mut reused = Renderer::new(cam, skin, 1).unwrap();
-        reused.render(&pressed, 0.0, &mut frame);
-        let first = reused.canvas.clone();
-        reused.render(&moved, 0.0, &mut frame);
-        let mut fresh = Renderer::new(cam, skin, 1).unwrap();
-        fresh.render(&moved, 0.0, &mut frame);
-        assert_ne!(first, fresh.canvas, "the two contacts draw different pins");
-        assert!(
-            reused.canvas == fresh.canvas,
-            "no trace of the earlier pins"
-        );
-    }
-
-    #[test]
-    fn levels_look_like_a_tactip() {
-        let field = free_field();
-        let mut r = Renderer::new(CameraModel::default(), SkinModel::default(), 1).unwrap();
-        let mut frame = GrayImage::new(1, 1);
-        r.render(&field, 0.0, &mut frame);
-        let centre = frame.get_pixel(160, 120)[0];
-        assert!(centre > 110, "centre pin is bright: {centre}");
-        let corner = frame.get_pixel(2, 2)[0];
-        assert!(corner > 120, "surround is bright: {corner}");
-        // Between the centre pin and its neighbours (1.5 mm away) the skin is dark.
-        let gap = frame.get_pixel(160, 120 + 10)[0];
-        assert!(gap < 45, "background between pins is dark: {gap}");
-    }
-
-    #[test]
-    fn renderers_of_one_camera_share_its_background_and_others_get_their_own() {
-        let (skin, cam) = (SkinModel::default(), CameraModel::with_resolution(96, 64));
-        let a = Renderer::new(cam, skin, 1).unwrap();
-        let b = Renderer::new(cam, skin, 2).unwrap();
-        assert!(Arc::ptr_eq(&a.base, &b.base));
-        assert_eq!(
-            *a.base,
-            *a.background(),
-            "the shared one is the one it would compute"
-        );
-        let brighter = CameraModel {
-            surround: cam.surround + 10.0,
-            ..cam
-        };
-        let c = Renderer::new(brighter, skin, 1).unwrap();
-        assert!(!Arc::ptr_eq(&a.base, &c.base));
-        assert_eq!(*c.base, *c.background());
-        // a wider skin: the same camera, a larger disc in the image
-        let wider = SkinModel {
-            diameter_mm: skin.diameter_mm + 4.0,
-            ..skin
-        };
-        let d = Renderer::new(cam, wider, 1).unwrap();
-        assert_ne!(a.disc_radius_px(), d.disc_radius_px());
-        assert!(
-            !Arc::ptr_eq(&a.base, &d.base),
-            "the disc's size is part of the key"
-        );
-        assert_eq!(*d.base, *d.background());
-    }
-
-    #[test]
-    fn gaussian_recurrence_matches_exp() {
-        let mut out = [0.0f32; 9];
-        gaussian_taps(-4.3, 0.2, 2.0, &mut out);
-        for (k, v) in out.iter().enumerate() {
-            let d = -4.3 + k as f64;
-            assert!((*v as f64 - 2.0 * (-0.2 * d * d).exp()).abs() < 1e-5);
-        }
-    }
-
-    #[test]
-    fn rejects_bad_cameras() {
-        let cam = CameraModel {
-            width: 4,
-            ..CameraModel::default()
-        };
-        assert!(Renderer::new(cam, SkinModel::default(), 0).is_err());
-        let skin = SkinModel::default();
-        for (cam, field) in [
-            (
-                CameraModel {
-                    focal_px_per_rad: f64::INFINITY,
-                    ..CameraModel::default()
-                },
-                "camera.focal_px_per_rad",
-            ),
-            (
-                CameraModel {
-                    width: 65_535,
-                    ..CameraModel::default()
-                },
-                "camera.width",
-            ),
-            (
-                CameraModel {
-                    noise_sigma: -1.0,
-                    ..CameraModel::default()
-                },
-                "camera.noise_sigma",
-            ),
-            (
-                CameraModel {
-                    camera_height_mm: 4.0,
-                    ..CameraModel::default()
-                },
-                "camera.camera_height_mm",
-            ),
-            (
-                CameraModel {
-                    drift_period_s: f64::NAN,
-                    ..CameraModel::default()
-                },
-                "camera.drift_period_s",
-            ),
-        ] {
-            let e = Renderer::new(cam, skin, 0).unwrap_err().to_string();
-            assert!(e.starts_with(field), "{field}: {e}");
-        }
-        let bad_skin = SkinModel {
-            pin_rings: 100_000,
-            ..skin
-        };
-        let e = Renderer::new(CameraModel::default(), bad_skin, 0).unwrap_err();
-        assert!(e.to_string().starts_with("skin.pin_rings"), "{e}");
-    }
-
-    #[test]
-    fn pins_the_camera_cannot_place_draw_nothing() {
-        let mut r = Renderer::new(CameraModel::default(), SkinModel::default(), 1).unwrap();
-        // as if the settings had skipped validation: no panic, no pixel drawn
-        r.camera.focal_px_per_rad = f64::INFINITY;
-        r.canvas_for = None;
-        r.clear_pins();
-        r.splat_pin(0.0, 0.0, 0.0, 0.0, 0.0);
-        r.splat_pin(1.0, 2.0, 0.5, 0.1, -0.1);
-        assert!(r.drawn.is_empty());
-        r.camera.focal_px_per_rad = 1e12;
-        r.splat_pin(1.0, 2.0, 0.5, 0.1, -0.1);
-        assert!(r.drawn.is_empty());
-        // a pin at the frame's top-left corner draws only its part on the frame
-        let mut r = Renderer::new(CameraModel::default(), SkinModel::default(), 1).unwrap();
-        r.canvas_for = None;
-        r.clear_pins();
-        let (dx, dy) = (-160.0 / 140.0 * 25.0, -120.0 / 140.0 * 25.0);
-        r.splat_pin(dx, dy, 0.0, 0.0, 0.0);
-        assert!(r.drawn.iter().all(|s| s.end <= r.canvas.len()));
-    }
-}
+mod tests;

@@ -7,6 +7,7 @@ use tacpalm_core::Pose;
 
 use crate::arm::MAX_WORKSPACE_MM;
 use crate::check::{self, BadSetting};
+use crate::instance::SensorInstance;
 use crate::objects::{EDGE_FILLET_MM, Family, MAX_SIZE_MM, ObjectSpec, Pose2};
 use crate::render::{CameraModel, RenderError, Renderer};
 use crate::skin::{IndentationField, SkinModel};
@@ -132,7 +133,8 @@ pub struct Contact {
 }
 
 impl World {
-    /// A world with this table, object, skin and camera; all noise drawn from `seed`.
+    /// A world with this table, object, skin and camera (the nominal sensor); all noise
+    /// drawn from `seed`.
     pub fn new(
         table_z_mm: f64,
         object: Option<PlacedObject>,
@@ -140,12 +142,24 @@ impl World {
         camera: CameraModel,
         seed: u64,
     ) -> Result<Self, RenderError> {
+        Self::for_sensor(table_z_mm, object, (skin, camera, None), seed)
+    }
+
+    /// A world with this table and object, seen by the physical sensor that `instance`
+    /// draws from `skin` and `camera` (the nominal one for `None`); all noise drawn from
+    /// `seed`.
+    pub fn for_sensor(
+        table_z_mm: f64,
+        object: Option<PlacedObject>,
+        (skin, camera, instance): (SkinModel, CameraModel, Option<&SensorInstance>),
+        seed: u64,
+    ) -> Result<Self, RenderError> {
         Ok(Self {
             table_z_mm,
             object,
             lift_mm: 0.0,
             skin,
-            renderer: Renderer::new(camera, skin, seed)?,
+            renderer: Renderer::for_sensor(camera, skin, instance, seed)?,
             field: IndentationField::default(),
             reach_cache: None,
             field_cache: None,
