@@ -64,6 +64,10 @@ pub struct Calibration {
     /// calibrations).
     #[serde(default)]
     pub touch_depth_mm: Option<f64>,
+    /// The sensor the SSIMs were measured on (`nominal sensor`, `drawn sensor 2`, `the
+    /// robot's palm camera`); absent in files written before sensors were named.
+    #[serde(default)]
+    pub sensor: Option<String>,
     /// The preprocessing the SSIMs were measured with.
     pub preprocessing: Preprocessing,
     /// The command that produced this file.

@@ -16,8 +16,9 @@
 //! - [`fixtures`]: where each object stands for collecting on the robot; [`taps`]: a tap
 //!   sequence through the app (the robot's collection); [`approach`]: the palm to a start
 //!   pose by way of the travel height.
-//! - [`skin_response`]: a flat press's SSIM, pin size, motion and growth (issue 38's
-//!   measurements of a real TacTip, made on the synthetic skin).
+//! - [`skin_response`]: a flat press's SSIM, pin size, motion and growth, and the free skin's
+//!   mirror SSIM (issue 38's measurements of a real TacTip, made on the synthetic skin).
+//! - [`sensor_choice`]: `--sensor SEED`, the physical sensor a command runs on, and its name.
 //! - [`trials`], [`plot`], [`progress`], [`output`] (files, CSV, JSON): shared helpers.
 
 #![warn(missing_docs)]
@@ -37,6 +38,7 @@ pub mod plot;
 pub mod progress;
 pub mod runner;
 pub mod scene;
+pub mod sensor_choice;
 pub mod skin_response;
 pub mod taps;
 pub mod training;

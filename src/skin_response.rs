@@ -13,6 +13,7 @@ use image::GrayImage;
 use tacpalm_core::Pose;
 use tacpalm_sensor::blobs::blobs;
 use tacpalm_sensor::preprocess::{Crop, Preprocessing, Preprocessor, Resize};
+use tacpalm_sensor::ssim::ssim;
 use tacpalm_sim::objects::{Family, ObjectSpec, Pose2};
 use tacpalm_sim::{SimConfig, World};
 
@@ -351,7 +352,7 @@ pub fn flat_press_response(
             Ok(pin_blobs(&processed(&mut world, &pose, &mut pre)?))
         })
         .collect::<Result<Vec<_>>>()?;
-    let disc = disc_of(sim, &world, preprocessing);
+    let disc = disc_of(&world, preprocessing);
     let free_pins = pin_blobs(&free);
     let followed = follow_pins(&free_pins, &frames);
     Ok(FlatPressResponse {
@@ -363,9 +364,46 @@ pub fn flat_press_response(
     })
 }
 
-/// The skin's disc of `world`'s camera in the processed frame.
-fn disc_of(sim: &SimConfig, world: &World, preprocessing: &Preprocessing) -> DiscInFrame {
-    let c = &sim.camera;
+/// The free skin's SSIM to its own mirror images through `preprocessing`: mirrored about the
+/// processed frame's vertical axis (columns reversed), about its horizontal axis (rows
+/// reversed), and turned half a turn — the three images the mirror-averaged estimate uses.
+/// The frame is the palm at `sim`'s start pose with nothing under it, at time 0.
+pub fn free_mirror_ssim(sim: &SimConfig, preprocessing: &Preprocessing) -> Result<[f64; 3]> {
+    let free = free_frame(sim, preprocessing, 0.0)?;
+    let mirrored = [
+        image::imageops::flip_horizontal(&free),
+        image::imageops::flip_vertical(&free),
+        image::imageops::rotate180(&free),
+    ];
+    let mut out = [0.0; 3];
+    for (o, m) in out.iter_mut().zip(&mirrored) {
+        *o = ssim(&free, m)?;
+    }
+    Ok(out)
+}
+
+/// The free skin's SSIM at `time_s` s into the session to the free skin at its start,
+/// through `preprocessing`: how far the sensor's creep (and lighting drift) move the frame
+/// by themselves.
+pub fn free_drift_ssim(sim: &SimConfig, preprocessing: &Preprocessing, time_s: f64) -> Result<f64> {
+    let start = free_frame(sim, preprocessing, 0.0)?;
+    let later = free_frame(sim, preprocessing, time_s)?;
+    Ok(ssim(&start, &later)?)
+}
+
+/// The processed frame of `sim`'s sensor with nothing under the palm at `time_s`.
+fn free_frame(sim: &SimConfig, preprocessing: &Preprocessing, time_s: f64) -> Result<GrayImage> {
+    let mut world = World::for_sensor(sim.table_z_mm, None, sim.sensor(), sim.seed)?;
+    let (mut raw, mut out) = (GrayImage::new(1, 1), GrayImage::new(1, 1));
+    world.render(&sim.arm_start, time_s, &mut raw);
+    Preprocessor::new(preprocessing.clone())?.process(&raw, &mut out)?;
+    Ok(out)
+}
+
+/// The skin's disc of `world`'s camera (with its sensor's lens offset) in the processed
+/// frame.
+fn disc_of(world: &World, preprocessing: &Preprocessing) -> DiscInFrame {
+    let c = world.renderer().camera();
     let centre = (
         f64::from(c.width) / 2.0 + c.centre_offset_px[0],
         f64::from(c.height) / 2.0 + c.centre_offset_px[1],

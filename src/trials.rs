@@ -95,7 +95,7 @@ pub fn trial_world(
     seed: u64,
 ) -> Result<(World, PlacedObject), RenderError> {
     let placed = PlacedObject::with_feature_at(spec, palm, feature);
-    let world = World::new(base.table_z_mm, Some(placed), base.skin, base.camera, seed)?;
+    let world = World::for_sensor(base.table_z_mm, Some(placed), base.sensor(), seed)?;
     Ok((world, placed))
 }
 

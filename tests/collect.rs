@@ -7,6 +7,7 @@ use tacpalm_perception::dataset::{Dataset, PoseAxis, TARGETS_FILE, needs_preproc
 
 fn args(out: &Path, objects: &Path) -> CollectArgs {
     CollectArgs {
+        sensor: Default::default(),
         scene: "scenes/default.ron".into(),
         objects: Some(objects.to_path_buf()),
         train_per_object: 12,

@@ -25,6 +25,7 @@ fn calibration_writes_a_usable_threshold() {
     let dir = tempfile::tempdir().unwrap();
     let output = dir.path().join("cal").join("contact.ron");
     let args = ContactCalibrationArgs {
+        sensor: Default::default(),
         scene: "scenes/default.ron".into(),
         objects: Some(objects_file(dir.path())),
         contacts: 4,
@@ -45,6 +46,8 @@ fn calibration_writes_a_usable_threshold() {
 fn run(scene: &str, dir: &std::path::Path) -> tacpalm::experiments::light_contact::Summary {
     let args = LightContactArgs {
         trial: TrialArgs {
+            sensor: Default::default(),
+            mirror: None,
             scene: scene.into(),
             runs: 3,
             seed: 9,
@@ -95,6 +98,8 @@ fn pose_adjustment_runs_the_strategy_and_measures_it() {
     let dir = tempfile::tempdir().unwrap();
     let args = PoseAdjustmentArgs {
         trial: TrialArgs {
+            sensor: Default::default(),
+            mirror: None,
             scene: "scenes/adjust_egg.ron".into(),
             runs: 2,
             seed: 3,
@@ -127,6 +132,8 @@ fn pose_adjustment_runs_the_strategy_and_measures_it() {
     // A scene without a strategy is refused with a pointer to one that has it.
     let bad = PoseAdjustmentArgs {
         trial: TrialArgs {
+            sensor: Default::default(),
+            mirror: None,
             scene: "scenes/default.ron".into(),
             ..args.trial.clone()
         },
@@ -143,6 +150,7 @@ fn loss_of_contact_calibration_averages_ssim_at_the_grasp_pose() {
     let dir = tempfile::tempdir().unwrap();
     let output = dir.path().join("loss.ron");
     let args = LossCalibrationArgs {
+        sensor: Default::default(),
         scene: "scenes/adjust_egg.ron".into(),
         objects: Some(objects_file(dir.path())),
         trials: 2,
@@ -171,4 +179,36 @@ fn loss_of_contact_calibration_averages_ssim_at_the_grasp_pose() {
         e.contains("no touch threshold") && e.contains("calibrate contact"),
         "{e}"
     );
+}
+
+#[test]
+fn trials_run_on_the_sensor_asked_for_and_name_it() {
+    use tacpalm::experiments::pose_adjustment::{PoseAdjustmentArgs, pose_adjustment};
+    use tacpalm::sensor_choice::SensorArg;
+    let dir = tempfile::tempdir().unwrap();
+    let on = |sensor: Option<u64>, out: &str| PoseAdjustmentArgs {
+        trial: TrialArgs {
+            sensor: SensorArg { sensor },
+            mirror: Some(false),
+            scene: "scenes/adjust_egg.ron".into(),
+            runs: 1,
+            seed: 3,
+            out: dir.path().join(out),
+        },
+        objects: vec!["ellipsoid-70".into()],
+        gap: 4.0,
+        paper_pass: false,
+    };
+    let (nominal, named) = pose_adjustment(&on(None, "a")).unwrap();
+    let (drawn, drawn_named) = pose_adjustment(&on(Some(2), "b")).unwrap();
+    assert_eq!(named.sensor, "nominal sensor");
+    assert_eq!(drawn_named.sensor, "drawn sensor 2");
+    let json = std::fs::read_to_string(dir.path().join("b/summary.json")).unwrap();
+    assert!(json.contains("\"sensor\": \"drawn sensor 2\""), "{json}");
+    // The same start, seen by another sensor, is estimated otherwise.
+    assert_eq!(
+        nominal[0].offset_mm[0], drawn[0].offset_mm[0],
+        "the same start"
+    );
+    assert_ne!(nominal[0].offset_mm.get(1), drawn[0].offset_mm.get(1));
 }

@@ -128,6 +128,8 @@ fn the_robustness_experiment_runs_at_reduced_scale() {
     let dir = tempfile::tempdir().unwrap();
     let args = RobustnessArgs {
         trial: TrialArgs {
+            sensor: Default::default(),
+            mirror: None,
             scene: "scenes/grasp_stability.ron".into(),
             runs: 1,
             seed: 3,

@@ -10,6 +10,8 @@ fn one_run_each(out: &std::path::Path, objects: &[&str], groups: &[&str]) -> Gra
     let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect();
     GraspStabilityArgs {
         trial: TrialArgs {
+            sensor: Default::default(),
+            mirror: None,
             scene: "scenes/grasp_stability.ron".into(),
             runs: 1,
             seed: 3,
@@ -81,6 +83,8 @@ fn placement_judges_the_set_down_pose_and_writes_its_files() {
     let dir = tempfile::tempdir().unwrap();
     let args = PlacementArgs {
         trial: TrialArgs {
+            sensor: Default::default(),
+            mirror: None,
             scene: "scenes/placement.ron".into(),
             runs: 1,
             seed: 3,
@@ -111,6 +115,8 @@ fn placement_judges_the_set_down_pose_and_writes_its_files() {
 fn a_scene_that_does_not_grasp_is_refused_with_what_to_use() {
     let args = GraspStabilityArgs {
         trial: TrialArgs {
+            sensor: Default::default(),
+            mirror: None,
             scene: "scenes/adjust_egg.ron".into(),
             runs: 1,
             seed: 1,

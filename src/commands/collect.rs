@@ -21,6 +21,7 @@ use tacpalm_sim::{PlacedObject, World};
 use crate::experiments::{load_objects, load_sim_scene};
 use crate::output::write_atomic;
 use crate::progress::progress_bar;
+use crate::sensor_choice::SensorArg;
 use crate::trials::random_feature;
 
 /// Pose columns written: X, Y (mm), depth Z (mm), yaw Rz (degrees), all in the palm frame.
@@ -63,6 +64,9 @@ pub struct CollectArgs {
     /// `family-size` name), already on its stand, with no question asked.
     #[arg(long)]
     pub object: Option<String>,
+    /// The physical sensor to collect on (synthetic world only).
+    #[command(flatten)]
+    pub sensor: SensorArg,
 }
 
 /// File name of the collection parameters, beside `train/` and `test/`.
@@ -85,6 +89,10 @@ pub struct CollectionRecord {
     pub columns: String,
     /// The scene the world came from.
     pub scene: String,
+    /// The sensor the frames were rendered on (`nominal sensor`, `drawn sensor 2`);
+    /// absent in records written before sensors were named.
+    #[serde(default)]
+    pub sensor: Option<String>,
     /// The command line.
     pub command: String,
 }
@@ -135,12 +143,14 @@ pub fn collect(args: &CollectArgs, command: String) -> Result<CollectSummary> {
                  those of its fixture file"
             );
         }
+        args.sensor.refuse_on_robot()?;
         return super::collect_robot::collect_on_robot(args, &scene, command);
     }
     if args.object.is_some() {
         bail!("--object applies to robot scenes, whose objects come from a fixture file");
     }
-    let (scene, sim) = load_sim_scene(&args.scene)?;
+    let (scene, mut sim) = load_sim_scene(&args.scene)?;
+    args.sensor.apply_to_sim(&mut sim);
     let set = load_objects(args.objects.as_deref())?;
     let per_object = per_object(args);
     check_counts(&set, per_object, args.objects.as_deref())?;
@@ -159,11 +169,12 @@ pub fn collect(args: &CollectArgs, command: String) -> Result<CollectSummary> {
         preprocessing,
         columns: "pose_x, pose_y: the object's feature in the palm frame, mm (a lateral cylinder's along and across its axis: pose_y is the axis's distance from the palm centre); pose_z: indentation depth, mm; pose_Rz: yaw, degrees".into(),
         scene: args.scene.display().to_string(),
+        sensor: Some(sim.sensor_name()),
         command,
     };
     begin(&args.out, &record)?;
 
-    let mut world = World::new(sim.table_z_mm, None, sim.skin, sim.camera, args.seed)?;
+    let mut world = World::for_sensor(sim.table_z_mm, None, sim.sensor(), args.seed)?;
     let mut summary = CollectSummary {
         written: 0,
         resumed: 0,
@@ -340,6 +351,7 @@ fn first_changed_option(
             show(&wanted.per_object),
         ),
         ("--scene", show(&recorded.scene), show(&wanted.scene)),
+        ("--sensor", show(&recorded.sensor), show(&wanted.sensor)),
         preprocessing,
         ("--objects", show(&recorded.objects), show(&wanted.objects)),
     ]
@@ -403,6 +415,7 @@ mod tests {
             preprocessing: Some(Preprocessing::default()),
             columns: "x".into(),
             scene: "scenes/default.ron".into(),
+            sensor: Some("nominal sensor".into()),
             command: "collect".into(),
         }
     }

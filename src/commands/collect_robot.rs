@@ -25,6 +25,7 @@ use crate::fixture_taps::{FixtureRun, ask_for, robot_fixtures, tap_at, travel_z_
 use crate::fixtures::Fixture;
 use crate::output::write_atomic;
 use crate::scene::{FrameSource, RobotWorld, Scene};
+use crate::sensor_choice::scene_sensor_name;
 use crate::taps::Tap;
 use crate::trials::random_feature;
 
@@ -44,6 +45,7 @@ pub fn collect_on_robot(
         preprocessing: (!args.raw).then(|| scene.sensor.preprocessing.clone()),
         columns: "pose_x, pose_y, pose_Rz: the object's feature in the palm frame from the commanded pose and the fixture, mm and degrees; pose_z: the commanded depth past the fixture's top, mm".into(),
         scene: args.scene.display().to_string(),
+        sensor: Some(scene_sensor_name(scene)),
         command,
     };
     begin(&args.out, &record)?;

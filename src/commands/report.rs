@@ -226,7 +226,7 @@ fn pose_adjustment(dir: &Path) -> Result<String> {
                 format!("{} / {}", fmt(a[0].as_f64(), 2), fmt(a[1].as_f64(), 2))
             })
     };
-    for row in s.as_array().context("a list of objects")? {
+    for row in listed(&s, "objects").context("a list of objects")? {
         let offsets: Vec<String> = row["median_offset_mm"]
             .as_array()
             .map(|a| a.iter().map(|v| fmt(v.as_f64(), 2)).collect())
@@ -254,9 +254,15 @@ fn pose_adjustment(dir: &Path) -> Result<String> {
     Ok(out)
 }
 
+/// The list under `key` of a summary that names its sensor (`{"sensor": …, key: […]}`), or
+/// the summary itself where it is a bare list (written before sensors were named).
+fn listed<'a>(s: &'a Value, key: &str) -> Option<&'a Vec<Value>> {
+    s.get(key).unwrap_or(s).as_array()
+}
+
 /// The `all` rows of a per-group summary, in its order.
 fn all_rows(s: &Value) -> Result<Vec<&Value>> {
-    Ok(s.as_array()
+    Ok(listed(s, "groups")
         .context("a list of summaries")?
         .iter()
         .filter(|r| r["object"] == "all")
@@ -313,7 +319,7 @@ fn robustness(dir: &Path) -> Result<String> {
     let mut out = String::from(
         "The paper has no such experiment.\n\n| fault | grasp success | dropped | safe stops / stops | unsafe |\n| --- | --- | --- | --- | --- |\n",
     );
-    for row in s.as_array().context("a list of faults")? {
+    for row in listed(&s, "faults").context("a list of faults")? {
         let _ = writeln!(
             out,
             "| {} | {}/{} ({} %) | {} | {}/{} | {} |",

@@ -329,7 +329,7 @@ pub fn stand_in_edge(args: &EdgeArgs) -> Result<StandInSummary> {
     };
     let partial = partial_dir(&args.out);
     start_or_resume(&partial, &record)?;
-    let mut world = World::new(sim.table_z_mm, None, sim.skin, sim.camera, args.seed)?;
+    let mut world = World::for_sensor(sim.table_z_mm, None, sim.sensor(), args.seed)?;
     let mut summary = StandInSummary {
         written: 0,
         resumed: 0,

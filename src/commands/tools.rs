@@ -144,7 +144,7 @@ pub fn render_frame(args: &RenderArgs) -> Result<()> {
 
 /// Bristol preprocessing with a square crop around the skin's disc of `sim`'s camera.
 pub fn default_preprocessing(sim: &SimConfig) -> Result<Preprocessing> {
-    let world = World::new(sim.table_z_mm, None, sim.skin, sim.camera, 0)?;
+    let world = World::for_sensor(sim.table_z_mm, None, sim.sensor(), 0)?;
     let r = world.renderer().disc_radius_px().ceil() as u32;
     let (w, h) = (sim.camera.width, sim.camera.height);
     let side = (2 * r).min(w).min(h);

@@ -19,6 +19,7 @@ use tacpalm_sim::rng::SimRng;
 use crate::calibration::{Calibration, CalibrationKind};
 use crate::experiments::{load_objects, load_sim_scene, load_strategy_scene};
 use crate::progress::progress_bar;
+use crate::sensor_choice::{SensorArg, scene_sensor_name};
 use crate::trials::{
     SsimProbe, random_feature, random_starts, run_parallel, run_placed, trial_world,
 };
@@ -44,6 +45,9 @@ pub struct ContactCalibrationArgs {
     /// Where to write the calibration (RON).
     #[arg(short, long, default_value = "assets/calibration/contact.ron")]
     pub output: PathBuf,
+    /// The physical sensor to calibrate (synthetic world only).
+    #[command(flatten)]
+    pub sensor: SensorArg,
 }
 
 /// Gap between the free reference pose and the object, mm.
@@ -77,9 +81,12 @@ pub fn calibrate_contact(args: &ContactCalibrationArgs, command: String) -> Resu
     }
     let loaded = crate::scene::Scene::load(&args.scene)?;
     if matches!(loaded.world, crate::scene::WorldConfig::Mg400(_)) {
+        args.sensor.refuse_on_robot()?;
         return super::calibrate_robot::calibrate_contact_on_robot(args, &loaded, command);
     }
-    let (scene, sim) = load_sim_scene(&args.scene)?;
+    let (scene, mut sim) = load_sim_scene(&args.scene)?;
+    args.sensor.apply_to_sim(&mut sim);
+    let scene = args.sensor.apply(scene);
     let objects = load_objects(args.objects.as_deref())?.split(Split::Train);
     if objects.is_empty() {
         bail!("the objects file has no training objects (split: Train)");
@@ -175,6 +182,7 @@ pub fn calibrate_contact(args: &ContactCalibrationArgs, command: String) -> Resu
         free_ssim_min: Some(free_min),
         touch_threshold: Some(touch_threshold),
         touch_depth_mm: Some(touch_depth_mm),
+        sensor: Some(scene_sensor_name(&scene)),
         preprocessing: scene.sensor.preprocessing.clone(),
         command,
     };
@@ -207,6 +215,9 @@ pub struct LossCalibrationArgs {
     /// Where to write the calibration (RON).
     #[arg(short, long, default_value = "assets/calibration/loss_of_contact.ron")]
     pub output: PathBuf,
+    /// The physical sensor to calibrate (synthetic world only).
+    #[command(flatten)]
+    pub sensor: SensorArg,
 }
 
 /// Runs the loss-of-contact calibration and writes the file. Trials that do not reach the
@@ -226,12 +237,13 @@ pub fn calibrate_loss_of_contact(
     }
     let loaded = crate::scene::Scene::load(&args.scene)?;
     if matches!(loaded.world, crate::scene::WorldConfig::Mg400(_)) {
+        args.sensor.refuse_on_robot()?;
         return super::calibrate_robot::calibrate_loss_of_contact_on_robot(args, loaded, command);
     }
-    let mut scene = load_strategy_scene(
+    let mut scene = args.sensor.apply(load_strategy_scene(
         &args.scene,
         ": the threshold is the SSIM after pose adjustment",
-    )?;
+    )?);
     // Only trials whose servo converged count (paper: the SSIM after pose adjustment).
     if let Some(strategy) = scene.strategy.as_mut() {
         strategy.servo.grasp_at_limit = false;
@@ -315,6 +327,7 @@ pub(super) fn loss_calibration(
         free_ssim_min: None,
         touch_threshold: None,
         touch_depth_mm: None,
+        sensor: Some(scene_sensor_name(scene)),
         preprocessing: scene.sensor.preprocessing.clone(),
         command,
     })

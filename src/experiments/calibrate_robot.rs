@@ -19,6 +19,7 @@ use crate::fixture_taps::{FixtureRun, ask_for, robot_fixtures, tap_at, travel_z_
 use crate::fixtures::{Fixture, Fixtures};
 use crate::progress::progress_bar;
 use crate::scene::Scene;
+use crate::sensor_choice::scene_sensor_name;
 use crate::taps::TapTaken;
 use crate::trials::{random_feature, random_starts};
 
@@ -150,6 +151,7 @@ pub fn calibrate_contact_on_robot(
         free_ssim_min: Some(free_min),
         touch_threshold: Some(touch_threshold),
         touch_depth_mm: Some(stats(&depths).0),
+        sensor: Some(scene_sensor_name(scene)),
         preprocessing: scene.sensor.preprocessing.clone(),
         command,
     };

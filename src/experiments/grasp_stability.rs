@@ -29,6 +29,7 @@ use crate::output::{cell, write_lines, write_runs_and_summary};
 use crate::plot::{BarGroup, grouped_bars};
 use crate::runner::{Outcome, RunReport};
 use crate::scene::Scene;
+use crate::sensor_choice::scene_sensor_name;
 use crate::trials::{TrialStart, crossed, named_or_all, random_starts, run_placed};
 
 /// Options of `experiment grasp-stability`.
@@ -202,8 +203,9 @@ pub struct GroupSummary {
 
 /// The experiment's summary (`summary.json`): per group, each object, each class and `all`.
 #[derive(Debug, Clone, Serialize)]
-#[serde(transparent)]
 pub struct GraspStabilitySummary {
+    /// The sensor the trials ran on (`nominal sensor`, `drawn sensor 2`).
+    pub sensor: String,
     /// Per group and object (or class, or `all`).
     pub groups: Vec<GroupSummary>,
 }
@@ -216,7 +218,7 @@ pub fn grasp_stability(
     if trial.runs == 0 {
         bail!("--runs must be at least 1");
     }
-    let scene = load_grasp_scene(&trial.scene)?;
+    let scene = trial.prepare(load_grasp_scene(&trial.scene)?);
     let objects = pick_objects(&args.objects)?;
     let groups = named_or_all(&args.groups, &Group::ALL, Group::from_name)?;
     let specs: Vec<ObjectSpec> = objects.iter().map(|o| o.spec).collect();
@@ -234,6 +236,7 @@ pub fn grasp_stability(
         )
     })?;
     let summary = GraspStabilitySummary {
+        sensor: scene_sensor_name(&scene),
         groups: summarise(&rows, &groups, &objects),
     };
     write_outputs(&trial.out, &rows, &summary)?;

@@ -19,6 +19,7 @@ use crate::output::{cell, write_csv, write_json};
 use crate::plot::depth_histogram;
 use crate::runner::Outcome;
 use crate::scene::Scene;
+use crate::sensor_choice::scene_sensor_name;
 use crate::trials::{random_feature, run_parallel, run_placed};
 
 /// The paper's ideal range of contact depth, mm.
@@ -119,6 +120,8 @@ pub struct ObjectSummary {
 /// The experiment's summary (`summary.json`).
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
+    /// The sensor the trials ran on (`nominal sensor`, `drawn sensor 2`).
+    pub sensor: String,
     /// Threshold used.
     pub threshold: f64,
     /// Scene file.
@@ -173,6 +176,7 @@ struct TrialPlan {
 /// Runs the experiment and writes its files; returns the rows and the summary.
 pub fn light_contact(args: &LightContactArgs) -> Result<(Vec<TrialRow>, Summary)> {
     let (scene, _) = load_sim_scene(&args.trial.scene)?;
+    let scene = args.trial.prepare(scene);
     let origin = args.trial.scene.display().to_string();
     let threshold = scene.contact_config(&origin)?.threshold.get();
     let objects = load_objects(args.objects.as_deref())?.split(Split::Test);
@@ -207,7 +211,8 @@ pub fn light_contact(args: &LightContactArgs) -> Result<(Vec<TrialRow>, Summary)
         run_trial(&scene, &origin, plan)
     })?;
 
-    let summary = summarise(&rows, threshold, &origin, args.trial.seed);
+    let mut summary = summarise(&rows, threshold, &origin, args.trial.seed);
+    summary.sensor = scene_sensor_name(&scene);
     write_outputs(&args.trial.out, &rows, &summary)?;
     Ok((rows, summary))
 }
@@ -290,6 +295,7 @@ fn summarise(rows: &[TrialRow], threshold: f64, scene: &str, seed: u64) -> Summa
     let d = depths(&all);
     let (mean, min, max) = stats(&d);
     Summary {
+        sensor: String::new(),
         threshold,
         scene: scene.to_string(),
         seed,

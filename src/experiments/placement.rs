@@ -26,6 +26,7 @@ use crate::output::{cell, write_lines, write_runs_and_summary};
 use crate::plot::{BarGroup, grouped_bars};
 use crate::runner::Outcome;
 use crate::scene::Scene;
+use crate::sensor_choice::scene_sensor_name;
 use crate::trials::{TrialStart, crossed, random_starts, run_parallel, run_placed};
 
 /// Side of the fixture's square peg, mm (paper: 7).
@@ -107,8 +108,9 @@ pub fn peg_fits(along_mm: f64, across_mm: f64, yaw_deg: f64, peg_mm: f64, slot_m
 
 /// The experiment's summary (`summary.json`): per group, each object and `all`.
 #[derive(Debug, Clone, Serialize)]
-#[serde(transparent)]
 pub struct PlacementSummary {
+    /// The sensor the trials ran on (`nominal sensor`, `drawn sensor 2`).
+    pub sensor: String,
     /// Per group and object (or `all`).
     pub groups: Vec<PlacementGroupSummary>,
 }
@@ -119,7 +121,7 @@ pub fn placement(args: &PlacementArgs) -> Result<(Vec<PlacementRow>, PlacementSu
     if trial.runs == 0 {
         bail!("--runs must be at least 1");
     }
-    let scene = load_grasp_scene(&trial.scene)?;
+    let scene = trial.prepare(load_grasp_scene(&trial.scene)?);
     let place = scene
         .strategy
         .and_then(|s| s.grasp)
@@ -149,6 +151,7 @@ pub fn placement(args: &PlacementArgs) -> Result<(Vec<PlacementRow>, PlacementSu
         )
     })?;
     let summary = PlacementSummary {
+        sensor: scene_sensor_name(&scene),
         groups: summarise(&rows, &groups, &objects),
     };
     write_outputs(&trial.out, &rows, &summary)?;

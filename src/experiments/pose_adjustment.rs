@@ -19,6 +19,7 @@ use crate::output::{cell, write_lines, write_runs_and_summary};
 use crate::plot::{ErrorSeries, adjustment_errors};
 use crate::runner::{Outcome, RunReport};
 use crate::scene::Scene;
+use crate::sensor_choice::scene_sensor_name;
 use crate::trials::{TrialStart, random_starts, run_parallel, run_placed};
 
 /// Options of `experiment pose-adjustment`.
@@ -118,8 +119,9 @@ pub struct ObjectSummary {
 
 /// The experiment's summary (`summary.json`): one entry per object.
 #[derive(Debug, Clone, Serialize)]
-#[serde(transparent)]
 pub struct PoseAdjustmentSummary {
+    /// The sensor the trials ran on (`nominal sensor`, `drawn sensor 2`).
+    pub sensor: String,
     /// Per object, in the order of `--objects`.
     pub objects: Vec<ObjectSummary>,
 }
@@ -130,7 +132,7 @@ pub fn pose_adjustment(args: &PoseAdjustmentArgs) -> Result<(Vec<RunRow>, PoseAd
     if trial.runs == 0 {
         bail!("--runs must be at least 1");
     }
-    let mut scene = load_strategy_scene(&trial.scene, "")?;
+    let mut scene = trial.prepare(load_strategy_scene(&trial.scene, "")?);
     if let Some(strategy) = scene.strategy.as_mut() {
         strategy.tapping.cross_pass &= !args.paper_pass;
         // The experiment measures whether the servo converges: a run that has not after its
@@ -148,6 +150,7 @@ pub fn pose_adjustment(args: &PoseAdjustmentArgs) -> Result<(Vec<RunRow>, PoseAd
         run_once(&scene, &origin, specs[start.object], start, args.gap)
     })?;
     let summary = PoseAdjustmentSummary {
+        sensor: scene_sensor_name(&scene),
         objects: specs.iter().map(|s| summarise(&s.name(), &rows)).collect(),
     };
     write_outputs(&trial.out, &rows, &summary)?;

@@ -30,6 +30,7 @@ use crate::output::{cell, write_lines, write_runs_and_summary};
 use crate::plot::{BarGroup, grouped_bars};
 use crate::runner::{Outcome, RunReport, run_to_end};
 use crate::scene::Scene;
+use crate::sensor_choice::scene_sensor_name;
 use crate::trials::{TrialStart, build_placed, crossed, named_or_all, random_starts};
 
 /// Frames stepped after a run has ended, to see that the stop holds (1 s at 30 Hz).
@@ -249,8 +250,9 @@ pub struct FaultSummary {
 
 /// The experiment's summary (`summary.json`): one entry per fault kind.
 #[derive(Debug, Clone, Serialize)]
-#[serde(transparent)]
 pub struct RobustnessSummary {
+    /// The sensor the trials ran on (`nominal sensor`, `drawn sensor 2`).
+    pub sensor: String,
     /// Per fault kind, baseline first.
     pub faults: Vec<FaultSummary>,
 }
@@ -261,7 +263,7 @@ pub fn robustness(args: &RobustnessArgs) -> Result<(Vec<RobustnessRow>, Robustne
     if options.runs == 0 {
         bail!("--runs must be at least 1");
     }
-    let scene = Group::Full.configure(&load_grasp_scene(&options.scene)?);
+    let scene = Group::Full.configure(&options.prepare(load_grasp_scene(&options.scene)?));
     let objects = pick_objects(&args.objects)?;
     let kinds = named_or_all(&args.faults, &FaultKind::ALL, FaultKind::from_name)?;
     let specs: Vec<ObjectSpec> = objects.iter().map(|o| o.spec).collect();
@@ -272,6 +274,7 @@ pub fn robustness(args: &RobustnessArgs) -> Result<(Vec<RobustnessRow>, Robustne
         trial(&scene, &origin, kind, &objects[start.object], start)
     })?;
     let summary = RobustnessSummary {
+        sensor: scene_sensor_name(&scene),
         faults: kinds.iter().map(|&k| summarise(k, &rows)).collect(),
     };
     write_outputs(&options.out, &rows, &summary)?;

@@ -4,6 +4,9 @@
 
 use std::path::PathBuf;
 
+use crate::scene::Scene;
+use crate::sensor_choice::SensorArg;
+
 /// Scene, trial count, seed and output folder of a trial experiment.
 #[derive(Debug, Clone, clap::Args)]
 pub struct TrialArgs {
@@ -19,6 +22,24 @@ pub struct TrialArgs {
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
+    /// The physical sensor the trials run on.
+    #[command(flatten)]
+    pub sensor: SensorArg,
+    /// Estimate from the frame and its mirror images (`true`) or from the frame alone
+    /// (`false`), whatever the scene's `perception.mirror` says; absent: as the scene says.
+    #[arg(long, value_name = "BOOL")]
+    pub mirror: Option<bool>,
+}
+
+impl TrialArgs {
+    /// `scene` as these options ask: on the chosen sensor, with the chosen mirror averaging.
+    pub fn prepare(&self, scene: Scene) -> Scene {
+        let mut scene = self.sensor.apply(scene);
+        if let (Some(mirror), Some(perception)) = (self.mirror, scene.perception.as_mut()) {
+            perception.mirror = mirror;
+        }
+        scene
+    }
 }
 
 /// `arg`, no longer required, with the default `value`: how an experiment gives a shared

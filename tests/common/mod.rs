@@ -24,6 +24,7 @@ pub fn collect_dataset(
     let data = dir.join("data");
     collect(
         &CollectArgs {
+            sensor: Default::default(),
             scene: "scenes/default.ron".into(),
             objects,
             train_per_object,

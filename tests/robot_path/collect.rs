@@ -46,6 +46,7 @@ fn scene(fake: &mg400::fake::FakeServer, dir: &Path) -> Scene {
 
 fn args(out: PathBuf) -> CollectArgs {
     CollectArgs {
+        sensor: Default::default(),
         scene: "scenes/robot_fake.ron".into(),
         objects: None,
         train_per_object: 3,
@@ -192,6 +193,7 @@ fn calibrate_contact_taps_the_training_fixtures_through_the_robot() {
     let dir = tempfile::tempdir().unwrap();
     let fake = fake_at(home(), Faults::default());
     let args = ContactCalibrationArgs {
+        sensor: Default::default(),
         scene: "scenes/robot_fake.ron".into(),
         objects: None,
         contacts: 3,
@@ -222,6 +224,7 @@ fn calibrate_loss_of_contact_runs_the_strategy_from_free_starts_and_rises_after_
     let dir = tempfile::tempdir().unwrap();
     let fake = fake_at(home(), Faults::default());
     let args = LossCalibrationArgs {
+        sensor: Default::default(),
         scene: "scenes/robot_fake.ron".into(),
         objects: None,
         trials: 2,

@@ -67,6 +67,7 @@ fn calibrate_collect_train_and_grasp_on_the_fake_robot() {
     let calibration = dir.path().join("contact.ron");
     let cal = calibrate_contact_on_robot(
         &ContactCalibrationArgs {
+            sensor: Default::default(),
             scene: "scenes/robot_fake.ron".into(),
             objects: None,
             contacts: 3,
@@ -88,6 +89,7 @@ fn calibrate_collect_train_and_grasp_on_the_fake_robot() {
     let data = dir.path().join("data");
     let collected = collect_on_robot(
         &CollectArgs {
+            sensor: Default::default(),
             scene: "scenes/robot_fake.ron".into(),
             objects: None,
             train_per_object: 12,
