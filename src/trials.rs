@@ -42,7 +42,14 @@ pub struct TrialStart {
     pub feature: Pose2,
     /// Seed of the trial's world noise.
     pub seed: u64,
+    /// How far into the sensor's session the trial starts, s: the series' trials follow one
+    /// another [`TRIAL_SPACING_S`] apart, so a drawn sensor creeps across the series.
+    pub session_s: f64,
 }
+
+/// Time from the start of one trial of a series to the next, s: about a grasp trial's length
+/// on the robot (touch, adjust, grasp, lift, hold), for a drawn sensor's creep.
+pub const TRIAL_SPACING_S: f64 = 30.0;
 
 /// `runs` random Table 1 starts per object of `specs`, object by object, drawn from `seed`.
 pub fn random_starts(specs: &[ObjectSpec], runs: usize, seed: u64) -> Vec<TrialStart> {
@@ -56,6 +63,7 @@ pub fn random_starts(specs: &[ObjectSpec], runs: usize, seed: u64) -> Vec<TrialS
                 run,
                 feature,
                 seed: rng.next_u64(),
+                session_s: starts.len() as f64 * TRIAL_SPACING_S,
             });
         }
     }
@@ -101,18 +109,26 @@ pub fn trial_world(
 
 /// Runs `scene` once with `spec` (of mass `mass_g`, or printed) placed so that, from the
 /// scene's start pose, its feature has the relative pose `feature`; the palm starts `gap_mm`
-/// above first touch (negative: pressed in), the world's noise seeded by `seed`. `origin`
-/// names the scene in errors.
+/// above first touch (negative: pressed in), the world's noise seeded by `seed`, its sensor
+/// `session_s` s into its session. `origin` names the scene in errors.
 pub fn run_placed(
     scene: &Scene,
     origin: &str,
     spec: ObjectSpec,
     mass_g: Option<f64>,
     feature: Pose2,
-    seed: u64,
+    (seed, session_s): (u64, f64),
     gap_mm: f64,
 ) -> Result<(RunReport, PlacedObject)> {
-    let (app, placed) = build_placed(scene, origin, spec, mass_g, feature, seed, gap_mm)?;
+    let (app, placed) = build_placed(
+        scene,
+        origin,
+        spec,
+        mass_g,
+        feature,
+        (seed, session_s),
+        gap_mm,
+    )?;
     Ok((run_headless(app), placed))
 }
 
@@ -123,7 +139,7 @@ pub fn build_placed(
     spec: ObjectSpec,
     mass_g: Option<f64>,
     feature: Pose2,
-    seed: u64,
+    (seed, session_s): (u64, f64),
     gap_mm: f64,
 ) -> Result<(App, PlacedObject)> {
     let mut scene = scene.clone();
@@ -143,6 +159,7 @@ pub fn build_placed(
         ..palm
     };
     sim.seed = seed;
+    sim.session_start_s = session_s;
     Ok((build_app(&scene, origin)?, placed))
 }
 

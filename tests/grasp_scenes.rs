@@ -64,8 +64,16 @@ fn the_whole_strategy_grasps_holds_and_places_an_egg() {
 fn tapping_then_grasping_lifts_a_box() {
     let scene = grasp_scene(2, Approach::Adjust, true);
     let spec = ObjectSpec::new(Family::Cuboid, 60.0).expect("a box");
-    let (report, _) = run_placed(&scene, "box", spec, None, feature(9.0, 0.0, 25.0), 3, 4.0)
-        .expect("the trial runs");
+    let (report, _) = run_placed(
+        &scene,
+        "box",
+        spec,
+        None,
+        feature(9.0, 0.0, 25.0),
+        (3, 0.0),
+        4.0,
+    )
+    .expect("the trial runs");
     assert_eq!(report.outcome, Outcome::Grasped, "{report:?}");
     assert!(held(&report), "{:?}", report.hold);
     assert!(report.grasp.and_then(|g| g.width_mm).is_some());
@@ -76,8 +84,16 @@ fn two_three_and_four_fingers_all_lift_a_centred_egg() {
     let spec = ObjectSpec::new(Family::Ellipsoid, 70.0).expect("an egg");
     for fingers in [2, 3, 4] {
         let scene = grasp_scene(fingers, Approach::Touch, false);
-        let (report, _) = run_placed(&scene, "egg", spec, None, feature(0.0, 0.0, 0.0), 5, 4.0)
-            .expect("the trial runs");
+        let (report, _) = run_placed(
+            &scene,
+            "egg",
+            spec,
+            None,
+            feature(0.0, 0.0, 0.0),
+            (5, 0.0),
+            4.0,
+        )
+        .expect("the trial runs");
         assert_eq!(report.outcome, Outcome::Grasped, "{fingers}: {report:?}");
         assert!(held(&report), "{fingers} fingers: {:?}", report.hold);
         let pressures = &report.hold.as_ref().expect("a hold").finger_pressures_kpa;
@@ -99,7 +115,7 @@ fn four_fingers_squeeze_a_long_box_across_where_three_land_on_its_top() {
             spec,
             None,
             feature(9.0, 0.0, 25.0),
-            3,
+            (3, 0.0),
             4.0,
         )
         .expect("the trial runs")
@@ -130,7 +146,7 @@ fn the_hold_loop_tightens_on_loss_of_contact_and_keeps_a_heavy_jar() {
     let start = feature(35.0, 0.0, 0.0);
     let run = |loss_control: bool| {
         let scene = grasp_scene(2, Approach::Touch, loss_control);
-        run_placed(&scene, "jar", spec, Some(300.0), start, 7, 4.0)
+        run_placed(&scene, "jar", spec, Some(300.0), start, (7, 0.0), 4.0)
             .expect("the trial runs")
             .0
     };

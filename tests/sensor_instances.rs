@@ -52,3 +52,21 @@ fn a_drawn_sensor_creeps_over_a_session_and_the_nominal_one_does_not() {
     let still = free_drift_ssim(&nominal, &pre, 1800.0).expect("renders");
     assert!(still > 0.95, "the nominal skin does not creep: {still:.3}");
 }
+
+#[test]
+fn a_world_started_later_in_the_session_sees_the_creep_only_on_a_drawn_sensor() {
+    use image::GrayImage;
+    use tacpalm_sim::World;
+    let frame = |instance: Option<SensorInstance>, session_s: f64| {
+        let (sim, _) = sensor(instance);
+        let mut world =
+            World::for_sensor(sim.table_z_mm, None, sim.sensor(), sim.seed).expect("a world");
+        world.start_session_at(session_s);
+        let mut out = GrayImage::new(1, 1);
+        world.render(&sim.arm_start, 0.0, &mut out);
+        out
+    };
+    let drawn = Some(SensorInstance::drawn(2));
+    assert_ne!(frame(drawn, 0.0), frame(drawn, 1800.0));
+    assert_eq!(frame(None, 0.0), frame(None, 1800.0));
+}

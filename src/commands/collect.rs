@@ -69,6 +69,10 @@ pub struct CollectArgs {
     pub sensor: SensorArg,
 }
 
+/// Time from one collected frame to the next, s: the paper's taps, a few seconds each
+/// (lift, move, press, settle). It sets how far a drawn sensor has crept by each frame.
+pub const COLLECT_TAP_S: f64 = 2.0;
+
 /// File name of the collection parameters, beside `train/` and `test/`.
 pub const RECORD_FILE: &str = "collection.ron";
 
@@ -381,8 +385,10 @@ fn sample_frame(
     let z = world
         .palm_z_for_depth(&palm, depth)
         .with_context(|| format!("{} is not under the palm", spec.name()))?;
-    // A random moment, so the lighting drift varies across the set.
+    // A random moment, so the lighting drift varies across the set; each object's frames
+    // are one session of the sensor, a tap every `COLLECT_TAP_S`, for a drawn sensor's creep.
     let t = rng.uniform(0.0, 60.0);
+    world.start_session_at(k as f64 * COLLECT_TAP_S);
     let truth = world.render(&tacpalm_core::Pose { z, ..palm }, t, raw);
     let rel = truth.relative_pose.unwrap_or(feature);
     Ok([rel.x, rel.y, truth.indentation_mm, rel.yaw_deg])

@@ -262,7 +262,7 @@ pub fn calibrate_loss_of_contact(
             spec,
             None,
             start.feature,
-            start.seed,
+            (start.seed, start.session_s),
             args.gap,
         )?;
         // SSIM and true indentation at the grasp pose.

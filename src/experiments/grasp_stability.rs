@@ -296,7 +296,7 @@ fn grasp_once(
         object.spec,
         Some(object.mass_g),
         start.feature,
-        start.seed,
+        (start.seed, start.session_s),
         gap,
     )?;
     let (success, failure) = judge(&report);
@@ -583,6 +583,7 @@ mod tests {
                     run: 0,
                     feature: Pose2::default(),
                     seed,
+                    session_s: 0.0,
                 };
                 blind_depth_mm(Group::Random, &start, deepest).unwrap()
             })
@@ -597,6 +598,7 @@ mod tests {
             run: 0,
             feature: Pose2::default(),
             seed: 1,
+            session_s: 0.0,
         };
         assert_eq!(blind_depth_mm(Group::Contact, &start, deepest), None);
     }

@@ -20,6 +20,7 @@ use crate::plot::depth_histogram;
 use crate::runner::Outcome;
 use crate::scene::Scene;
 use crate::sensor_choice::scene_sensor_name;
+use crate::trials::TRIAL_SPACING_S;
 use crate::trials::{random_feature, run_parallel, run_placed};
 
 /// The paper's ideal range of contact depth, mm.
@@ -171,6 +172,8 @@ struct TrialPlan {
     feature: Pose2,
     gap_mm: f64,
     seed: u64,
+    /// How far into the sensor's session the trial starts, s.
+    session_s: f64,
 }
 
 /// Runs the experiment and writes its files; returns the rows and the summary.
@@ -204,8 +207,13 @@ pub fn light_contact(args: &LightContactArgs) -> Result<(Vec<TrialRow>, Summary)
             feature: trial_feature(spec, edge_x, &mut rng),
             gap_mm: rng.uniform(gap_lo, gap_hi),
             seed: rng.next_u64(),
+            session_s: 0.0,
         })
         .collect();
+    let mut plans = plans;
+    for (k, plan) in plans.iter_mut().enumerate() {
+        plan.session_s = k as f64 * TRIAL_SPACING_S;
+    }
 
     let rows = run_parallel(&plans, "light-contact trials", |plan| {
         run_trial(&scene, &origin, plan)
@@ -233,7 +241,7 @@ fn run_trial(scene: &Scene, origin: &str, plan: &TrialPlan) -> Result<TrialRow> 
         plan.spec,
         None,
         plan.feature,
-        plan.seed,
+        (plan.seed, plan.session_s),
         plan.gap_mm,
     )?;
     let contact = report

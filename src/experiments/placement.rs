@@ -175,7 +175,7 @@ fn place_once(
         object.spec,
         Some(object.mass_g),
         start.feature,
-        start.seed,
+        (start.seed, start.session_s),
         gap,
     )?;
     let hold = report.hold.as_ref();

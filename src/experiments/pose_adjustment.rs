@@ -165,7 +165,15 @@ fn run_once(
     gap_mm: f64,
 ) -> Result<RunRow> {
     let (run, feature) = (start.run, start.feature);
-    let (report, placed) = run_placed(scene, origin, spec, None, feature, start.seed, gap_mm)?;
+    let (report, placed) = run_placed(
+        scene,
+        origin,
+        spec,
+        None,
+        feature,
+        (start.seed, start.session_s),
+        gap_mm,
+    )?;
     let mut row = RunRow {
         object: spec.name(),
         run,

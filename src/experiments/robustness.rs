@@ -305,7 +305,7 @@ fn trial(
         object.spec,
         Some(object.mass_g),
         start.feature,
-        start.seed,
+        (start.seed, start.session_s),
         4.0,
     )?;
     let report = run_to_end(&mut app);

@@ -35,13 +35,12 @@ pub struct SensorInstance {
     /// Brightness change across the disc from the lit side to the other, over the disc's
     /// radius (0.1: ±10 % at the rim), along a drawn direction; in [0, 0.5].
     pub lighting_gradient: f64,
-    /// How far the pins creep at most over a session (the gel relaxing), mm: a shift of the
-    /// whole pin field plus a radial spread, both drawn, reached half a creep period after
-    /// the session's start; in [0, 2].
+    /// How far the pins creep in the end over a session (the gel relaxing under the skin),
+    /// mm: a shift of the whole pin field plus a radial spread, both drawn; in [0, 2].
     pub creep_mm: f64,
-    /// Period of that creep, s (it builds up over the first half, relaxes over the second);
-    /// in (0, 1 000 000].
-    pub creep_period_s: f64,
+    /// Time constant of that creep, s: it has gone 63 % of the way this long after the
+    /// session's start (1 − e^(−t/τ)); in (0, 1 000 000].
+    pub creep_time_s: f64,
 }
 
 impl Default for SensorInstance {
@@ -53,7 +52,7 @@ impl Default for SensorInstance {
             lens_offset_px: 0.3,
             lighting_gradient: 0.1,
             creep_mm: 0.3,
-            creep_period_s: 3600.0,
+            creep_time_s: 1800.0,
         }
     }
 }
@@ -74,7 +73,7 @@ impl SensorInstance {
         check::closed("lens_offset_px", self.lens_offset_px, 0.0, 20.0, "pixels")?;
         check::closed("lighting_gradient", self.lighting_gradient, 0.0, 0.5, "")?;
         check::closed("creep_mm", self.creep_mm, 0.0, 2.0, "mm")?;
-        check::above("creep_period_s", self.creep_period_s, 0.0, 1e6, "s")
+        check::above("creep_time_s", self.creep_time_s, 0.0, 1e6, "s")
     }
 
     /// Draws this sensor's departures for a skin of `pins` pins (in the nominal layout's
@@ -103,7 +102,7 @@ impl SensorInstance {
             gradient,
             creep: Creep {
                 amplitude_mm: self.creep_mm,
-                period_s: self.creep_period_s,
+                time_s: self.creep_time_s,
                 shift,
                 spread,
             },
@@ -170,10 +169,10 @@ impl DrawnSensor {
 /// The slow creep of a drawn sensor's pins over a session (the gel relaxing under the skin).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Creep {
-    /// Largest creep, mm.
+    /// The creep in the end, mm.
     pub amplitude_mm: f64,
-    /// Period, s.
-    pub period_s: f64,
+    /// Its time constant, s.
+    pub time_s: f64,
     /// Direction and share of the field's shift (standard normal per axis).
     pub shift: [f64; 2],
     /// Share of the radial spread (standard normal).
@@ -188,12 +187,11 @@ impl Creep {
     /// How far the creep has gone at `time_s` s into the session, as a whole number of
     /// [`CREEP_STEP_MM`] steps (0 at the start, and always for a sensor that does not creep).
     pub fn step_at(&self, time_s: f64) -> i64 {
-        if self.amplitude_mm <= 0.0 || !time_s.is_finite() {
+        if self.amplitude_mm <= 0.0 || !time_s.is_finite() || time_s <= 0.0 {
             return 0;
         }
-        let phase = std::f64::consts::TAU * time_s / self.period_s.max(1e-3);
-        let built = 0.5 * (1.0 - phase.cos());
-        (self.amplitude_mm * built / CREEP_STEP_MM).round() as i64
+        let gone = 1.0 - (-time_s / self.time_s.max(1e-3)).exp();
+        (self.amplitude_mm * gone / CREEP_STEP_MM).round() as i64
     }
 
     /// The creep of a pin whose undeformed place is `p` (palm frame, mm) on a skin of radius
@@ -239,12 +237,12 @@ mod tests {
     }
 
     #[test]
-    fn creep_builds_up_over_half_a_period_and_relaxes() {
+    fn creep_builds_up_over_a_session_and_settles() {
         let c = SensorInstance::drawn(4).draw(1).creep;
         assert_eq!(c.step_at(0.0), 0);
-        assert_eq!(c.step_at(1800.0), 60, "0.3 mm in 0.005 mm steps");
-        assert!(c.step_at(900.0) > 0 && c.step_at(900.0) < 60);
-        assert_eq!(c.step_at(3600.0), 0);
+        assert_eq!(c.step_at(1800.0), 38, "63 % of 0.3 mm in 0.005 mm steps");
+        assert!(c.step_at(900.0) > 0 && c.step_at(900.0) < 38);
+        assert_eq!(c.step_at(1e6), 60, "all 0.3 mm in the end");
         let moved = c.offset_mm(60, [0.0, 0.0], 20.0);
         assert!(moved[0].hypot(moved[1]) > 0.0);
     }
@@ -261,10 +259,10 @@ mod tests {
             ),
             (
                 SensorInstance {
-                    creep_period_s: 0.0,
+                    creep_time_s: 0.0,
                     ..Default::default()
                 },
-                "creep_period_s",
+                "creep_time_s",
             ),
             (
                 SensorInstance {

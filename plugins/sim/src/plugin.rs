@@ -41,6 +41,10 @@ pub struct SimConfig {
     /// The physical sensor drawn from `skin` and `camera`; absent: the nominal one, its
     /// pins on the exact grid and its camera on the axis (what the shipped models saw).
     pub instance: Option<SensorInstance>,
+    /// How far into its sensor's session this world starts, s: a drawn sensor's pins have
+    /// crept that far at time 0 (experiments start trial k about k × 30 s in); in
+    /// [0, 10 000 000].
+    pub session_start_s: f64,
     /// The fingers' and the object's mechanics (used when the scene has a gripper).
     pub hand: HandModel,
     /// Faults to inject (none by default); the pipeline is not told.
@@ -64,6 +68,7 @@ impl SimConfig {
         self.camera
             .validate(&self.skin)
             .map_err(|e| e.within("camera"))?;
+        check::closed("session_start_s", self.session_start_s, 0.0, 1e7, "s")?;
         if let Some(instance) = &self.instance {
             instance.validate().map_err(|e| e.within("instance"))?;
         }
@@ -99,6 +104,7 @@ impl Default for SimConfig {
             skin: SkinModel::default(),
             camera: CameraModel::default(),
             instance: None,
+            session_start_s: 0.0,
             hand: HandModel::default(),
             faults: Vec::new(),
         }
@@ -199,6 +205,7 @@ impl SimPlugin {
             config.sensor(),
             config.seed,
         )?;
+        world.start_session_at(config.session_start_s);
         let worn = faults::pins_lost(&config.faults);
         if worn > 0.0 {
             world.lose_pins(worn, config.seed);

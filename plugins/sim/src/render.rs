@@ -183,6 +183,8 @@ pub struct Renderer {
     rng: SimRng,
     drift_phase: f64,
     disc_radius_px: f64,
+    /// How far into its session the sensor was at time 0, s (for the creep).
+    session_start_s: f64,
 }
 
 /// One pin tip as this sensor has it.
@@ -246,6 +248,7 @@ impl Renderer {
             rng,
             drift_phase,
             disc_radius_px: 0.0,
+            session_start_s: 0.0,
         };
         r.disc_radius_px =
             r.view_angle(skin.radius_mm(), skin.sag(skin.radius_mm())) * camera.focal_px_per_rad;
@@ -260,6 +263,12 @@ impl Renderer {
     pub fn reseed(&mut self, seed: u64) {
         self.rng = SimRng::new(seed);
         self.drift_phase = self.rng.uniform(0.0, std::f64::consts::TAU);
+    }
+
+    /// Starts time 0 of [`Renderer::render`] `session_s` s into the sensor's session: a drawn
+    /// sensor's pins have crept that far (the lighting drift still runs from time 0).
+    pub fn start_session_at(&mut self, session_s: f64) {
+        self.session_start_s = session_s;
     }
 
     /// Wears the skin: `fraction` of the pins (0–1, which ones drawn from `seed`) lose their
@@ -289,7 +298,8 @@ impl Renderer {
         }
         // The pins only move when the field or the creep does; noise and drift are new
         // every frame.
-        let drawn_for = (field.version(), self.sensor.creep.step_at(time_s));
+        let creep = self.sensor.creep.step_at(self.session_start_s + time_s);
+        let drawn_for = (field.version(), creep);
         if self.canvas_for != Some(drawn_for) {
             self.clear_pins();
             let radius = self.skin.radius_mm();

@@ -193,6 +193,12 @@ impl World {
         self.renderer.reseed(seed);
     }
 
+    /// Starts the world's time 0 `session_s` s into its sensor's session (a drawn sensor's
+    /// creep; [`Renderer::start_session_at`]).
+    pub fn start_session_at(&mut self, session_s: f64) {
+        self.renderer.start_session_at(session_s);
+    }
+
     /// Wears the skin: `fraction` of its pins (drawn from `seed`) stop showing.
     pub fn lose_pins(&mut self, fraction: f64, seed: u64) {
         self.renderer.lose_pins(fraction, seed);
