@@ -23,6 +23,35 @@ pub struct FingerLayout {
     pub closing_axis_deg: f64,
 }
 
+/// How far the fingers reach, as the gripper plugin publishes it on the gripper entity: the
+/// gripper's *nominal* reach model (`tacpalm_gripper::NominalReach`) and its pressure cap.
+/// An unloaded fingertip at chamber pressure `p` lies `root_radius_mm − closing_mm_per_kpa ·
+/// p` from the palm axis (never past the axis). The strategy chooses the grasp pressure from
+/// it and refuses objects the fingers cannot hold; it is a model, not a measurement.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FingerReach {
+    /// Distance of the finger roots from the palm axis, mm.
+    pub root_radius_mm: f64,
+    /// How far an unloaded fingertip closes towards the palm axis per kPa, mm/kPa (> 0).
+    pub closing_mm_per_kpa: f64,
+    /// Highest pressure any grip command may ask for, kPa (the gripper's `max_kpa`).
+    pub max_kpa: f64,
+}
+
+impl FingerReach {
+    /// Where an unloaded fingertip at `pressure_kpa` lies, mm from the palm axis (stops at
+    /// the axis).
+    pub fn free_radius_mm(&self, pressure_kpa: f64) -> f64 {
+        (self.root_radius_mm - self.closing_mm_per_kpa * pressure_kpa.max(0.0)).max(0.0)
+    }
+
+    /// The pressure at which an unloaded fingertip lies `radius_mm` from the palm axis, kPa
+    /// (0 at or beyond the roots; a radius below 0 counts as the axis).
+    pub fn pressure_for_free_radius(&self, radius_mm: f64) -> f64 {
+        ((self.root_radius_mm - radius_mm.max(0.0)) / self.closing_mm_per_kpa).max(0.0)
+    }
+}
+
 /// The fingers' state as the controller knows it (the pump box has no pressure sensor: the
 /// pressure is estimated from how long the valves were open).
 #[derive(Component, Debug, Default, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -66,4 +95,24 @@ pub enum GripCommand {
     Tighten,
     /// Open the fingers (vent to ambient).
     Release,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reach_and_pressure_are_inverse_and_stop_at_the_axis_and_the_roots() {
+        let r = FingerReach {
+            root_radius_mm: 45.0,
+            closing_mm_per_kpa: 1.5,
+            max_kpa: 60.0,
+        };
+        assert_eq!(r.free_radius_mm(10.0), 30.0);
+        assert_eq!(r.pressure_for_free_radius(30.0), 10.0);
+        assert_eq!(r.free_radius_mm(40.0), 0.0);
+        assert_eq!(r.pressure_for_free_radius(-3.0), 30.0);
+        assert_eq!(r.pressure_for_free_radius(50.0), 0.0);
+        assert_eq!(r.free_radius_mm(-5.0), 45.0);
+    }
 }

@@ -31,7 +31,8 @@ pub use command::{ArmIntent, ArmRequester, resolve_arm_command};
 pub use contact::{ContactState, ContactStatus, DepthLimit, PoseEstimate, Similarity};
 pub use cpu::VectorUnit;
 pub use gripper::{
-    DEFAULT_CLOSING_AXIS_DEG, FingerLayout, FingerState, GripCommand, Gripper, PumpCommand,
+    DEFAULT_CLOSING_AXIS_DEG, FingerLayout, FingerReach, FingerState, GripCommand, Gripper,
+    PumpCommand,
 };
 pub use messages::{
     ContactDetected, ContactLost, ContactRegained, ContactReset, ContactSettled, Fault,

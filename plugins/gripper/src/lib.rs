@@ -6,21 +6,26 @@
 //!
 //! - [`morphology`]: which slots the fingers take for 2, 3 or 4 fingers, and the closing axis.
 //! - [`pneumatics`]: the chamber-pressure model (inflate rate, vent rate, leak), units kPa, s.
+//! - [`reach`]: the fingers' nominal reach (root radius, closing per kPa), published on the
+//!   gripper entity as [`FingerReach`] for the strategy to choose the grasp pressure.
 //! - [`GripperPlugin`]: spawns the gripper entity and drives the valves each frame.
 //!
 //! [`GripCommand`]: tacpalm_core::GripCommand
 //! [`PumpCommand`]: tacpalm_core::PumpCommand
+//! [`FingerReach`]: tacpalm_core::FingerReach
 
 #![warn(missing_docs)]
 
 pub mod morphology;
 pub mod pneumatics;
+pub mod reach;
 
 mod plugin;
 
 pub use morphology::{FIRST_SLOT_DEG, Morphology, SLOT_PITCH_DEG};
 pub use plugin::{GripperConfig, GripperPlugin};
 pub use pneumatics::Pneumatics;
+pub use reach::NominalReach;
 
 /// Why a gripper could not be set up.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

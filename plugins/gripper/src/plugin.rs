@@ -9,7 +9,7 @@ use tacpalm_core::{
     Clock, FingerLayout, FingerState, GripCommand, Gripper, PumpCommand, SafeStop, TacPalmSet,
 };
 
-use crate::{GripperError, Morphology, Pneumatics};
+use crate::{GripperError, Morphology, NominalReach, Pneumatics};
 
 /// Gripper settings, as written in a scene file.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -25,6 +25,9 @@ pub struct GripperConfig {
     pub max_kpa: f64,
     /// The pressure counts as reached within this, kPa.
     pub tolerance_kpa: f64,
+    /// The fingers' nominal reach (root radius, closing per kPa), which the strategy chooses
+    /// the grasp pressure from (`reach.rs`).
+    pub reach: NominalReach,
 }
 
 impl Default for GripperConfig {
@@ -35,6 +38,7 @@ impl Default for GripperConfig {
             step_kpa: 3.0,
             max_kpa: 60.0,
             tolerance_kpa: 0.5,
+            reach: NominalReach::default(),
         }
     }
 }
@@ -43,6 +47,7 @@ impl GripperConfig {
     /// Checks every setting and the finger count.
     pub fn validate(&self) -> Result<Morphology, GripperError> {
         self.pneumatics.validate()?;
+        self.reach.validate()?;
         for (name, value) in [
             ("step_kpa", self.step_kpa),
             ("tolerance_kpa", self.tolerance_kpa),
@@ -66,8 +71,9 @@ impl GripperConfig {
     }
 }
 
-/// Adds the gripper: a [`Gripper`] entity with [`FingerLayout`], [`FingerState`] and
-/// [`PumpCommand`], driven by [`GripCommand`] messages.
+/// Adds the gripper: a [`Gripper`] entity with [`FingerLayout`],
+/// [`FingerReach`](tacpalm_core::FingerReach),
+/// [`FingerState`] and [`PumpCommand`], driven by [`GripCommand`] messages.
 #[derive(Debug, Clone)]
 pub struct GripperPlugin {
     config: GripperConfig,
@@ -104,13 +110,14 @@ impl Plugin for GripperPlugin {
 }
 
 fn spawn_gripper(mut commands: Commands, settings: Res<GripperSettings>) {
-    let morphology = settings.1;
+    let (config, morphology) = (settings.0, settings.1);
     commands.spawn((
         Gripper,
         FingerLayout {
             slots_deg: morphology.slots_deg(),
             closing_axis_deg: morphology.closing_axis_deg(),
         },
+        config.reach.with_cap(config.max_kpa),
         FingerState {
             count: morphology.fingers(),
             ..FingerState::default()

@@ -265,6 +265,18 @@ mod tests {
     }
 
     #[test]
+    fn the_default_fingers_are_the_gripper_s_nominal_reach_model() {
+        // The strategy chooses its pressure from the gripper crate's nominal model; the
+        // world's default fingers are those figures, so a scene that changes one says so.
+        let (m, nominal) = (
+            FingerModel::default(),
+            tacpalm_gripper::NominalReach::default(),
+        );
+        assert_eq!(m.root_radius_mm, nominal.root_radius_mm);
+        assert_eq!(m.closing_mm_per_kpa, nominal.closing_mm_per_kpa);
+    }
+
+    #[test]
     fn a_centred_squeeze_balances_and_an_off_axis_sphere_is_pushed_sideways() {
         let m = FingerModel {
             friction: 0.3,
