@@ -118,6 +118,9 @@ pub enum Outcome {
     Contact,
     /// The descent reached the floor without contact, or a fault stopped it.
     Failed,
+    /// The strategy refused the object before the grasp (`GraspPhase::Refused`): the hand
+    /// cannot hold it; the reason is in [`RunReport::faults`].
+    Refused,
     /// The scene's time limit passed.
     TimedOut,
     /// Ctrl-C or SIGTERM asked the run to stop.
@@ -275,6 +278,7 @@ fn record_hold(
             | GraspPhase::Perceiving
             | GraspPhase::Moving
             | GraspPhase::AtGraspPose { .. }
+            | GraspPhase::Refused(_)
     ) {
         return;
     }
@@ -346,6 +350,7 @@ fn finish_when_done(
             Progress::Lingering(Outcome::AtGraspPose)
         }
         (Some(GraspPhase::Done), _) => Progress::Lingering(Outcome::Grasped),
+        (Some(GraspPhase::Refused(_)), _) => Progress::Done(Outcome::Refused),
         (Some(GraspPhase::Failed(_)), _) | (_, Descent::Failed) => Progress::Done(Outcome::Failed),
         (None, Descent::Stopped(_)) => Progress::Lingering(Outcome::Contact),
         _ if !report.faults.is_empty() => Progress::Done(Outcome::Failed),

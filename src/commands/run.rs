@@ -119,6 +119,7 @@ pub fn run_scene(args: &RunArgs) -> Result<RunReport> {
             }
             Ok(report)
         }
+        (Outcome::Refused, _) => bail!("refused before the grasp: {}", report.faults.join("; ")),
         (Outcome::Interrupted, _) => bail!(
             "interrupted after {:.1} s; the arm was stopped and the pump outputs switched off",
             report.duration_s

@@ -157,6 +157,9 @@ pub struct GraspRow {
     pub success: bool,
     /// What went wrong, if it failed.
     pub failure: Option<String>,
+    /// The strategy refused the object before the grasp (the reason is `failure`): not a
+    /// drop.
+    pub refused: bool,
     /// Time from first contact to the lift, s (touching groups).
     pub contact_to_grasp_s: Option<f64>,
     /// Tightening steps of the hold loop.
@@ -183,6 +186,8 @@ pub struct GroupSummary {
     pub runs: usize,
     /// Successful grasps.
     pub successes: usize,
+    /// Grasps the strategy refused before closing (counted in `runs`, not in `successes`).
+    pub refused: usize,
     /// successes / runs.
     pub rate: f64,
     /// Median time from contact to the lift, s.
@@ -315,6 +320,7 @@ fn grasp_once(
         blind_depth_mm,
         success,
         failure,
+        refused: report.outcome == Outcome::Refused,
         // The blind group makes no contact of its own (SSIM may cross the threshold at its
         // first frame, pressed in from the start): no time from contact.
         contact_to_grasp_s: report
@@ -353,6 +359,7 @@ fn judge(report: &RunReport) -> (bool, Option<String>) {
             false,
             Some("not lifted: the fingers did not hold it".into()),
         ),
+        (Outcome::Refused, _) => (false, Some(report.faults.join("; "))),
         (outcome, _) => (
             false,
             Some(format!("{outcome:?}: {}", report.faults.join("; "))),
@@ -418,6 +425,7 @@ fn summarise(rows: &[GraspRow], groups: &[Group], objects: &[TrialObject]) -> Ve
             object: object.to_string(),
             runs: mine.len(),
             successes,
+            refused: mine.iter().filter(|r| r.refused).count(),
             rate: successes as f64 / mine.len().max(1) as f64,
             median_contact_to_grasp_s: median(
                 mine.iter().filter_map(|r| r.contact_to_grasp_s).collect(),
@@ -463,6 +471,9 @@ pub struct GraspRecord {
     pub blind_depth_mm: Option<f64>,
     /// Still in the hand at the end of the hold.
     pub success: bool,
+    /// Refused by the strategy before the grasp (absent in files written before grip reach).
+    #[serde(default)]
+    pub refused: bool,
     /// Time from first contact to the lift, s.
     #[serde(serialize_with = "cell::opt::<3, _>")]
     pub contact_to_grasp_s: Option<f64>,
@@ -497,6 +508,7 @@ impl From<&GraspRow> for GraspRecord {
             start_yaw_deg: r.start.2,
             blind_depth_mm: r.blind_depth_mm,
             success: r.success,
+            refused: r.refused,
             contact_to_grasp_s: r.contact_to_grasp_s,
             tightens: r.tightens,
             pressure_kpa: r.pressure_kpa,
@@ -551,11 +563,12 @@ impl std::fmt::Display for GraspStabilitySummary {
                 };
                 write!(
                     f,
-                    "  {:<12} {:>4}/{:<4} = {:5.1} %  (median end pressure {}, peak force {}; deepest press {}, held past 4 mm {})",
+                    "  {:<12} {:>4}/{:<4} = {:5.1} %, refused {}  (median end pressure {}, peak force {}; deepest press {}, held past 4 mm {})",
                     s.group.name(),
                     s.successes,
                     s.runs,
                     100.0 * s.rate,
+                    s.refused,
                     or_dash(s.median_pressure_kpa, "kPa"),
                     or_dash(s.median_peak_force_n, "N"),
                     deepest(s.max_indentation_mm),
@@ -567,39 +580,4 @@ impl std::fmt::Display for GraspStabilitySummary {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use tacpalm_sim::objects::Pose2;
-
-    #[test]
-    fn the_blind_depth_spans_the_top_and_stops_at_the_press_depth() {
-        let scene = Scene::load(Path::new("scenes/grasp_stability.ron")).unwrap();
-        let deepest = press_depth_mm(&scene);
-        assert_eq!(deepest, 3.0);
-        let depths: Vec<f64> = (0..400)
-            .map(|seed| {
-                let start = TrialStart {
-                    object: 0,
-                    run: 0,
-                    feature: Pose2::default(),
-                    seed,
-                    session_s: 0.0,
-                };
-                blind_depth_mm(Group::Random, &start, deepest).unwrap()
-            })
-            .collect();
-        assert!(depths.iter().all(|&d| (-5.0..=deepest).contains(&d)));
-        // Above the top as often as a uniform ±5 mm draw puts it there, and capped below.
-        let above = depths.iter().filter(|&&d| d < 0.0).count();
-        assert!((160..240).contains(&above), "{above} of 400 above the top");
-        assert!(depths.iter().filter(|&&d| d == deepest).count() > 40);
-        let start = TrialStart {
-            object: 0,
-            run: 0,
-            feature: Pose2::default(),
-            seed: 1,
-            session_s: 0.0,
-        };
-        assert_eq!(blind_depth_mm(Group::Contact, &start, deepest), None);
-    }
-}
+mod tests;

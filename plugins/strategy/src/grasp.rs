@@ -15,8 +15,23 @@ use crate::{MAX_TRAVEL_MM, StrategyError, check_positive, check_range};
 pub struct GraspConfig {
     /// Chamber pressure the fingers close to, kPa (gentle; the hold loop raises it). The
     /// default, 25 kPa, is where the unloaded fingertips of the default fingers just reach the
-    /// palm's rim: any object as wide as the palm is touched, with little force.
+    /// palm's rim: any object as wide as the palm is touched, with little force. After the
+    /// pose adjustment it is the *least* pressure: a narrower object whose width the strategy
+    /// measured gets the pressure that reaches it (`reach.rs`).
     pub pressure_kpa: f64,
+    /// Height of the surface the object stands on (the table or fixture top), robot base
+    /// frame z, mm, as the scene states it; in [−2000, 2000]. With it, a curved top's width
+    /// comes from the touch height above it, and its grasp pressure from that width. Absent:
+    /// curved tops close at `pressure_kpa`, as before grip reach (edged tops always use the
+    /// width their tapping measured).
+    pub support_z_mm: Option<f64>,
+    /// How far inside the object's measured half width the unloaded nominal fingertips are
+    /// set to close, mm; in [0, 50]. The default, 8 mm, is what the fingers may lose of it
+    /// and still press: a finger whose pump flow is 15 % below nominal (the paper notes
+    /// pressure differences across the fingers) lags the estimated pressure by about 4 kPa
+    /// at 40 kPa, and a leaky seal loses 1–2 kPa over a 5 s hold — about 6 mm at 1 mm/kPa —
+    /// leaving 2 mm of press.
+    pub reach_margin_mm: f64,
     /// Wait after the pressure is reached before lifting, s; in [0, 3600].
     pub settle_s: f64,
     /// Lift after grasping, mm.
@@ -37,6 +52,8 @@ impl Default for GraspConfig {
     fn default() -> Self {
         Self {
             pressure_kpa: 25.0,
+            support_z_mm: None,
+            reach_margin_mm: 8.0,
             settle_s: 0.3,
             lift_mm: 30.0,
             speed_mm_s: 20.0,
@@ -76,6 +93,20 @@ impl GraspConfig {
             3600.0,
             "finite and in [0, 3600] s",
         )?;
+        check_range(
+            &[("grasp.reach_margin_mm", self.reach_margin_mm)],
+            0.0,
+            50.0,
+            "finite and in [0, 50] mm",
+        )?;
+        if let Some(z) = self.support_z_mm {
+            check_range(
+                &[("grasp.support_z_mm", z)],
+                -MAX_TRAVEL_MM,
+                MAX_TRAVEL_MM,
+                "finite and in [-2000, 2000] mm",
+            )?;
+        }
         if let Some(place) = &self.place {
             check_range(
                 &[
@@ -203,6 +234,20 @@ mod tests {
                     ..GraspConfig::default()
                 },
                 "grasp.lift_mm",
+            ),
+            (
+                GraspConfig {
+                    support_z_mm: Some(f64::INFINITY),
+                    ..GraspConfig::default()
+                },
+                "grasp.support_z_mm",
+            ),
+            (
+                GraspConfig {
+                    reach_margin_mm: -1.0,
+                    ..GraspConfig::default()
+                },
+                "grasp.reach_margin_mm",
             ),
         ] {
             let e = config.validate().unwrap_err().to_string();

@@ -5,13 +5,14 @@ use std::collections::VecDeque;
 
 use bevy_ecs::prelude::*;
 use tacpalm_core::{
-    Arm, ArmCommand, ArmIntent, ArmPose, Clock, ContactState, FingerState, GripCommand, Gripper,
-    MotionDone, Palm, Pose,
+    Arm, ArmCommand, ArmIntent, ArmPose, Clock, ContactState, FingerReach, FingerState,
+    GripCommand, Gripper, MotionDone, Palm, Pose,
 };
 
 use crate::grasp::{GraspAction, GraspConfig, carry_waypoints, should_tighten};
+use crate::reach::{CurvedShape, Width, grasp_pressure_kpa, touched_width};
 use crate::settings::{StrategySettings, arrived};
-use crate::{GraspPhase, StrategyLog};
+use crate::{GraspPhase, StrategyError, StrategyLog};
 
 /// Pressure counts as reached within this, kPa.
 const PRESSURE_TOLERANCE_KPA: f64 = 0.5;
@@ -28,6 +29,9 @@ pub(crate) struct GraspRun {
     waypoints: VecDeque<Pose>,
     /// The arm came to rest at its commanded target last frame.
     stopped: bool,
+    /// The pressure the fingers close to, kPa, once chosen at the grasp pose; `None`: the
+    /// configured `pressure_kpa`.
+    close_kpa: Option<f64>,
 }
 
 /// Moves the grasp on by one frame.
@@ -41,15 +45,33 @@ pub(crate) fn advance_grasp(
     arm: Single<&ArmPose, With<Arm>>,
     mut intents: MessageWriter<ArmIntent>,
     mut arrivals: MessageReader<MotionDone>,
-    fingers: Option<Single<&FingerState, With<Gripper>>>,
+    gripper: Option<Single<(&FingerState, Option<&FingerReach>), With<Gripper>>>,
     contact: Single<&ContactState, With<Palm>>,
     mut grip: MessageWriter<GripCommand>,
 ) {
-    let (Some(config), Some(fingers)) = (settings.0.grasp, fingers) else {
+    let (Some(config), Some(gripper)) = (settings.0.grasp, gripper) else {
         return;
     };
+    let (fingers, reach) = *gripper;
     let pose = *arm;
     let now = clock.now_s;
+    if let GraspPhase::AtGraspPose { width_mm, .. } = &*phase {
+        let width = measured_width(&config, log.curved_shape, *width_mm, &contact);
+        match close_pressure(&config, reach, width) {
+            Ok(kpa) => run.close_kpa = Some(kpa),
+            Err(e) => {
+                let reason = e.to_string();
+                tracing::warn!("{reason}");
+                *phase = match e {
+                    StrategyError::TooWide { .. } | StrategyError::BeyondCap { .. } => {
+                        GraspPhase::Refused(reason)
+                    }
+                    _ => GraspPhase::Failed(reason),
+                };
+                return;
+            }
+        }
+    }
     // The arm reports where it came to rest; a guard may have stopped it short of the
     // waypoint (the indentation rule), and waiting for the waypoint would wait forever.
     run.stopped = arrivals.read().count() > 0;
@@ -112,7 +134,7 @@ fn next_action(
             run.grasp_pose = Some(*pose);
             enter(phase, GraspPhase::Closing, run);
             GraspAction::Grip(GripCommand::Close {
-                pressure_kpa: config.pressure_kpa,
+                pressure_kpa: run.close_kpa.unwrap_or(config.pressure_kpa),
             })
         }
         GraspPhase::Closing => {
@@ -171,6 +193,42 @@ fn next_action(
             }
         },
         _ => GraspAction::Wait,
+    }
+}
+
+/// The object's width as the strategy measured it at the grasp pose: an edged top's tapped
+/// `width_mm`; a curved top's (`shape`, as its touches read it) from where contact was
+/// declared above the stated support (after the pose adjustment only: the blind and
+/// touch-only approaches know no class). `None` where neither is known.
+fn measured_width(
+    config: &GraspConfig,
+    shape: Option<CurvedShape>,
+    tapped_mm: Option<f64>,
+    contact: &ContactState,
+) -> Option<Result<Width, StrategyError>> {
+    if let Some(w) = tapped_mm {
+        return Some(Ok(Width::Tapped(w)));
+    }
+    let (support_z, touch_z, shape) = (config.support_z_mm?, contact.declared_at?.z, shape?);
+    Some(touched_width(shape, touch_z, support_z))
+}
+
+/// The pressure to close at, kPa: from the measured width with the gripper's reach, or the
+/// configured gentle pressure where the width or the reach is unknown.
+fn close_pressure(
+    config: &GraspConfig,
+    reach: Option<&FingerReach>,
+    width: Option<Result<Width, StrategyError>>,
+) -> Result<f64, StrategyError> {
+    match (width, reach) {
+        (Some(width), Some(reach)) => {
+            let width = width?;
+            let kpa =
+                grasp_pressure_kpa(width, reach, config.pressure_kpa, config.reach_margin_mm)?;
+            tracing::info!(width_mm = width.mm(), kpa, "grasp pressure from the width");
+            Ok(kpa)
+        }
+        _ => Ok(config.pressure_kpa),
     }
 }
 

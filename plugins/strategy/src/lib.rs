@@ -9,6 +9,8 @@
 //! - [`touch`]: a re-touch — lift, move (and turn) at the lifted height; a descent follows.
 //! - [`servo`]: pre-grasp adjustment on curved tops.
 //! - [`explore`]: tapping exploration on edged tops, the width `W = D1 + 24·n + D2`.
+//! - [`reach`]: the grasp pressure from the object's measured width and the gripper's nominal
+//!   reach; objects the fingers cannot hold are refused before the grasp.
 //! - [`grasp`]: after the adjustment — close, lift, hold with the loss-of-contact loop, carry
 //!   to a known place, release.
 //! - [`StrategyPlugin`]: the systems that run these after every touch, through the phases of
@@ -18,6 +20,7 @@
 
 pub mod explore;
 pub mod grasp;
+pub mod reach;
 pub mod servo;
 pub mod touch;
 
@@ -28,6 +31,7 @@ mod settings;
 pub use explore::{EdgeEstimate, EdgeExplorer, ExploreStep, TapConfig, adjustment_angle_deg};
 pub use grasp::{GraspConfig, PlaceConfig};
 pub use plugin::{Approach, GraspPhase, StrategyConfig, StrategyLog, StrategyPlugin, TopKind};
+pub use reach::{CurvedShape, Width};
 pub use servo::{CurvedEstimate, ServoConfig, ServoStep, servo_step};
 pub use touch::retouch;
 
@@ -60,6 +64,46 @@ pub enum StrategyError {
         taps: u32,
         /// Length of each tap, mm.
         across_mm: f64,
+    },
+    /// Refused before the grasp: the object is wider than the finger roots.
+    #[error(
+        "refused: the object is {width_mm:.1} mm wide ({how}), wider than the finger roots \
+         ({roots_mm:.1} mm apart): the fingertips would land on its top"
+    )]
+    TooWide {
+        /// The object's width across the closing axis, mm.
+        width_mm: f64,
+        /// How the width was measured.
+        how: &'static str,
+        /// Twice the fingers' nominal root radius, mm.
+        roots_mm: f64,
+    },
+    /// Refused before the grasp: reaching the object needs more than the gripper's cap.
+    #[error(
+        "refused: the object is {width_mm:.1} mm wide ({how}); the fingers reach it at \
+         {needed_kpa:.1} kPa, above the gripper's cap of {max_kpa:.1} kPa"
+    )]
+    BeyondCap {
+        /// The object's width across the closing axis, mm.
+        width_mm: f64,
+        /// How the width was measured.
+        how: &'static str,
+        /// The pressure that reaches it, kPa.
+        needed_kpa: f64,
+        /// The gripper's cap, kPa.
+        max_kpa: f64,
+    },
+    /// The touch at the grasp pose is not above the support the scene states.
+    #[error(
+        "the palm touched at z = {touch_z_mm:.1} mm, not above the support \
+         (`strategy.grasp.support_z_mm` = {support_z_mm:.1} mm): the stated support height \
+         is wrong for this object"
+    )]
+    BelowSupport {
+        /// Where contact was declared at the grasp pose, robot base z, mm.
+        touch_z_mm: f64,
+        /// The stated support height, robot base z, mm.
+        support_z_mm: f64,
     },
     /// A setting is out of range.
     #[error("strategy setting `{name}` = {value} must be positive and finite")]

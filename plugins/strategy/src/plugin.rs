@@ -15,6 +15,7 @@ use tacpalm_core::{
 
 use crate::grasp::GraspConfig;
 use crate::grasp_systems::{GraspRun, advance_grasp};
+use crate::reach::CurvedShape;
 use crate::settings::{StrategySettings, arrived};
 use crate::{
     CurvedEstimate, EdgeEstimate, EdgeExplorer, ExploreStep, ServoConfig, ServoStep, StrategyError,
@@ -132,6 +133,10 @@ pub enum GraspPhase {
     Done,
     /// The trial failed; why, in plain words.
     Failed(String),
+    /// The strategy refused to grasp, before closing the fingers: the object is one the hand
+    /// cannot hold (wider than the finger roots, or out of reach below the cap); why, in
+    /// plain words.
+    Refused(String),
 }
 
 impl GraspPhase {
@@ -140,7 +145,7 @@ impl GraspPhase {
     pub fn is_over(&self, grasps: bool) -> bool {
         match self {
             GraspPhase::AtGraspPose { .. } => !grasps,
-            GraspPhase::Done | GraspPhase::Failed(_) => true,
+            GraspPhase::Done | GraspPhase::Failed(_) | GraspPhase::Refused(_) => true,
             _ => false,
         }
     }
@@ -159,6 +164,10 @@ pub struct StrategyLog {
     pub tightens: u32,
     /// The strategy goes on to grasp after the adjustment.
     pub grasps: bool,
+    /// On a curved top, the narrowest shape any touch's class read: `Dome` only while every
+    /// estimate said `sphere` (a small egg looks like a dome at its apex; reading it as one
+    /// would take it twice as wide and close too little).
+    pub curved_shape: Option<CurvedShape>,
 }
 
 /// What the touch after a move is for.
@@ -290,6 +299,9 @@ fn plan_next_move(
     }
     log.touches += 1;
     let kind = *log.kind.get_or_insert(TopKind::of_class(&estimate.class));
+    if kind == TopKind::Curved && TopKind::of_class(&estimate.class) == kind {
+        log.curved_shape = Some(CurvedShape::of_class(&estimate.class).narrower(log.curved_shape));
+    }
     let config = settings.0;
     let axis = fingers.map_or(DEFAULT_CLOSING_AXIS_DEG, |f| f.closing_axis_deg);
     let decided = match kind {
@@ -319,9 +331,10 @@ fn plan_next_move(
     };
 }
 
-/// A failed trial is a fault: the reason goes out as one, and the safe stop holds the arm.
+/// A failed or refused trial is a fault: the reason goes out as one, and the safe stop
+/// holds the arm (a refusal comes before the fingers close, so they stay open).
 fn announce_failure(phase: Res<GraspPhase>, mut faults: MessageWriter<Fault>) {
-    if let GraspPhase::Failed(reason) = &*phase
+    if let GraspPhase::Failed(reason) | GraspPhase::Refused(reason) = &*phase
         && phase.is_changed()
     {
         faults.write(Fault {

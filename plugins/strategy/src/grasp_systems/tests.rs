@@ -123,3 +123,40 @@ fn a_set_down_stopped_short_by_a_guard_still_releases() {
         GraspAction::Grip(GripCommand::Release)
     );
 }
+
+#[test]
+fn the_close_pressure_comes_from_the_measured_width_where_there_is_one() {
+    let reach = FingerReach {
+        root_radius_mm: 45.0,
+        closing_mm_per_kpa: 1.0,
+        max_kpa: 60.0,
+    };
+    let config = GraspConfig {
+        support_z_mm: Some(-100.0),
+        ..GraspConfig::default()
+    };
+    let contact = ContactState {
+        declared_at: Some(Pose::new(300.0, 0.0, -85.0, 0.0)),
+        ..ContactState::default()
+    };
+    let dome = Some(CurvedShape::Dome);
+    // A 30 mm dome after the adjustment, the tips 8 mm inside its 15 mm half width: 38 kPa;
+    // read as lying, 15 mm wide: the tips at the axis, 45 kPa.
+    let width = measured_width(&config, dome, None, &contact);
+    assert_eq!(
+        close_pressure(&config, Some(&reach), width.clone()),
+        Ok(38.0)
+    );
+    let lying = measured_width(&config, Some(CurvedShape::Lying), None, &contact);
+    assert_eq!(close_pressure(&config, Some(&reach), lying), Ok(45.0));
+    // The touch-only approach reads no shape; a scene without a support height gives no
+    // width; without a gripper's reach, the configured pressure.
+    assert_eq!(measured_width(&config, None, None, &contact), None);
+    let unstated = GraspConfig::default();
+    assert_eq!(measured_width(&unstated, dome, None, &contact), None);
+    assert_eq!(close_pressure(&config, None, width), Ok(25.0));
+    // A tapped width needs no support height; a 100 mm rim is refused.
+    let tapped = measured_width(&unstated, None, Some(100.0), &contact);
+    let e = close_pressure(&unstated, Some(&reach), tapped).unwrap_err();
+    assert!(matches!(e, StrategyError::TooWide { .. }), "{e}");
+}
