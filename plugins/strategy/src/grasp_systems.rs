@@ -34,6 +34,11 @@ pub(crate) struct GraspRun {
     close_kpa: Option<f64>,
 }
 
+/// The gripper entity as the grasp reads it: the fingers' state and, where the gripper
+/// plugin published one, their nominal reach.
+type GripperView<'w, 's> =
+    Option<Single<'w, 's, (&'static FingerState, Option<&'static FingerReach>), With<Gripper>>>;
+
 /// Moves the grasp on by one frame.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn advance_grasp(
@@ -45,7 +50,7 @@ pub(crate) fn advance_grasp(
     arm: Single<&ArmPose, With<Arm>>,
     mut intents: MessageWriter<ArmIntent>,
     mut arrivals: MessageReader<MotionDone>,
-    gripper: Option<Single<(&FingerState, Option<&FingerReach>), With<Gripper>>>,
+    gripper: GripperView,
     contact: Single<&ContactState, With<Palm>>,
     mut grip: MessageWriter<GripCommand>,
 ) {
@@ -75,7 +80,7 @@ pub(crate) fn advance_grasp(
     // The arm reports where it came to rest; a guard may have stopped it short of the
     // waypoint (the indentation rule), and waiting for the waypoint would wait forever.
     run.stopped = arrivals.read().count() > 0;
-    let action = next_action(&mut phase, &mut run, &config, now, &pose.0, &fingers);
+    let action = next_action(&mut phase, &mut run, &config, now, &pose.0, fingers);
     let holding = matches!(
         *phase,
         GraspPhase::Lifting | GraspPhase::Holding | GraspPhase::Transferring
@@ -84,7 +89,7 @@ pub(crate) fn advance_grasp(
         && holding
         && should_tighten(
             contact.status,
-            &fingers,
+            fingers,
             now - run.last_step_s,
             config.step_interval_s,
             PRESSURE_TOLERANCE_KPA,
