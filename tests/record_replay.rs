@@ -105,12 +105,13 @@ fn a_run_with_injected_faults_replays_identically() {
             until_s: 30.0,
             rate: 0.3,
         },
-        // During the first descent (the touches' times depend on the drops, which the
-        // descent waits out; a burst during a later touch can end the run before the arm
-        // error).
+        // During the re-touch at the grasp pose (the touches' times depend on the drops,
+        // which the descent waits out). In the first descent (1.0–1.3 s) the burst declares
+        // a false contact 3 mm above the egg, whose touch height then reads a dome 111 mm
+        // wide: the strategy refuses it before the arm error (grip reach).
         tacpalm_sim::faults::InjectedFault::NoiseBurst {
-            from_s: 1.0,
-            until_s: 1.3,
+            from_s: 5.0,
+            until_s: 5.3,
             sigma: 25.0,
         },
         // Before any run of this scene can be over: it touches after 1 s at the earliest,

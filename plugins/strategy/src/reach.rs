@@ -13,8 +13,9 @@
 //!   as a dome, a lying object would get too little pressure; misread the other way, a dome
 //!   only gets a firmer grip.
 //! - The touch height is the palm apex's z where contact was declared at the grasp pose (the
-//!   arm's pose is the apex's): at or just below the object's top, never above it, so the
-//!   width is never overestimated by it.
+//!   arm's pose is the apex's): at or just below the object's top, so the width errs narrow
+//!   (more pressure). A false contact above the object (a noise burst) errs wide: it can
+//!   make a holdable object read too wide and be refused.
 //!
 //! Then the fingers close to the pressure at which an unloaded fingertip of the gripper's
 //! nominal reach model ([`FingerReach`]) lies `reach_margin_mm` inside the object's half
