@@ -13,6 +13,7 @@ fn the_blind_depth_spans_the_top_and_stops_at_the_press_depth() {
                 run: 0,
                 feature: Pose2::default(),
                 seed,
+                session_s: 0.0,
             };
             blind_depth_mm(Group::Random, &start, deepest).unwrap()
         })
