@@ -27,7 +27,7 @@ fn adjustment_group(support: Option<f64>) -> Scene {
 
 fn trial(scene: &Scene, family: Family, size_mm: f64, feature: Pose2) -> RunReport {
     let spec = ObjectSpec::new(family, size_mm).expect("an object");
-    run_placed(scene, "grip reach", spec, None, feature, 3, 4.0)
+    run_placed(scene, "grip reach", spec, None, feature, (3, 0.0), 4.0)
         .expect("the trial runs")
         .0
 }
