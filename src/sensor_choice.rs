@@ -3,7 +3,7 @@
 //! scene runs on the sensor it states (`world: Sim((instance: …))`), or the nominal one.
 
 use tacpalm_sim::SimConfig;
-use tacpalm_sim::instance::{SensorInstance, sensor_name};
+use tacpalm_sim::instance::SensorInstance;
 
 use crate::scene::{Scene, WorldConfig};
 
@@ -54,11 +54,6 @@ pub fn scene_sensor_name(scene: &Scene) -> String {
         WorldConfig::Mg400(_) => "the robot's palm camera".to_owned(),
         WorldConfig::Folder(_) => "recorded frames".to_owned(),
     }
-}
-
-/// The name of the nominal sensor, for outputs that have no scene.
-pub fn nominal_sensor_name() -> String {
-    sensor_name(None)
 }
 
 #[cfg(test)]

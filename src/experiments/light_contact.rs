@@ -201,19 +201,16 @@ pub fn light_contact(args: &LightContactArgs) -> Result<(Vec<TrialRow>, Summary)
     let plans: Vec<TrialPlan> = objects
         .iter()
         .flat_map(|spec| (0..args.trial.runs).map(move |trial| (spec, trial)))
-        .map(|(spec, trial)| TrialPlan {
+        .enumerate()
+        .map(|(k, (spec, trial))| TrialPlan {
             spec: *spec,
             trial,
             feature: trial_feature(spec, edge_x, &mut rng),
             gap_mm: rng.uniform(gap_lo, gap_hi),
             seed: rng.next_u64(),
-            session_s: 0.0,
+            session_s: k as f64 * TRIAL_SPACING_S,
         })
         .collect();
-    let mut plans = plans;
-    for (k, plan) in plans.iter_mut().enumerate() {
-        plan.session_s = k as f64 * TRIAL_SPACING_S;
-    }
 
     let rows = run_parallel(&plans, "light-contact trials", |plan| {
         run_trial(&scene, &origin, plan)

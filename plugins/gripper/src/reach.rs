@@ -42,20 +42,22 @@ impl Default for NominalReach {
 impl NominalReach {
     /// Checks both figures are finite and in range; the error names the field.
     pub fn validate(&self) -> Result<(), GripperError> {
-        for (name, value, hi) in [
-            ("reach.root_radius_mm", self.root_radius_mm, 500.0),
-            ("reach.closing_mm_per_kpa", self.closing_mm_per_kpa, 100.0),
+        for (name, value, hi, hint) in [
+            (
+                "reach.root_radius_mm",
+                self.root_radius_mm,
+                500.0,
+                " and at most 500 mm",
+            ),
+            (
+                "reach.closing_mm_per_kpa",
+                self.closing_mm_per_kpa,
+                100.0,
+                " and at most 100 mm/kPa",
+            ),
         ] {
             if !(value > 0.0 && value <= hi) {
-                return Err(GripperError::BadSetting {
-                    name,
-                    value,
-                    hint: if hi == 500.0 {
-                        " and at most 500 mm"
-                    } else {
-                        " and at most 100 mm/kPa"
-                    },
-                });
+                return Err(GripperError::BadSetting { name, value, hint });
             }
         }
         Ok(())

@@ -99,7 +99,7 @@ impl SensorInstance {
         DrawnSensor {
             pins,
             lens_offset_px,
-            gradient,
+            lighting: Lighting { gradient },
             creep: Creep {
                 amplitude_mm: self.creep_mm,
                 time_s: self.creep_time_s,
@@ -136,8 +136,8 @@ pub struct DrawnSensor {
     /// Where the lens axis meets the frame, off the camera's stated place, pixels (column,
     /// row).
     pub lens_offset_px: [f64; 2],
-    /// Relative brightness change per disc radius along the image's column and row axes.
-    pub gradient: [f64; 2],
+    /// Its uneven lighting.
+    pub lighting: Lighting,
     /// The slow creep of the pins over a session.
     pub creep: Creep,
 }
@@ -154,14 +154,23 @@ impl DrawnSensor {
                 pins
             ],
             lens_offset_px: [0.0, 0.0],
-            gradient: [0.0, 0.0],
+            lighting: Lighting::default(),
             creep: Creep::default(),
         }
     }
+}
 
-    /// The lighting's relative gain at image offset (`dx`, `dy`) from the lens axis, in disc
-    /// radii: 1 + gradient · offset.
-    pub fn lighting(&self, dx: f64, dy: f64) -> f64 {
+/// A drawn sensor's uneven lighting: brighter on one side of the disc.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Lighting {
+    /// Relative brightness change per disc radius along the image's column and row axes.
+    pub gradient: [f64; 2],
+}
+
+impl Lighting {
+    /// The relative gain at image offset (`dx`, `dy`) from the lens axis, in disc radii:
+    /// 1 + gradient · offset.
+    pub fn gain(&self, dx: f64, dy: f64) -> f64 {
         1.0 + self.gradient[0] * dx + self.gradient[1] * dy
     }
 }
@@ -232,7 +241,10 @@ mod tests {
         };
         let d = none.draw(19);
         assert_eq!(d.pins, DrawnSensor::nominal(19).pins);
-        assert_eq!((d.lens_offset_px, d.gradient), ([0.0; 2], [0.0; 2]));
+        assert_eq!(
+            (d.lens_offset_px, d.lighting.gradient),
+            ([0.0; 2], [0.0; 2])
+        );
         assert_eq!(d.creep.step_at(1800.0), 0);
     }
 

@@ -16,7 +16,7 @@ use image::GrayImage;
 use serde::{Deserialize, Serialize};
 
 use crate::check::{self, BadSetting};
-use crate::instance::{DrawnSensor, SensorInstance};
+use crate::instance::{Creep, DrawnSensor, Lighting, SensorInstance};
 use crate::noise::quantise;
 use crate::pin_profile::{PinProfile, disc_level, disc_reach_px};
 use crate::rng::SimRng;
@@ -168,10 +168,13 @@ pub enum RenderError {
 pub struct Renderer {
     camera: CameraModel,
     skin: SkinModel,
-    /// How this physical sensor departs from the nominal one (its lens offset is already in
+    /// The pins as this physical sensor has them (its lens offset is in
     /// `camera.centre_offset_px`).
-    sensor: DrawnSensor,
     pins: Vec<PinTip>,
+    /// This sensor's uneven lighting.
+    lighting: Lighting,
+    /// This sensor's creep over a session.
+    creep: Creep,
     /// The frame without pins (dark disc, soft rim, bright surround), shared by every renderer
     /// of the same camera and disc ([`shared_background`]).
     base: Arc<[f32]>,
@@ -214,7 +217,12 @@ impl Renderer {
         skin.validate().map_err(|e| e.within("skin"))?;
         camera.validate(&skin).map_err(|e| e.within("camera"))?;
         let layout = skin.pin_layout();
-        let sensor = match instance {
+        let DrawnSensor {
+            pins: departures,
+            lens_offset_px,
+            lighting,
+            creep,
+        } = match instance {
             Some(i) => {
                 i.validate().map_err(|e| e.within("instance"))?;
                 i.draw(layout.len())
@@ -223,12 +231,12 @@ impl Renderer {
         };
         for (axis, side) in [(0, camera.width), (1, camera.height)] {
             let quarter = f64::from(side) / 4.0;
-            let moved = camera.centre_offset_px[axis] + sensor.lens_offset_px[axis];
+            let moved = camera.centre_offset_px[axis] + lens_offset_px[axis];
             camera.centre_offset_px[axis] = moved.clamp(-quarter, quarter);
         }
         let pins = layout
             .iter()
-            .zip(&sensor.pins)
+            .zip(&departures)
             .map(|(p, d)| PinTip {
                 at: [p[0] + d.offset_mm[0], p[1] + d.offset_mm[1]],
                 scale: d.scale,
@@ -239,8 +247,9 @@ impl Renderer {
         let mut r = Self {
             camera,
             skin,
-            sensor,
             pins,
+            lighting,
+            creep,
             base: Arc::from([]),
             canvas: vec![0.0; (camera.width * camera.height) as usize],
             canvas_for: None,
@@ -252,7 +261,7 @@ impl Renderer {
         };
         r.disc_radius_px =
             r.view_angle(skin.radius_mm(), skin.sag(skin.radius_mm())) * camera.focal_px_per_rad;
-        let base = shared_background(&camera, r.disc_radius_px, r.sensor.gradient, || {
+        let base = shared_background(&camera, r.disc_radius_px, lighting.gradient, || {
             r.background()
         });
         r.base = base;
@@ -298,14 +307,14 @@ impl Renderer {
         }
         // The pins only move when the field or the creep does; noise and drift are new
         // every frame.
-        let creep = self.sensor.creep.step_at(self.session_start_s + time_s);
+        let creep = self.creep.step_at(self.session_start_s + time_s);
         let drawn_for = (field.version(), creep);
         if self.canvas_for != Some(drawn_for) {
             self.clear_pins();
             let radius = self.skin.radius_mm();
             for p in 0..self.pins.len() {
                 let PinTip { at, scale } = self.pins[p];
-                let [cx, cy] = self.sensor.creep.offset_mm(drawn_for.1, at, radius);
+                let [cx, cy] = self.creep.offset_mm(drawn_for.1, at, radius);
                 let (x, y) = (at[0] + cx, at[1] + cy);
                 let (defl, gx, gy) = field.sample(x, y);
                 self.splat_pin(x, y, scale, defl, gx, gy);
@@ -377,12 +386,11 @@ impl Renderer {
         let mut base = Vec::with_capacity((c.width * c.height) as usize);
         for row in 0..c.height {
             for col in 0..c.width {
-                let r = (col as f64 + 0.5 - cx).hypot(row as f64 + 0.5 - cy);
+                let (dx, dy) = (col as f64 + 0.5 - cx, row as f64 + 0.5 - cy);
+                let r = dx.hypot(dy);
                 let theta = r / c.focal_px_per_rad;
-                let lit = self.sensor.lighting(
-                    (col as f64 + 0.5 - cx) / self.disc_radius_px.max(1e-9),
-                    (row as f64 + 0.5 - cy) / self.disc_radius_px.max(1e-9),
-                );
+                let disc = self.disc_radius_px.max(1e-9);
+                let lit = self.lighting.gain(dx / disc, dy / disc);
                 let inside = c.background * self.vignette(theta, theta_rim) * lit;
                 // A 3-pixel soft rim between the dark disc and the bright surround.
                 let t = ((r - self.disc_radius_px) / 3.0 + 0.5).clamp(0.0, 1.0);
@@ -423,7 +431,7 @@ impl Renderer {
         let theta_rim = self.disc_radius_px / c.focal_px_per_rad;
         let tilt = 1.0 / (1.0 + gx * gx + gy * gy).sqrt();
         let disc = self.disc_radius_px.max(1e-9);
-        let lit = self.sensor.lighting(r_img * ux / disc, r_img * uy / disc);
+        let lit = self.lighting.gain(r_img * ux / disc, r_img * uy / disc);
         let amp = (c.pin_peak - c.background) * self.vignette(theta, theta_rim) * tilt * lit;
         // A pin the camera cannot place (a lens of infinite focal length, a NaN level) or one
         // far off the frame draws nothing; the bounds keep the integer arithmetic below in
