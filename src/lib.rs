@@ -17,7 +17,8 @@
 //!   sequence through the app (the robot's collection); [`approach`]: the palm to a start
 //!   pose by way of the travel height.
 //! - [`skin_response`]: a flat press's SSIM, pin size, motion and growth, and the free skin's
-//!   mirror SSIM (issue 38's measurements of a real TacTip, made on the synthetic skin).
+//!   mirror SSIM (issue 38's measurements of a real TacTip, made on the synthetic skin);
+//!   [`session_press`]: the same press over a drifting session, to one old reference.
 //! - [`sensor_choice`]: `--sensor SEED`, the physical sensor a command runs on, and its name.
 //! - [`trials`], [`plot`], [`progress`], [`output`] (files, CSV, JSON): shared helpers.
 
@@ -39,6 +40,7 @@ pub mod progress;
 pub mod runner;
 pub mod scene;
 pub mod sensor_choice;
+pub mod session_press;
 pub mod skin_response;
 pub mod taps;
 pub mod training;

@@ -46,6 +46,49 @@ impl SensorArg {
     }
 }
 
+/// One sensor of a list (`collect --sensors nominal,4,5`): the nominal one or one drawn from a
+/// seed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SensorPick(pub Option<u64>);
+
+impl std::str::FromStr for SensorPick {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim() {
+            "nominal" => Ok(Self(None)),
+            seed => seed.parse().map(|n| Self(Some(n))).map_err(|_| {
+                format!("`{seed}` is neither `nominal` nor a sensor seed (a whole number ≥ 0)")
+            }),
+        }
+    }
+}
+
+impl SensorPick {
+    /// `sim` on this sensor (the nominal one: no instance at all).
+    pub fn apply_to_sim(&self, sim: &mut SimConfig) {
+        match self.0 {
+            None => sim.instance = None,
+            seed => SensorArg { sensor: seed }.apply_to_sim(sim),
+        }
+    }
+}
+
+/// The name of frames rendered by `sims` in turn (one sensor: its own name).
+pub fn sensors_name(sims: &[SimConfig]) -> String {
+    match sims {
+        [one] => one.sensor_name(),
+        many => format!(
+            "{} in turn (frame k of each object on the (k mod {})-th)",
+            many.iter()
+                .map(SimConfig::sensor_name)
+                .collect::<Vec<_>>()
+                .join(", "),
+            many.len()
+        ),
+    }
+}
+
 /// The name of the sensor `scene` renders with, for outputs (`nominal sensor`, `drawn
 /// sensor 2`, or `the robot's camera`).
 pub fn scene_sensor_name(scene: &Scene) -> String {
@@ -76,5 +119,39 @@ mod tests {
         let drawn = sim.instance.expect("a drawn sensor");
         assert_eq!((drawn.seed, drawn.pin_jitter_mm), (2, 0.3));
         assert_eq!(sim.sensor_name(), "drawn sensor 2");
+    }
+
+    #[test]
+    fn a_sensor_list_names_each_sensor_and_refuses_what_is_not_one() {
+        let picks: Vec<SensorPick> = ["nominal", "4", " 5"]
+            .iter()
+            .map(|s| s.parse().expect("a sensor"))
+            .collect();
+        assert_eq!(
+            picks,
+            [SensorPick(None), SensorPick(Some(4)), SensorPick(Some(5))]
+        );
+        let sims: Vec<SimConfig> = picks
+            .iter()
+            .map(|p| {
+                let mut sim = SimConfig {
+                    instance: Some(SensorInstance::drawn(9)),
+                    ..SimConfig::default()
+                };
+                p.apply_to_sim(&mut sim);
+                sim
+            })
+            .collect();
+        assert_eq!(
+            sensors_name(&sims),
+            "nominal sensor, drawn sensor 4, drawn sensor 5 in turn (frame k of each object on \
+             the (k mod 3)-th)"
+        );
+        assert_eq!(sensors_name(&sims[1..2]), "drawn sensor 4");
+        let err = "B".parse::<SensorPick>().expect_err("not a sensor");
+        assert!(
+            err.contains("`B` is neither `nominal` nor a sensor seed"),
+            "{err}"
+        );
     }
 }

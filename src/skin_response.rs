@@ -312,21 +312,9 @@ pub fn flat_press_response(
     preprocessing: &Preprocessing,
     depths_mm: &[f64],
 ) -> Result<FlatPressResponse> {
-    let spec = ObjectSpec::new(Family::Cuboid, FLAT_TOP_WIDTH_MM)?;
+    let mut world = flat_top_world(sim)?;
     let palm = sim.arm_start;
-    // an edge's feature X is its distance from the palm centre: half the width centres it
-    let feature = Pose2 {
-        x: FLAT_TOP_WIDTH_MM / 2.0,
-        y: 0.0,
-        yaw_deg: 0.0,
-    };
-    let (mut world, _) = trial_world(sim, spec, &palm, feature, sim.seed)?;
-    let at_depth = |world: &mut World, depth: f64| -> Result<Pose> {
-        let z = world
-            .palm_z_for_depth(&palm, depth)
-            .context("the flat top is not under the palm")?;
-        Ok(Pose { z, ..palm })
-    };
+    let at_depth = |world: &mut World, depth: f64| palm_at_depth(world, &palm, depth);
     let mut probe = SsimProbe::new(preprocessing.clone())?;
     let free_pose = at_depth(&mut world, -5.0)?;
     probe.take_reference(&mut world, &free_pose, 0.0)?;
@@ -402,6 +390,27 @@ fn free_frame(sim: &SimConfig, preprocessing: &Preprocessing, time_s: f64) -> Re
 
 /// The skin's disc of `world`'s camera (with its sensor's lens offset) in the processed
 /// frame.
+/// `sim`'s world with a flat top ([`FLAT_TOP_WIDTH_MM`] wide) centred under its start pose.
+pub(crate) fn flat_top_world(sim: &SimConfig) -> Result<World> {
+    let spec = ObjectSpec::new(Family::Cuboid, FLAT_TOP_WIDTH_MM)?;
+    // an edge's feature X is its distance from the palm centre: half the width centres it
+    let feature = Pose2 {
+        x: FLAT_TOP_WIDTH_MM / 2.0,
+        y: 0.0,
+        yaw_deg: 0.0,
+    };
+    Ok(trial_world(sim, spec, &sim.arm_start, feature, sim.seed)?.0)
+}
+
+/// The palm `palm` moved in z to `depth` mm past first touch of `world`'s object (negative:
+/// above it).
+pub(crate) fn palm_at_depth(world: &mut World, palm: &Pose, depth: f64) -> Result<Pose> {
+    let z = world
+        .palm_z_for_depth(palm, depth)
+        .context("the flat top is not under the palm")?;
+    Ok(Pose { z, ..*palm })
+}
+
 fn disc_of(world: &World, preprocessing: &Preprocessing) -> DiscInFrame {
     let c = world.renderer().camera();
     let centre = (

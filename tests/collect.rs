@@ -8,6 +8,7 @@ use tacpalm_perception::dataset::{Dataset, PoseAxis, TARGETS_FILE, needs_preproc
 fn args(out: &Path, objects: &Path) -> CollectArgs {
     CollectArgs {
         sensor: Default::default(),
+        sensors: Vec::new(),
         scene: "scenes/default.ron".into(),
         objects: Some(objects.to_path_buf()),
         train_per_object: 12,
@@ -75,5 +76,50 @@ fn collects_a_bristol_dataset_that_resumes_identically() {
     assert_eq!(
         std::fs::read_to_string(out.join("test").join(TARGETS_FILE)).unwrap(),
         test_full
+    );
+}
+
+#[test]
+fn a_collection_on_several_sensors_takes_them_in_turn() {
+    use tacpalm::sensor_choice::SensorPick;
+    let dir = tempfile::tempdir().unwrap();
+    let objects = dir.path().join("objects.ron");
+    std::fs::write(
+        &objects,
+        "(objects: [(family: Ellipsoid, size_mm: 80.0, split: Train), (family: CurvedEdge, size_mm: 60.0, split: Test)])",
+    )
+    .unwrap();
+    let frames = |out: &Path| -> Vec<Vec<u8>> {
+        let Dataset::Split { train, .. } = Dataset::open(out).unwrap() else {
+            panic!("train/ and test/ folders")
+        };
+        train
+            .samples
+            .iter()
+            .map(|s| s.load_image().unwrap().into_raw())
+            .collect()
+    };
+    let nominal = dir.path().join("nominal");
+    collect(&args(&nominal, &objects), "test".into()).unwrap();
+    let drawn = dir.path().join("drawn-4");
+    let mut one = args(&drawn, &objects);
+    one.sensor.sensor = Some(4);
+    collect(&one, "test".into()).unwrap();
+    let mixed = dir.path().join("mixed");
+    let mut both = args(&mixed, &objects);
+    both.sensors = vec![SensorPick(None), SensorPick(Some(4))];
+    collect(&both, "test".into()).unwrap();
+
+    let (n, d, m) = (frames(&nominal), frames(&drawn), frames(&mixed));
+    assert_eq!(m.len(), 12);
+    for k in 0..m.len() {
+        let (same, other) = if k % 2 == 0 { (&n, &d) } else { (&d, &n) };
+        assert!(m[k] == same[k], "frame {k} is its turn's sensor's");
+        assert!(m[k] != other[k], "frame {k} is not the other sensor's");
+    }
+    let record = std::fs::read_to_string(mixed.join("collection.ron")).unwrap();
+    assert!(
+        record.contains("nominal sensor, drawn sensor 4 in turn"),
+        "{record}"
     );
 }

@@ -21,7 +21,7 @@ use tacpalm_sim::{PlacedObject, World};
 use crate::experiments::{load_objects, load_sim_scene};
 use crate::output::write_atomic;
 use crate::progress::progress_bar;
-use crate::sensor_choice::SensorArg;
+use crate::sensor_choice::{SensorArg, SensorPick, sensors_name};
 use crate::trials::random_feature;
 
 /// Pose columns written: X, Y (mm), depth Z (mm), yaw Rz (degrees), all in the palm frame.
@@ -67,6 +67,17 @@ pub struct CollectArgs {
     /// The physical sensor to collect on (synthetic world only).
     #[command(flatten)]
     pub sensor: SensorArg,
+    /// Collect on several physical sensors in turn, comma-separated, each `nominal` or a
+    /// seed (e.g. `nominal,4,5,6`): frame k of every object is rendered on the (k mod n)-th,
+    /// so that models learn what the sensors share rather than one sensor's quirks
+    /// (synthetic world only; not with --sensor).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "SENSOR",
+        conflicts_with = "sensor"
+    )]
+    pub sensors: Vec<SensorPick>,
 }
 
 /// Time from one collected frame to the next, s: the paper's taps, a few seconds each
@@ -148,6 +159,11 @@ pub fn collect(args: &CollectArgs, command: String) -> Result<CollectSummary> {
             );
         }
         args.sensor.refuse_on_robot()?;
+        if !args.sensors.is_empty() {
+            bail!(
+                "--sensors draws synthetic sensors, but this scene runs on a robot with its own palm camera; leave --sensors out"
+            );
+        }
         return super::collect_robot::collect_on_robot(args, &scene, command);
     }
     if args.object.is_some() {
@@ -155,6 +171,17 @@ pub fn collect(args: &CollectArgs, command: String) -> Result<CollectSummary> {
     }
     let (scene, mut sim) = load_sim_scene(&args.scene)?;
     args.sensor.apply_to_sim(&mut sim);
+    let sims: Vec<_> = match args.sensors.as_slice() {
+        [] => vec![sim],
+        picks => picks
+            .iter()
+            .map(|p| {
+                let mut one = sim.clone();
+                p.apply_to_sim(&mut one);
+                one
+            })
+            .collect(),
+    };
     let set = load_objects(args.objects.as_deref())?;
     let per_object = per_object(args);
     check_counts(&set, per_object, args.objects.as_deref())?;
@@ -173,12 +200,15 @@ pub fn collect(args: &CollectArgs, command: String) -> Result<CollectSummary> {
         preprocessing,
         columns: "pose_x, pose_y: the object's feature in the palm frame, mm (a lateral cylinder's along and across its axis: pose_y is the axis's distance from the palm centre); pose_z: indentation depth, mm; pose_Rz: yaw, degrees".into(),
         scene: args.scene.display().to_string(),
-        sensor: Some(sim.sensor_name()),
+        sensor: Some(sensors_name(&sims)),
         command,
     };
     begin(&args.out, &record)?;
 
-    let mut world = World::for_sensor(sim.table_z_mm, None, sim.sensor(), args.seed)?;
+    let mut worlds = sims
+        .iter()
+        .map(|s| World::for_sensor(s.table_z_mm, None, s.sensor(), args.seed))
+        .collect::<Result<Vec<_>, _>>()?;
     let mut summary = CollectSummary {
         written: 0,
         resumed: 0,
@@ -216,8 +246,8 @@ pub fn collect(args: &CollectArgs, command: String) -> Result<CollectSummary> {
             }
             let (spec, k) = (objects[row / n], row % n);
             let pose = sample_frame(
-                &mut world,
-                &sim.arm_start,
+                &mut worlds[k % sims.len()],
+                &sims[0].arm_start,
                 spec,
                 args,
                 split,

@@ -25,6 +25,7 @@ pub fn collect_dataset(
     collect(
         &CollectArgs {
             sensor: Default::default(),
+            sensors: Vec::new(),
             scene: "scenes/default.ron".into(),
             objects,
             train_per_object,

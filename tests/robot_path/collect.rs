@@ -47,6 +47,7 @@ fn scene(fake: &mg400::fake::FakeServer, dir: &Path) -> Scene {
 fn args(out: PathBuf) -> CollectArgs {
     CollectArgs {
         sensor: Default::default(),
+        sensors: Vec::new(),
         scene: "scenes/robot_fake.ron".into(),
         objects: None,
         train_per_object: 3,

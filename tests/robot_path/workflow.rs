@@ -90,6 +90,7 @@ fn calibrate_collect_train_and_grasp_on_the_fake_robot() {
     let collected = collect_on_robot(
         &CollectArgs {
             sensor: Default::default(),
+            sensors: Vec::new(),
             scene: "scenes/robot_fake.ron".into(),
             objects: None,
             train_per_object: 12,
