@@ -296,7 +296,7 @@ fn a_331_pin_edge_set_trains_one_network_and_eval_scores_y_z_and_yaw() {
     assert_eq!(
         lines.next(),
         Some(
-            "model_set,object,frames,shape_accuracy,x_mae_mm,y_mae_mm,z_mae_mm,rx_mae_deg,ry_mae_deg,yaw_mae_deg"
+            "model_set,object,frames,shape_accuracy,x_mae_mm,y_mae_mm,z_mae_mm,rx_mae_deg,ry_mae_deg,yaw_mae_deg,sensor"
         )
     );
     assert!(

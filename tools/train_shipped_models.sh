@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Reproduces the shipped model sets assets/models/{m1,m2,m3}: collects the full synthetic
-# dataset (the paper's protocol, seed 1: 4000 frames per training object, 750 per test object)
-# and trains M3, M2 and M1 on the training objects only; M2 and M1 take M3's classifier, its
+# dataset (the paper's protocol, seed 1: 4000 frames per training object, 750 per test object;
+# since 2026-12-25 on four sensors in turn, the nominal one and those drawn from seeds 4, 5
+# and 6, so that the models do not learn one sensor's quirks: results/sensors.md) and trains M3, M2 and M1 on the training objects only; M2 and M1 take M3's classifier, its
 # classes merged into theirs (one classifier trained instead of three). The settings come
 # from the accuracy-vs-cost table in results/model-cost.md and results/table2.md: the surface
 # regressors read a 32×32 frame with the paper's widths (32, 32, 64, 64, 64) and train up to
@@ -60,7 +61,7 @@ if [ "${1-}" = --part ]; then
 fi
 cargo build --release
 mkdir -p "$parts"
-target/release/tacpalm collect --out data/synthetic
+target/release/tacpalm collect --sensors nominal,4,5,6 --out data/synthetic
 start=$SECONDS
 # The jobs, in the order they start (one thread each, wall: 2026-12-23 / 2026-12-21 on the
 # Zen 3 host — M3's edges 1 875 / 1 500 s, surfaces 1 242 / 975, M1's curved 826 / 691, M2's
@@ -106,5 +107,8 @@ take() { for name in "$@"; do echo --regressors-from "$parts/$name/${name%%-*}";
     "${classifier[@]}" $(take m1-curved m2-edge)
 }
 echo "all sets: $((SECONDS - start)) s wall"
+# Table 2 is sensor A's, the nominal sensor every other result page runs on: its own test
+# frames (the same poses as data/synthetic's test split, all on the nominal sensor).
+target/release/tacpalm collect --train-per-object 0 --out data/sensor-a
 target/release/tacpalm eval --models assets/models/m1 --models assets/models/m2 \
-  --models assets/models/m3 --data data/synthetic --out results/table2
+  --models assets/models/m3 --data data/sensor-a --out results/table2

@@ -433,6 +433,13 @@ pub(super) fn sample_seed(seed: u64, split: Split, object: usize, k: usize) -> u
     seed ^ split_tag.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ ((object as u64) << 40) ^ k as u64
 }
 
+/// The sensor a dataset in `data` was collected on, as its `collection.ron` names it; `None`
+/// for a folder with no record (a real set), an unreadable one, or one that names none.
+pub fn recorded_sensor(data: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(data.join(RECORD_FILE)).ok()?;
+    ron::from_str::<CollectionRecord>(&text).ok()?.sensor
+}
+
 /// The folder a dataset of this command lives in, for messages.
 pub fn describe(out: &Path) -> String {
     format!("{} (train/, test/, collection.ron)", out.display())

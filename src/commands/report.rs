@@ -58,7 +58,7 @@ pub fn report(args: &ReportArgs) -> Result<ReportSummary> {
         ),
         (
             "Pose estimation (Table 2)",
-            "tacpalm eval --models assets/models/m1 --models assets/models/m2 --models assets/models/m3 --out results/table2",
+            "tacpalm eval --models assets/models/m1 --models assets/models/m2 --models assets/models/m3 --data data/sensor-a --out results/table2",
             pose_estimation,
         ),
         (
@@ -400,12 +400,13 @@ mod tests {
             rx_mae_deg: None,
             ry_mae_deg: None,
             yaw_mae_deg: Some(0.25),
+            sensor: None,
         };
         let text = String::from_utf8(csv_text(&[row]).unwrap()).unwrap();
         assert_eq!(
             text,
             "model_set,object,frames,shape_accuracy,x_mae_mm,y_mae_mm,z_mae_mm,rx_mae_deg,\
-             ry_mae_deg,yaw_mae_deg\nM3,hemisphere-45,3,1.0000,1.084966,,,,,0.25\n"
+             ry_mae_deg,yaw_mae_deg,sensor\nM3,hemisphere-45,3,1.0000,1.084966,,,,,0.25,\n"
         );
         // A table written before the depth and tilt columns reads as it did.
         let old = "model_set,object,frames,shape_accuracy,x_mae_mm,y_mae_mm,yaw_mae_deg\n\

@@ -263,7 +263,8 @@ pub fn evaluate(args: &EvalArgs) -> Result<Scores> {
         let entry = scores.entry(name).or_default();
         entry.extend(sums.into_iter().map(|(object, s)| (object, s.score())));
     }
-    write_tables(&args.out, &scores)?;
+    let sensor = crate::commands::collect::recorded_sensor(&args.data);
+    write_tables(&args.out, &scores, sensor.as_deref())?;
     Ok(scores)
 }
 
@@ -376,6 +377,10 @@ pub struct Table2Record {
     /// Yaw MAE, degrees.
     #[serde(serialize_with = "cell::shortest")]
     pub yaw_mae_deg: Option<f64>,
+    /// The sensor the frames came from, as the dataset's `collection.ron` names it (empty:
+    /// not named, as in a real set or one collected before 2026-12-25).
+    #[serde(default)]
+    pub sensor: Option<String>,
 }
 
 /// What `eval` made: the scores and the table's path.
@@ -438,11 +443,12 @@ fn shape_axes(shape: Shape) -> [bool; 2] {
     }
 }
 
-fn write_tables(out: &Path, scores: &Scores) -> Result<()> {
+fn write_tables(out: &Path, scores: &Scores, sensor: Option<&str>) -> Result<()> {
     let axes = table_axes(scores);
     let mut records = Vec::new();
-    let mut md = String::from(
-        "MAE on the held-out frames; in brackets the paper's Table 2 (real palm) where it has the object.\n\n| model set | object | frames | shape acc. |",
+    let from = sensor.map_or(String::new(), |s| format!(" of the {s}"));
+    let mut md = format!(
+        "MAE on the held-out frames{from}; in brackets the paper's Table 2 (real palm) where it has the object.\n\n| model set | object | frames | shape acc. |",
     );
     for &axis in &axes {
         md.push_str(&format!(" {} |", mae_heading(axis)));
@@ -462,6 +468,7 @@ fn write_tables(out: &Path, scores: &Scores) -> Result<()> {
                 rx_mae_deg: s.rx_mae_deg,
                 ry_mae_deg: s.ry_mae_deg,
                 yaw_mae_deg: s.yaw_mae_deg,
+                sensor: sensor.map(str::to_owned),
             });
             let paper = crate::paper::table2(object, set);
             let theirs = |axis: PoseAxis| match axis {
@@ -516,9 +523,11 @@ mod tests {
     use super::*;
     use crate::output::read_csv;
 
-    /// The scores a committed `table2.csv` records (shape counts from the accuracy).
-    fn scores_of(path: &Path) -> Scores {
+    /// The scores a committed `table2.csv` records (shape counts from the accuracy), and the
+    /// sensor it names.
+    fn scores_of(path: &Path) -> (Scores, Option<String>) {
         let rows: Vec<Table2Record> = read_csv(path).unwrap();
+        let sensor = rows.first().and_then(|r| r.sensor.clone());
         let mut scores = Scores::new();
         for r in rows {
             let score = ObjectScore {
@@ -536,7 +545,7 @@ mod tests {
                 .or_default()
                 .insert(r.object, score);
         }
-        scores
+        (scores, sensor)
     }
 
     #[test]
@@ -544,7 +553,8 @@ mod tests {
         for dir in ["results/table2", "results/table2-mirrored"] {
             let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join(dir);
             let out = tempfile::tempdir().unwrap();
-            write_tables(out.path(), &scores_of(&dir.join("table2.csv"))).unwrap();
+            let (scores, sensor) = scores_of(&dir.join("table2.csv"));
+            write_tables(out.path(), &scores, sensor.as_deref()).unwrap();
             for file in ["table2.csv", "table2.md"] {
                 let ours = std::fs::read_to_string(out.path().join(file)).unwrap();
                 let committed = std::fs::read_to_string(dir.join(file)).unwrap();
@@ -568,15 +578,19 @@ mod tests {
             .or_default()
             .insert(ALL_FRAMES.into(), score);
         let out = tempfile::tempdir().unwrap();
-        write_tables(out.path(), &scores).unwrap();
+        write_tables(out.path(), &scores, Some("drawn sensor 2")).unwrap();
         let md = std::fs::read_to_string(out.path().join("table2.md")).unwrap();
+        assert!(
+            md.starts_with("MAE on the held-out frames of the drawn sensor 2;"),
+            "{md}"
+        );
         assert!(
             md.contains("| shape acc. | Y MAE (mm) | Z MAE (mm) | yaw MAE (°) |\n| --- | --- | --- | --- | --- | --- | --- |\n| Single | all frames | 10 | — | 0.25 | 0.12 | 3.50 |"),
             "{md}"
         );
         let csv = std::fs::read_to_string(out.path().join("table2.csv")).unwrap();
         assert!(
-            csv.ends_with("\nSingle,all frames,10,,,0.25,0.125,,,3.5\n"),
+            csv.ends_with("\nSingle,all frames,10,,,0.25,0.125,,,3.5,drawn sensor 2\n"),
             "{csv}"
         );
     }
