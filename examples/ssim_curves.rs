@@ -5,9 +5,8 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context;
 use tacpalm::experiments::load_sim_scene;
-use tacpalm::trials::{SsimProbe, trial_world};
+use tacpalm::trials::SsimProbe;
 use tacpalm_core::Pose;
 use tacpalm_sim::objects::{Family, ObjectSpec, Pose2};
 
@@ -35,18 +34,8 @@ fn main() -> anyhow::Result<()> {
         for (x, y, yaw) in POSES {
             let y = if family.is_edged() { 0.0 } else { y };
             let palm = sim.arm_start;
-            let (mut world, _) = trial_world(&sim, spec, &palm, Pose2 { x, y, yaw_deg: yaw }, 3)?;
-            let touch = world
-                .palm_z_for_depth(&palm, 0.0)
-                .context("object not under the palm")?;
-            probe.take_reference(
-                &mut world,
-                &Pose {
-                    z: touch + 10.0,
-                    ..palm
-                },
-                0.2,
-            )?;
+            let feature = Pose2 { x, y, yaw_deg: yaw };
+            let (mut world, touch) = probe.reference_above(&sim, spec, feature, 3, (10.0, 0.2))?;
             print!("{:<34}", format!("{} ({x}, {y}, {yaw})", spec.name()));
             for d in DEPTHS_MM {
                 let value = probe.measure(

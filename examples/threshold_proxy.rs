@@ -7,44 +7,29 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context;
 use tacpalm::experiments::{load_objects, load_sim_scene};
-use tacpalm::trials::{SsimProbe, random_feature, trial_world};
+use tacpalm::trials::{SsimProbe, random_feature};
 use tacpalm_core::Pose;
+use tacpalm_sim::SimConfig;
 use tacpalm_sim::objects::{ObjectSpec, Pose2, Split};
 use tacpalm_sim::rng::SimRng;
-use tacpalm_sim::{SimConfig, World};
 
 const DEPTH_MM: f64 = 3.0;
 
+/// SSIM of a contact `DEPTH_MM` deep at `feature` to the free frame 10 mm above first touch.
 fn ssim_at(
     sim: &SimConfig,
     probe: &mut SsimProbe,
     spec: ObjectSpec,
-    f: Pose2,
+    feature: Pose2,
     seed: u64,
 ) -> anyhow::Result<f64> {
-    let palm = sim.arm_start;
-    let (mut world, _): (World, _) = trial_world(sim, spec, &palm, f, seed)?;
-    let touch = world
-        .palm_z_for_depth(&palm, 0.0)
-        .context("not under the palm")?;
-    probe.take_reference(
-        &mut world,
-        &Pose {
-            z: touch + 10.0,
-            ..palm
-        },
-        0.2,
-    )?;
-    probe.measure(
-        &mut world,
-        &Pose {
-            z: touch - DEPTH_MM,
-            ..palm
-        },
-        2.0,
-    )
+    let (mut world, touch) = probe.reference_above(sim, spec, feature, seed, (10.0, 0.2))?;
+    let pressed = Pose {
+        z: touch - DEPTH_MM,
+        ..sim.arm_start
+    };
+    probe.measure(&mut world, &pressed, 2.0)
 }
 
 fn main() -> anyhow::Result<()> {

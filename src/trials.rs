@@ -197,6 +197,31 @@ impl SsimProbe {
         Ok(())
     }
 
+    /// `base`'s world with `spec` placed so that its feature has the relative pose `feature`
+    /// from the start pose ([`trial_world`], noise seeded by `seed`), and this probe's
+    /// reference taken there `gap_mm` mm above first touch at `time_s` s. Returns the world
+    /// and the palm's z at first touch, mm (base frame).
+    pub fn reference_above(
+        &mut self,
+        base: &SimConfig,
+        spec: ObjectSpec,
+        feature: Pose2,
+        seed: u64,
+        (gap_mm, time_s): (f64, f64),
+    ) -> anyhow::Result<(World, f64)> {
+        let palm = base.arm_start;
+        let (mut world, _) = trial_world(base, spec, &palm, feature, seed)?;
+        let touch_z = world.palm_z_for_depth(&palm, 0.0).ok_or_else(|| {
+            anyhow::anyhow!("{} is not under the palm at {feature:?}", spec.name())
+        })?;
+        let free = Pose {
+            z: touch_z + gap_mm,
+            ..palm
+        };
+        self.take_reference(&mut world, &free, time_s)?;
+        Ok((world, touch_z))
+    }
+
     /// SSIM to the reference of the frame with the palm at `palm` at time `time_s` (s).
     pub fn measure(&mut self, world: &mut World, palm: &Pose, time_s: f64) -> anyhow::Result<f64> {
         world.render(palm, time_s, &mut self.raw);
