@@ -33,7 +33,7 @@ fn main() -> anyhow::Result<()> {
         if sim.instance.is_some() {
             let s = session_flat_press(&sim, pre, &FLAT_PRESS_DEPTHS_MM, SESSION_S, TAPS)?;
             let drift = s.drift_at_start_value(0.85);
-            println!("{s}\nsame-depth drift from 0.85: {drift:.3?}");
+            println!("{s}\nsame-depth drift: 0.85 → {drift:.3?}");
         }
         println!();
     }

@@ -10,8 +10,7 @@ use anyhow::{Result, bail};
 use tacpalm_sensor::preprocess::Preprocessing;
 use tacpalm_sim::SimConfig;
 
-use crate::skin_response::{flat_top_world, palm_at_depth, ssim_slope_per_mm};
-use crate::trials::SsimProbe;
+use crate::skin_response::{free_flat_top, palm_at_depth, ssim_slope_per_mm};
 
 /// What a flat press gives over a session, by depth.
 #[derive(Debug, Clone, PartialEq)]
@@ -37,15 +36,15 @@ impl SessionPress {
         ssim_slope_per_mm(&self.depths_mm, &self.mean_ssim, from_mm, to_mm)
     }
 
-    /// How far the SSIM at one depth drifts over the session, interpolated at the depth whose
-    /// start value is `start_ssim` (issue 38's real figure: from 0.85 to 0.50): the start and
-    /// end values there, or `None` when no pressed depth brackets it.
-    pub fn drift_at_start_value(&self, start_ssim: f64) -> Option<(f64, f64)> {
+    /// Where the SSIM at one depth has drifted to by the session's end, interpolated at the
+    /// depth whose start value is `start_ssim` (issue 38's real figure: from 0.85 to 0.50),
+    /// or `None` when no pressed depth brackets it.
+    pub fn drift_at_start_value(&self, start_ssim: f64) -> Option<f64> {
         let pairs = self.start_ssim.windows(2).zip(self.end_ssim.windows(2));
         for (s, e) in pairs {
             if (s[1]..=s[0]).contains(&start_ssim) && s[0] > s[1] {
                 let f = (s[0] - start_ssim) / (s[0] - s[1]);
-                return Some((start_ssim, e[0] + f * (e[1] - e[0])));
+                return Some(e[0] + f * (e[1] - e[0]));
             }
         }
         None
@@ -69,11 +68,8 @@ pub fn session_flat_press(
     if !(session_s > 0.0 && session_s.is_finite()) {
         bail!("the session's length must be a positive number of seconds, got {session_s}");
     }
-    let mut world = flat_top_world(sim)?;
+    let (mut world, mut probe) = free_flat_top(sim, preprocessing)?;
     let palm = sim.arm_start;
-    let mut probe = SsimProbe::new(preprocessing.clone())?;
-    let free = palm_at_depth(&mut world, &palm, -5.0)?;
-    probe.take_reference(&mut world, &free, 0.0)?;
     let mut at = |depth: f64, t: f64| -> Result<f64> {
         let pose = palm_at_depth(&mut world, &palm, depth)?;
         probe.measure(&mut world, &pose, t)

@@ -312,12 +312,10 @@ pub fn flat_press_response(
     preprocessing: &Preprocessing,
     depths_mm: &[f64],
 ) -> Result<FlatPressResponse> {
-    let mut world = flat_top_world(sim)?;
+    let (mut world, mut probe) = free_flat_top(sim, preprocessing)?;
     let palm = sim.arm_start;
     let at_depth = |world: &mut World, depth: f64| palm_at_depth(world, &palm, depth);
-    let mut probe = SsimProbe::new(preprocessing.clone())?;
     let free_pose = at_depth(&mut world, -5.0)?;
-    probe.take_reference(&mut world, &free_pose, 0.0)?;
     let ssim = depths_mm
         .iter()
         .map(|&d| {
@@ -388,10 +386,22 @@ fn free_frame(sim: &SimConfig, preprocessing: &Preprocessing, time_s: f64) -> Re
     Ok(out)
 }
 
-/// The skin's disc of `world`'s camera (with its sensor's lens offset) in the processed
-/// frame.
+/// `sim`'s world with a flat top ([`FLAT_TOP_WIDTH_MM`] wide) centred under its start pose,
+/// and a probe through `preprocessing` whose reference is the free frame 5 mm above first
+/// touch at time 0.
+pub(crate) fn free_flat_top(
+    sim: &SimConfig,
+    preprocessing: &Preprocessing,
+) -> Result<(World, SsimProbe)> {
+    let mut world = flat_top_world(sim)?;
+    let mut probe = SsimProbe::new(preprocessing.clone())?;
+    let free = palm_at_depth(&mut world, &sim.arm_start, -5.0)?;
+    probe.take_reference(&mut world, &free, 0.0)?;
+    Ok((world, probe))
+}
+
 /// `sim`'s world with a flat top ([`FLAT_TOP_WIDTH_MM`] wide) centred under its start pose.
-pub(crate) fn flat_top_world(sim: &SimConfig) -> Result<World> {
+fn flat_top_world(sim: &SimConfig) -> Result<World> {
     let spec = ObjectSpec::new(Family::Cuboid, FLAT_TOP_WIDTH_MM)?;
     // an edge's feature X is its distance from the palm centre: half the width centres it
     let feature = Pose2 {
@@ -411,6 +421,8 @@ pub(crate) fn palm_at_depth(world: &mut World, palm: &Pose, depth: f64) -> Resul
     Ok(Pose { z, ..*palm })
 }
 
+/// The skin's disc of `world`'s camera (with its sensor's lens offset) in the processed
+/// frame.
 fn disc_of(world: &World, preprocessing: &Preprocessing) -> DiscInFrame {
     let c = world.renderer().camera();
     let centre = (

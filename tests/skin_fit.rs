@@ -152,7 +152,7 @@ fn a_creep_as_large_as_the_real_drift_leaves_too_little_depth_signal() {
     let end = |all: &[SessionPress]| {
         median(
             all.iter()
-                .map(|s| s.drift_at_start_value(0.85).expect("bracketed").1)
+                .map(|s| s.drift_at_start_value(0.85).expect("bracketed"))
                 .collect(),
         )
     };

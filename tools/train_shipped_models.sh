@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
 # Reproduces the shipped model sets assets/models/{m1,m2,m3}: collects the full synthetic
 # dataset (the paper's protocol, seed 1: 4000 frames per training object, 750 per test object;
-# since 2026-12-25 on four sensors in turn, the nominal one and those drawn from seeds 4, 5
-# and 6, so that the models do not learn one sensor's quirks: results/sensors.md) and trains M3, M2 and M1 on the training objects only; M2 and M1 take M3's classifier, its
-# classes merged into theirs (one classifier trained instead of three). The settings come
-# from the accuracy-vs-cost table in results/model-cost.md and results/table2.md: the surface
-# regressors read a 32×32 frame with the paper's widths (32, 32, 64, 64, 64) and train up to
+# on four sensors in turn, the nominal one and those drawn from seeds 4, 5 and 6, so that the
+# models do not learn one sensor's quirks: results/sensors.md) and trains M3, M2 and M1 on
+# the training objects only; M2 and M1 take M3's classifier, its classes merged into theirs
+# (one classifier trained instead of three). The settings come from the accuracy-vs-cost
+# table in results/model-cost.md and results/table2.md: the surface regressors read a 32×32
+# frame with the paper's widths (32, 32, 64, 64, 64) and train up to
 # 20 epochs, the edge regressors and the classifier read 64×64 (a curved edge needs the finer
 # frame) with half those widths and their own epoch limits; every network sees its
 # mini-batches through the palm's mirrors (--mirror-augment, results/table2.md); M3's signed
