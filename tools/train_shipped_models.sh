@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reproduces the shipped model sets assets/models/{m1,m2,m3}: collects the full synthetic
 # dataset (the paper's protocol, seed 1: 4000 frames per training object, 750 per test object;
-# on four sensors in turn, the nominal one and those drawn from seeds 4, 5 and 6, so that the
+# on eight sensors in turn, the nominal one and those drawn from seeds 4 to 10, so that the
 # models do not learn one sensor's quirks: results/sensors.md) and trains M3, M2 and M1 on
 # the training objects only; M2 and M1 take M3's classifier, its classes merged into theirs
 # (one classifier trained instead of three). The settings come from the accuracy-vs-cost
@@ -62,7 +62,7 @@ if [ "${1-}" = --part ]; then
 fi
 cargo build --release
 mkdir -p "$parts"
-target/release/tacpalm collect --sensors nominal,4,5,6 --out data/synthetic
+target/release/tacpalm collect --sensors nominal,4,5,6,7,8,9,10 --out data/synthetic
 start=$SECONDS
 # The jobs, in the order they start (one thread each, wall: 2026-12-23 / 2026-12-21 on the
 # Zen 3 host — M3's edges 1 875 / 1 500 s, surfaces 1 242 / 975, M1's curved 826 / 691, M2's
@@ -70,7 +70,9 @@ start=$SECONDS
 # sphere 263 / 219): longest first, but M1's curved before M2's edge and the small ones in
 # this order, which on two cores splits both days' times most evenly (3 116 / 2 451 s in
 # all, against 3 229 / 2 478 s strictly longest first). With the kernels of 2026-12-24 (the
-# same bits) that day: 1 131, 799, 558, 584, 288, 193, 206, 235 s — 2 074 s in all.
+# same bits) that day: 1 131, 799, 558, 584, 288, 193, 206, 235 s — 2 074 s in all; on the
+# eight-sensor data of 2026-12-25 (EPYC host): 1 286, 1 078, 552, 495, 238, 170, 167, 177 s —
+# 2 128 s in all.
 cat > "$parts/jobs.txt" << EOF
 m3-edges ${m3[*]} --networks edges
 m3-surfaces ${m3[*]} --networks surfaces
