@@ -1,7 +1,9 @@
 //! The grasp experiments end to end at reduced scale: one trial per object and group, their
 //! files written, their rows and summaries consistent.
 
-use tacpalm::experiments::grasp_stability::{GraspStabilityArgs, Group, grasp_stability};
+use tacpalm::experiments::grasp_stability::{
+    GraspRow, GraspStabilityArgs, Group, grasp_stability,
+};
 use tacpalm::experiments::placement::{PlacementArgs, placement};
 use tacpalm::experiments::trial_args::TrialArgs;
 
@@ -52,28 +54,52 @@ fn grasp_stability_writes_one_row_per_grasp_and_a_summary_per_group() {
     assert_eq!(csv.lines().count(), 5, "{csv}");
 }
 
+/// `scenes/grasp_stability.ron` with the palm's stiffness set to `n_per_mm`, written into
+/// `dir` (its asset paths made absolute).
+fn grasp_scene_with_palm(dir: &std::path::Path, n_per_mm: f64) -> std::path::PathBuf {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let scene = std::fs::read_to_string(format!("{root}/scenes/grasp_stability.ron")).unwrap();
+    let start = "arm_start: (x: 300.0, y: 0.0, z: -41.5, yaw: 0.0),";
+    assert!(scene.contains(start), "the scene's arm start moved");
+    let support = format!("{start} hand: (support: (palm_stiffness_n_per_mm: {n_per_mm})),");
+    let scene = scene
+        .replace("\"../assets/", &format!("\"{root}/assets/"))
+        .replace(start, &support);
+    let path = dir.join("grasp_stability.ron");
+    std::fs::write(&path, scene).unwrap();
+    path
+}
+
 #[test]
-fn the_loop_stops_below_the_cap_where_the_squeeze_presses_the_object_back() {
-    // A glass jar held by its vertical rim: friction alone carries it, and each tightening
-    // pulls it back into the palm until the loss-of-contact signal clears. The control closes
-    // at the cap and never tightens.
+fn the_loop_stops_below_the_cap_only_where_the_squeeze_presses_the_object_back() {
+    // A glass jar held by its vertical rim: friction alone carries it. On a palm as soft as
+    // 0.5 N/mm each tightening pulls it back into the palm until the loss-of-contact signal
+    // clears. On the paper's palm (the default, 1.1 N/mm) the fingers cannot press it deep
+    // enough, and the loop runs to the cap. The control closes at the cap and never tightens.
     let dir = tempfile::tempdir().unwrap();
-    let args = one_run_each(dir.path(), &["glass-jar"], &["full", "max-pressure"]);
-    let (rows, _) = grasp_stability(&args).unwrap();
-    let row = |g: Group| rows.iter().find(|r| r.group == g).unwrap();
-    let (full, control) = (row(Group::Full), row(Group::MaxPressure));
-    assert!(full.success && control.success, "{rows:?}");
+    let run = |scene: Option<std::path::PathBuf>| {
+        let mut args = one_run_each(dir.path(), &["glass-jar"], &["full", "max-pressure"]);
+        if let Some(scene) = scene {
+            args.trial.scene = scene;
+        }
+        grasp_stability(&args).unwrap().0
+    };
+    let row = |rows: &[GraspRow], g: Group| rows.iter().find(|r| r.group == g).unwrap().clone();
+    let soft = run(Some(grasp_scene_with_palm(dir.path(), 0.5)));
+    let (full, control) = (row(&soft, Group::Full), row(&soft, Group::MaxPressure));
+    assert!(full.success && control.success, "{soft:?}");
     assert_eq!(control.tightens, 0);
     assert!(control.pressure_kpa > 55.0, "{control:?}");
     assert!(
         full.tightens > 0 && full.pressure_kpa < control.pressure_kpa - 5.0,
         "the loop ran to the cap: {full:?}"
     );
-    let force = |r: &tacpalm::experiments::grasp_stability::GraspRow| r.peak_force_n.unwrap();
-    assert!(
-        force(full) > 0.0 && force(full) < force(control),
-        "{rows:?}"
-    );
+    let force = |r: &GraspRow| r.peak_force_n.unwrap();
+    assert!(force(&full) > 0.0 && force(&full) < force(&control), "{soft:?}");
+    let paper = run(None);
+    let full = row(&paper, Group::Full);
+    assert!(full.success, "{paper:?}");
+    assert!(full.pressure_kpa > 55.0, "the loop stopped early: {full:?}");
     let csv = std::fs::read_to_string(dir.path().join("runs.csv")).unwrap();
     assert!(csv.lines().any(|l| l.starts_with("max-pressure,")), "{csv}");
 }

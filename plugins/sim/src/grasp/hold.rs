@@ -15,7 +15,10 @@ pub const GRAVITY: f64 = 9.81;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SupportModel {
-    /// Force per mm of skin indentation, N/mm; in (0, 100].
+    /// Force per mm of skin indentation, N/mm; in (0, 100]. The default, 1.1, is a lower
+    /// bound from the paper's finite-element palm (neo-Hookean, C10 = 0.0335 MPa,
+    /// D1 = 1.2297 /MPa): a Hertz contact on a half-space of that material, the narrowest dome
+    /// the experiments hold (a 30 mm hemisphere) 1 mm deep (`docs/sim-model.md`).
     pub palm_stiffness_n_per_mm: f64,
     /// Friction coefficient of the skin on the object; in [0, 10].
     pub palm_friction: f64,
@@ -68,7 +71,7 @@ impl SupportModel {
 impl Default for SupportModel {
     fn default() -> Self {
         Self {
-            palm_stiffness_n_per_mm: 0.5,
+            palm_stiffness_n_per_mm: 1.1,
             palm_friction: 1.0,
             palm_lever_mm: 10.0,
             table_friction: 0.4,
