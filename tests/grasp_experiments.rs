@@ -1,9 +1,7 @@
 //! The grasp experiments end to end at reduced scale: one trial per object and group, their
 //! files written, their rows and summaries consistent.
 
-use tacpalm::experiments::grasp_stability::{
-    GraspRow, GraspStabilityArgs, Group, grasp_stability,
-};
+use tacpalm::experiments::grasp_stability::{GraspRow, GraspStabilityArgs, Group, grasp_stability};
 use tacpalm::experiments::placement::{PlacementArgs, placement};
 use tacpalm::experiments::trial_args::TrialArgs;
 
@@ -95,7 +93,10 @@ fn the_loop_stops_below_the_cap_only_where_the_squeeze_presses_the_object_back()
         "the loop ran to the cap: {full:?}"
     );
     let force = |r: &GraspRow| r.peak_force_n.unwrap();
-    assert!(force(&full) > 0.0 && force(&full) < force(&control), "{soft:?}");
+    assert!(
+        force(&full) > 0.0 && force(&full) < force(&control),
+        "{soft:?}"
+    );
     let paper = run(None);
     let full = row(&paper, Group::Full);
     assert!(full.success, "{paper:?}");

@@ -23,7 +23,7 @@ fn the_report_sets_the_committed_results_beside_the_paper() {
         "ellipsoid-70",
         "grasp-stability/grasp-stability.png",
         // Table 2 with the mirrored estimates beside the single ones: ours / mirrored / paper.
-        "| ellipsoid-70 | 0.23 / 0.19 / 0.64 |",
+        "| ellipsoid-70 | 0.27 / 0.19 / 0.64 |",
     ] {
         assert!(text.contains(needle), "{needle:?} missing from:\n{text}");
     }

@@ -184,7 +184,7 @@ fn pose_estimation(dir: &Path) -> Result<String> {
     let mut out = String::from(if mirrored_rows.is_empty() {
         "MAE per held-out test object, M3 (ours / paper):\n\n| object | X, mm | Y, mm | yaw, ° |\n| --- | --- | --- | --- |\n"
     } else {
-        "MAE per held-out test object, M3 (ours / ours averaged over the frame's mirror images, `tacpalm eval --mirror … --out results/table2-mirrored` — the strategy scenes estimate so, with M2 / paper):\n\n| object | X, mm | Y, mm | yaw, ° |\n| --- | --- | --- | --- |\n"
+        "MAE per held-out test object, M3 (ours / ours averaged over the frame's mirror images, `tacpalm eval --mirror … --out results/table2-mirrored` / paper; the strategy scenes estimate from the frame alone, with M2):\n\n| object | X, mm | Y, mm | yaw, ° |\n| --- | --- | --- | --- |\n"
     });
     for f in &rows {
         let twin = mirrored_rows.iter().find(|m| m.object == f.object);
