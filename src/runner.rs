@@ -62,7 +62,7 @@ pub struct GraspRecord {
     pub time_s: f64,
     /// The grasp pose (robot base frame).
     pub pose: Pose,
-    /// The kind of top the first touch found.
+    /// The kind of top the adjustment settled on.
     pub kind: Option<TopKind>,
     /// The width between the edges the tapping measured, mm (edged tops).
     pub width_mm: Option<f64>,

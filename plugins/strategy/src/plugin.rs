@@ -17,6 +17,7 @@ use crate::grasp::GraspConfig;
 use crate::grasp_systems::{GraspRun, advance_grasp};
 use crate::reach::CurvedShape;
 use crate::settings::{StrategySettings, arrived};
+use crate::touch::retouch;
 use crate::{
     CurvedEstimate, EdgeEstimate, EdgeExplorer, ExploreStep, ServoConfig, ServoStep, StrategyError,
     TapConfig, check_positive, servo_step,
@@ -80,7 +81,7 @@ impl StrategyConfig {
     }
 }
 
-/// What kind of top the first touch found; it fixes the adjustment for the whole trial.
+/// What kind of top the touches found; it picks the adjustment (see [`judge_kind`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TopKind {
     /// Sphere, ellipsoid, lateral cylinder (or M1's `curved`): servoed.
@@ -154,12 +155,14 @@ impl GraspPhase {
 /// The counts of one trial, for reports.
 #[derive(Resource, Debug, Clone, Default, PartialEq)]
 pub struct StrategyLog {
-    /// The kind of top, once the first estimate came.
+    /// The kind of top, once the first estimate came (it may turn from curved to edged).
     pub kind: Option<TopKind>,
     /// Touches that were perceived (first touch included).
     pub touches: u32,
-    /// Servo adjustments or taps made.
+    /// Servo adjustments, taps and second looks made.
     pub moves: u32,
+    /// The last touch was a second look at the same place, after an edge on a curved top.
+    pub looked_again: bool,
     /// Tightening steps of the hold loop.
     pub tightens: u32,
     /// The strategy goes on to grasp after the adjustment.
@@ -298,11 +301,30 @@ fn plan_next_move(
         return;
     }
     log.touches += 1;
-    let kind = *log.kind.get_or_insert(TopKind::of_class(&estimate.class));
-    if kind == TopKind::Curved && TopKind::of_class(&estimate.class) == kind {
+    let config = settings.0;
+    let read = TopKind::of_class(&estimate.class);
+    let kind = match judge_kind(log.kind, read, log.looked_again) {
+        KindVerdict::Go(kind) => kind,
+        KindVerdict::LookAgain => {
+            tracing::info!(class = %estimate.class, "an edge on a curved top: touching again here");
+            log.looked_again = true;
+            log.moves += 1;
+            plan.waypoints = retouch(&arm.0, &arm.0, config.servo.lift_mm)
+                .into_iter()
+                .collect();
+            plan.after = AfterMove::Perceive;
+            *phase = GraspPhase::Moving;
+            return;
+        }
+    };
+    if log.kind == Some(TopKind::Curved) && kind == TopKind::Edged {
+        tracing::info!("the second look found the edge again: exploring the top as edged");
+    }
+    log.kind = Some(kind);
+    log.looked_again = false;
+    if kind == TopKind::Curved {
         log.curved_shape = Some(CurvedShape::of_class(&estimate.class).narrower(log.curved_shape));
     }
-    let config = settings.0;
     let axis = fingers.map_or(DEFAULT_CLOSING_AXIS_DEG, |f| f.closing_axis_deg);
     let decided = match kind {
         TopKind::Curved => curved_step(&arm.0, &estimate, log.moves, axis, &config.servo),
@@ -344,6 +366,29 @@ fn announce_failure(phase: Res<GraspPhase>, mut faults: MessageWriter<Fault>) {
     }
 }
 
+/// What a touch's class does to the trial's kind of top.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum KindVerdict {
+    /// Adjust as this kind.
+    Go(TopKind),
+    /// Touch the same place once more before deciding.
+    LookAgain,
+}
+
+/// The first touch sets the kind (`kind` is what earlier touches settled on). A later touch
+/// that reads an edge on a top taken as curved earns one more look at the same place
+/// (`looked_again`: this touch is that look): if the look reads the edge again, the top is
+/// edged after all and its exploration starts there; if it reads a curve, the servo goes
+/// on. An edged top stays edged: its exploration reads a curved class as more flat top.
+fn judge_kind(kind: Option<TopKind>, read: TopKind, looked_again: bool) -> KindVerdict {
+    match (kind, read) {
+        (None, read) => KindVerdict::Go(read),
+        (Some(TopKind::Curved), TopKind::Edged) if !looked_again => KindVerdict::LookAgain,
+        (Some(TopKind::Curved), TopKind::Edged) => KindVerdict::Go(TopKind::Edged),
+        (Some(kind), _) => KindVerdict::Go(kind),
+    }
+}
+
 /// What one estimate decided.
 enum Decision {
     GraspHere,
@@ -360,12 +405,6 @@ fn curved_step(
     axis: f64,
     config: &ServoConfig,
 ) -> Result<Decision, String> {
-    if TopKind::of_class(&estimate.class) != TopKind::Curved {
-        return Err(format!(
-            "the first touch found a curved top but this one an edge (`{}`); the object moved or the classifier is unsure here",
-            estimate.class
-        ));
-    }
     let curved = CurvedEstimate {
         x_mm: estimate.x_mm,
         y_mm: estimate.y_mm,
@@ -464,4 +503,31 @@ fn follow_waypoints(
     intents.write(ArmIntent::strategy(ArmCommand::stop()));
     touch.write(TouchRequested);
     *phase = GraspPhase::Touching;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    use KindVerdict::{Go, LookAgain};
+    use TopKind::{Curved, Edged};
+
+    #[test]
+    fn the_first_touch_sets_the_kind() {
+        assert_eq!(judge_kind(None, Curved, false), Go(Curved));
+        assert_eq!(judge_kind(None, Edged, false), Go(Edged));
+    }
+
+    #[test]
+    fn an_edge_on_a_curved_top_earns_a_second_look_that_decides() {
+        assert_eq!(judge_kind(Some(Curved), Edged, false), LookAgain);
+        assert_eq!(judge_kind(Some(Curved), Edged, true), Go(Edged));
+        assert_eq!(judge_kind(Some(Curved), Curved, true), Go(Curved));
+    }
+
+    #[test]
+    fn an_edged_top_stays_edged() {
+        assert_eq!(judge_kind(Some(Edged), Curved, false), Go(Edged));
+        assert_eq!(judge_kind(Some(Edged), Edged, false), Go(Edged));
+    }
 }
