@@ -15,10 +15,11 @@ pub const GRAVITY: f64 = 9.81;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SupportModel {
-    /// Force per mm of skin indentation, N/mm; in (0, 100]. The default, 1.1, is a lower
-    /// bound from the paper's finite-element palm (neo-Hookean, C10 = 0.0335 MPa,
-    /// D1 = 1.2297 /MPa): a Hertz contact on a half-space of that material, the narrowest dome
-    /// the experiments hold (a 30 mm hemisphere) 1 mm deep (`docs/sim-model.md`).
+    /// Force per mm of skin indentation, N/mm; in (0, 100]. The default, 1.1, is a Hertz
+    /// contact on a half-space of the paper's palm material (neo-Hookean, C10 = 0.0335 MPa,
+    /// D1 = 1.2297 /MPa), the narrowest dome the experiments hold (a 30 mm hemisphere) 1 mm
+    /// deep. The paper's real palm bounds it from above: under 8 N at 5 mm for every shape it
+    /// tested, a secant below 1.6 N/mm (`docs/sim-model.md`, "The palm's stiffness").
     pub palm_stiffness_n_per_mm: f64,
     /// Friction coefficient of the skin on the object; in [0, 10].
     pub palm_friction: f64,
