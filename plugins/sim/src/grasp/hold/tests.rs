@@ -132,3 +132,12 @@ fn tightening_presses_a_sunk_object_back_into_the_palm_and_holding_does_not() {
     hold(60.0, &mut o, true, 1);
     assert!(o.indentation_mm <= 5.0);
 }
+
+/// The paper measured its real palm (§V.A, Fig. 9, a Nano 17 under objects of several
+/// shapes): "the maximum normal force is less than 8 N when the contact depth reaches 5 mm".
+/// The default palm must push no harder than that at the skin's full 5 mm.
+#[test]
+fn the_default_palm_pushes_less_than_the_papers_measured_8_n_at_5_mm() {
+    let force_at_5_mm = SupportModel::default().palm_stiffness_n_per_mm * 5.0;
+    assert!(force_at_5_mm < 8.0, "{force_at_5_mm} N at 5 mm");
+}
