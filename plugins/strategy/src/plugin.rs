@@ -319,6 +319,7 @@ fn plan_next_move(
     };
     if log.kind == Some(TopKind::Curved) && kind == TopKind::Edged {
         tracing::info!("the second look found the edge again: exploring the top as edged");
+        log.curved_shape = None;
     }
     log.kind = Some(kind);
     log.looked_again = false;
