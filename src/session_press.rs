@@ -68,7 +68,7 @@ pub fn session_flat_press(
     if !(session_s > 0.0 && session_s.is_finite()) {
         bail!("the session's length must be a positive number of seconds, got {session_s}");
     }
-    let (mut world, mut probe) = free_flat_top(sim, preprocessing)?;
+    let (mut world, mut probe, _free) = free_flat_top(sim, preprocessing)?;
     let palm = sim.arm_start;
     let mut at = |depth: f64, t: f64| -> Result<f64> {
         let pose = palm_at_depth(&mut world, &palm, depth)?;

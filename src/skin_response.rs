@@ -312,10 +312,9 @@ pub fn flat_press_response(
     preprocessing: &Preprocessing,
     depths_mm: &[f64],
 ) -> Result<FlatPressResponse> {
-    let (mut world, mut probe) = free_flat_top(sim, preprocessing)?;
+    let (mut world, mut probe, free_pose) = free_flat_top(sim, preprocessing)?;
     let palm = sim.arm_start;
     let at_depth = |world: &mut World, depth: f64| palm_at_depth(world, &palm, depth);
-    let free_pose = at_depth(&mut world, -5.0)?;
     let ssim = depths_mm
         .iter()
         .map(|&d| {
@@ -387,17 +386,17 @@ fn free_frame(sim: &SimConfig, preprocessing: &Preprocessing, time_s: f64) -> Re
 }
 
 /// `sim`'s world with a flat top ([`FLAT_TOP_WIDTH_MM`] wide) centred under its start pose,
-/// and a probe through `preprocessing` whose reference is the free frame 5 mm above first
-/// touch at time 0.
+/// a probe through `preprocessing` whose reference is the free frame 5 mm above first touch
+/// at time 0, and that free palm pose.
 pub(crate) fn free_flat_top(
     sim: &SimConfig,
     preprocessing: &Preprocessing,
-) -> Result<(World, SsimProbe)> {
+) -> Result<(World, SsimProbe, Pose)> {
     let mut world = flat_top_world(sim)?;
     let mut probe = SsimProbe::new(preprocessing.clone())?;
     let free = palm_at_depth(&mut world, &sim.arm_start, -5.0)?;
     probe.take_reference(&mut world, &free, 0.0)?;
-    Ok((world, probe))
+    Ok((world, probe, free))
 }
 
 /// `sim`'s world with a flat top ([`FLAT_TOP_WIDTH_MM`] wide) centred under its start pose.

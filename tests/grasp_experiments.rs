@@ -72,8 +72,8 @@ fn grasp_scene_with_palm(dir: &std::path::Path, n_per_mm: f64) -> std::path::Pat
 fn the_loop_stops_below_the_cap_only_where_the_squeeze_presses_the_object_back() {
     // A glass jar held by its vertical rim: friction alone carries it. On a palm as soft as
     // 0.5 N/mm each tightening pulls it back into the palm until the loss-of-contact signal
-    // clears. On the paper's palm (the default, 1.1 N/mm) the fingers cannot press it deep
-    // enough, and the loop runs to the cap. The control closes at the cap and never tightens.
+    // clears. On the default palm (1.1 N/mm, from the paper's palm material) the fingers
+    // cannot press it deep enough, and the loop runs to the cap. The control closes at the cap and never tightens.
     let dir = tempfile::tempdir().unwrap();
     let run = |scene: Option<std::path::PathBuf>| {
         let mut args = one_run_each(dir.path(), &["glass-jar"], &["full", "max-pressure"]);
